@@ -1,0 +1,13 @@
+//! # sprl-core
+//!
+//! The pure learning math of Self-Paced Contextual Reinforcement Learning (SPRL, thesis ch. 4)
+//! and episodic C-REPS (thesis 4.1): Gaussian distributions, features, the linear-Gaussian
+//! policy, the duals and their minimisation, weighted and KL-bounded refits (appendix A.6),
+//! alpha schedules (appendix A.5, chapter 7), settings, and the four roles of the node graph
+//! (curriculum, policy, environment, update) with an in-process bus.
+//!
+//! Nothing here does network or file I/O beyond reading a parameter file; the DDS nodes,
+//! the MCAP recorder and the Rapier environments are thin shells around these types.
+
+pub mod env;
+pub mod seed;

@@ -1,0 +1,51 @@
+//! # sprl-envs
+//!
+//! The environments of thesis chapter 5 on the Rapier physics engine, behind the
+//! [`sprl_core::env::Environment`] seam:
+//! - [`gate`]: the point mass that must pass a gate in a wall (thesis 2.3 and 5.1);
+//! - [`reacher`]: a 7-joint Fetch-like arm as a Rapier multibody, free reaching (5.2) and
+//!   reaching among obstacles on a table (5.3).
+//!
+//! Each environment is configured by the `environment` section of a setting's parameter
+//! file; [`EnvConfig`] is that section, tagged by its `env` key.
+
+pub mod gate;
+pub mod reacher;
+
+use serde::{Deserialize, Serialize};
+use sprl_core::env::Environment;
+
+/// The `environment` section of a setting, tagged by `env: gate | reacher | reacher-obstacle`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "env", rename_all = "kebab-case")]
+pub enum EnvConfig {
+    /// The gate point mass (thesis 5.1).
+    Gate(gate::GateConfig),
+    /// The free 3-D reacher (thesis 5.2).
+    Reacher(reacher::ReacherConfig),
+    /// The reacher with obstacles (thesis 5.3).
+    ReacherObstacle(reacher::ObstacleConfig),
+}
+
+/// Why an environment could not be built from its configuration.
+#[derive(Debug, thiserror::Error)]
+#[error("environment parameter `{parameter}` = {value}: {reason}")]
+pub struct BuildError {
+    /// The offending parameter, as named in the parameter file.
+    pub parameter: String,
+    /// Its value, as text.
+    pub value: String,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+impl EnvConfig {
+    /// Builds the environment this section describes, validating every value.
+    pub fn build(&self) -> Result<Box<dyn Environment>, BuildError> {
+        match self {
+            EnvConfig::Gate(c) => Ok(Box::new(gate::Gate::new(c)?)),
+            EnvConfig::Reacher(c) => Ok(Box::new(reacher::Reacher::new(c)?)),
+            EnvConfig::ReacherObstacle(c) => Ok(Box::new(reacher::ReacherObstacle::new(c)?)),
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! `sprl`: the command-line entry point. It only parses arguments and wires things up; the
+//! work is done by the library crates.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Self-paced contextual reinforcement learning (SPRL) and C-REPS.
+#[derive(Debug, Parser)]
+#[command(name = "sprl", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Train one run of a setting (default: gate-precision with SPRL).
+    Train(cli::train::TrainArgs),
+    // (new subcommands go here, one line each)
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().command {
+        Command::Train(args) => cli::train::run(args),
+        // (new dispatch arms go here, one line each)
+    }
+}
