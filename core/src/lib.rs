@@ -11,3 +11,11 @@
 
 pub mod env;
 pub mod seed;
+pub mod dual;
+pub mod error;
+pub mod features;
+pub mod gaussian;
+pub mod lse;
+pub mod optim;
+pub mod policy;
+pub mod refit;

@@ -21,10 +21,11 @@ pub enum Stream {
     Episode = 3,
     /// Evaluation contexts drawn from the target distribution.
     EvalContexts = 4,
-    /// Evaluation parameters and episode noise.
+    /// Evaluation parameters of one evaluation episode.
     EvalEpisode = 5,
-    /// Pre-filling of the sample buffer from the initial distributions.
-    Prefill = 6,
+    /// The environment's noise in one evaluation episode (shared by the sampled and the
+    /// greedy evaluation of the same context).
+    EvalNoise = 6,
 }
 
 /// SplitMix64 finaliser: a bijective mixer of 64-bit words.
@@ -36,6 +37,9 @@ fn mix(mut z: u64) -> u64 {
 
 /// The stream for `(seed, stream, iteration, episode)`.
 ///
+/// Iterations are signed: the batches that pre-fill the sample buffer before the first
+/// update have negative iteration numbers (`-(buffer - 1) ..= -1`).
+///
 /// ```
 /// use rand::Rng;
 /// use sprl_core::seed::{stream, Stream};
@@ -43,12 +47,12 @@ fn mix(mut z: u64) -> u64 {
 /// let b: f64 = stream(1, Stream::Theta, 3, 7).random();
 /// assert_eq!(a, b);
 /// ```
-pub fn stream(seed: u64, kind: Stream, iteration: u64, episode: u64) -> StreamRng {
+pub fn stream(seed: u64, kind: Stream, iteration: i64, episode: u64) -> StreamRng {
     let mut key = [0u8; 32];
     let words = [
         mix(seed ^ 0x5350_524c),
         mix(kind as u64),
-        mix(iteration.wrapping_add(0x9e37_79b9_7f4a_7c15)),
+        mix((iteration as u64).wrapping_add(0x9e37_79b9_7f4a_7c15)),
         mix(episode.wrapping_add(0x2545_f491_4f6c_dd1d)),
     ];
     for (chunk, w) in key.chunks_exact_mut(8).zip(words) {

@@ -1,0 +1,476 @@
+//! The duals of episodic C-REPS (thesis 4.1) and of stable SPRL (thesis (4.15)), their
+//! gradients and Hessians, their minimisation and the resulting sample weights.
+//!
+//! Both duals are sums of terms of the form
+//! `T(t, omega) = t log( (1/N) sum_i exp((b_i + s omega^T phi_i) / t) )`
+//! whose log-sum-exp is always shifted by its maximum (thesis 4.4). With
+//! `z_i = (b_i + s omega^T phi_i) / t` and `p = softmax(z)`:
+//! `dT/dt = LSE(z) - log N - sum p_i z_i`, `dT/domega = s sum p_i phi_i`, and the Hessian is
+//! `(1/t) Cov_p(u)` with `u_i = (z_i, -s phi_i)`.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::MathError;
+use crate::lse::softmax;
+use crate::optim::{self, Evaluation, NewtonOptions};
+
+/// Lower bound on the temperatures `eta`, `eta_p`, `eta_mu` (the authors' 1e-10).
+pub const ETA_MIN: f64 = 1e-10;
+
+/// One log-sum-exp term of a dual, evaluated.
+struct Term {
+    value: f64,
+    d_t: f64,
+    d_w: DVector<f64>,
+    hess: Option<DMatrix<f64>>,
+}
+
+/// `T(t, omega)` of the module docs, with gradient and optionally Hessian (thesis 4.4 for
+/// the shift by the maximum).
+fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64, hess: bool) -> Term {
+    let n = b.len();
+    let z: Vec<f64> = b
+        .iter()
+        .zip(values.iter())
+        .map(|(bi, vi)| (bi + s * vi) / t)
+        .collect();
+    let p = softmax(&z);
+    let z_max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let sum_shifted: f64 = z.iter().map(|zi| (zi - z_max).exp()).sum();
+    let lse = sum_shifted.ln() + z_max - (n as f64).ln();
+    let z_bar: f64 = p.iter().zip(&z).map(|(pi, zi)| pi * zi).sum();
+    let p_vec = DVector::from_column_slice(&p);
+    let phi_bar = phi.tr_mul(&p_vec);
+    let hess = hess.then(|| {
+        // Rows with negligible weight contribute nothing measurable; skip them.
+        let rows: Vec<usize> = (0..n).filter(|&i| p[i] > 1e-18).collect();
+        let f = phi.ncols();
+        let mut u = DMatrix::zeros(rows.len(), f + 1);
+        for (r, &i) in rows.iter().enumerate() {
+            let sp = p[i].sqrt();
+            u[(r, 0)] = sp * (z[i] - z_bar);
+            for j in 0..f {
+                u[(r, j + 1)] = -s * sp * (phi[(i, j)] - phi_bar[j]);
+            }
+        }
+        u.tr_mul(&u) / t
+    });
+    Term {
+        value: t * lse,
+        d_t: lse - z_bar,
+        d_w: phi_bar * s,
+        hess,
+    }
+}
+
+/// A solved dual.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DualSolution {
+    /// `eta` (C-REPS) or `eta_p` (SPRL).
+    pub eta_p: f64,
+    /// `eta_mu` (SPRL only).
+    pub eta_mu: Option<f64>,
+    /// Value-function weights `omega`.
+    pub omega: DVector<f64>,
+    /// The dual's minimum.
+    pub value: f64,
+    /// Newton steps.
+    pub iterations: usize,
+    /// Dual evaluations.
+    pub evaluations: usize,
+}
+
+/// Ridge regression `omega = (Phi^T Phi + ridge I)^-1 Phi^T R`: the authors' start for the
+/// value weights.
+pub fn ridge_regression(phi: &DMatrix<f64>, rewards: &[f64], ridge: f64) -> Result<DVector<f64>, MathError> {
+    let mut gram = phi.tr_mul(phi);
+    for j in 0..gram.nrows() {
+        gram[(j, j)] += ridge;
+    }
+    let rhs = phi.tr_mul(&DVector::from_column_slice(rewards));
+    gram.cholesky()
+        .map(|c| c.solve(&rhs))
+        .ok_or_else(|| MathError::NotPositiveDefinite("ridge regression Gram matrix".into()))
+}
+
+/// A start for a temperature: the optimum of the Gaussian approximation of the KL
+/// constraint, `KL ≈ Var(delta) / (2 eta^2) = epsilon`, i.e. `eta = std(delta) / sqrt(2 epsilon)`.
+fn temperature_start(delta: &[f64], epsilon: f64) -> f64 {
+    let n = delta.len() as f64;
+    let mean = delta.iter().sum::<f64>() / n;
+    let var = delta.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n;
+    (var.sqrt() / (2.0 * epsilon).sqrt()).max(1e-6)
+}
+
+fn check_inputs(rewards: &[f64], phi: &DMatrix<f64>, epsilon: f64) -> Result<(), MathError> {
+    if rewards.is_empty() {
+        return Err(MathError::InvalidData("no samples for the dual".into()));
+    }
+    if phi.nrows() != rewards.len() {
+        return Err(MathError::Shape(format!(
+            "{} feature rows for {} rewards",
+            phi.nrows(),
+            rewards.len()
+        )));
+    }
+    if let Some((i, r)) = rewards.iter().enumerate().find(|(_, r)| !r.is_finite()) {
+        return Err(MathError::InvalidData(format!("reward {i} is {r}")));
+    }
+    if !(epsilon > 0.0 && epsilon.is_finite()) {
+        return Err(MathError::InvalidData(format!("epsilon {epsilon} must be positive")));
+    }
+    Ok(())
+}
+
+/// The sample-based C-REPS dual (thesis 4.1)
+/// `G(eta, omega) = eta epsilon + omega^T phi_bar + eta log((1/N) sum exp((R_i - omega^T phi_i)/eta)) + lambda |omega|^2`,
+/// with `phi_bar` the mean feature vector under the target context distribution `mu` and a
+/// small L2 regulariser `lambda` on the value weights (the authors' 1e-5).
+#[derive(Debug, Clone)]
+pub struct CrepsDual<'a> {
+    rewards: &'a [f64],
+    phi: &'a DMatrix<f64>,
+    phi_bar: DVector<f64>,
+    epsilon: f64,
+    regularizer: f64,
+}
+
+impl<'a> CrepsDual<'a> {
+    /// The dual for samples `(R_i, phi(c_i))`, KL bound `epsilon`, mean target features
+    /// `phi_bar` and regulariser `lambda`.
+    pub fn new(
+        rewards: &'a [f64],
+        phi: &'a DMatrix<f64>,
+        phi_bar: DVector<f64>,
+        epsilon: f64,
+        regularizer: f64,
+    ) -> Result<Self, MathError> {
+        check_inputs(rewards, phi, epsilon)?;
+        if phi_bar.len() != phi.ncols() {
+            return Err(MathError::Shape("mean features have the wrong length".into()));
+        }
+        Ok(Self {
+            rewards,
+            phi,
+            phi_bar,
+            epsilon,
+            regularizer,
+        })
+    }
+
+    /// `G`, its gradient and (optionally) Hessian at `x = [eta, omega...]`.
+    pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
+        let eta = x[0];
+        let w = x.rows(1, x.len() - 1).into_owned();
+        let values = self.phi * &w;
+        let t = lse_term(self.rewards, -1.0, &values, self.phi, eta, hess);
+        let value = eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
+        let mut grad = DVector::zeros(x.len());
+        grad[0] = self.epsilon + t.d_t;
+        grad.rows_mut(1, w.len())
+            .copy_from(&(&self.phi_bar + t.d_w + &w * (2.0 * self.regularizer)));
+        let hess = t.hess.map(|mut h| {
+            for j in 1..x.len() {
+                h[(j, j)] += 2.0 * self.regularizer;
+            }
+            h
+        });
+        Evaluation { value, grad, hess }
+    }
+
+    /// Minimises the dual from the authors' start (`omega` by ridge regression with ridge
+    /// 0.1) and a temperature from the Gaussian approximation of the bound.
+    pub fn solve(&self) -> Result<DualSolution, MathError> {
+        let w0 = ridge_regression(self.phi, self.rewards, 0.1)?;
+        let delta: Vec<f64> = self
+            .rewards
+            .iter()
+            .zip((self.phi * &w0).iter())
+            .map(|(r, v)| r - v)
+            .collect();
+        let mut x0 = DVector::zeros(w0.len() + 1);
+        x0[0] = temperature_start(&delta, self.epsilon);
+        x0.rows_mut(1, w0.len()).copy_from(&w0);
+        let mut lower = vec![f64::NEG_INFINITY; x0.len()];
+        lower[0] = ETA_MIN;
+        let r = optim::minimize(|x, h| self.evaluate(x, h), x0, &lower, NewtonOptions::default())
+            .map_err(|f| MathError::DualFailed {
+                iterations: f.last.iterations,
+                reason: f.reason,
+                value: f.last.value,
+                grad_norm: f.last.grad_norm,
+                eta_p: f.last.x[0],
+                eta_mu: None,
+            })?;
+        Ok(DualSolution {
+            eta_p: r.x[0],
+            eta_mu: None,
+            omega: r.x.rows(1, r.x.len() - 1).into_owned(),
+            value: r.value,
+            iterations: r.iterations,
+            evaluations: r.evaluations,
+        })
+    }
+
+    /// Normalised policy weights `w_i ∝ exp((R_i - V(c_i)) / eta)` (thesis 4.1, `D_pi`).
+    pub fn weights(&self, sol: &DualSolution) -> Vec<f64> {
+        let v = self.phi * &sol.omega;
+        let z: Vec<f64> = self
+            .rewards
+            .iter()
+            .zip(v.iter())
+            .map(|(r, vi)| (r - vi) / sol.eta_p)
+            .collect();
+        softmax(&z)
+    }
+}
+
+/// The sample-based stable SPRL dual (4.15)
+/// `G(eta_p, eta_mu, omega) = eta_p epsilon + eta_p log((1/N) sum exp((R_i - omega^T phi_i)/eta_p))
+///  + eta_mu epsilon + (alpha + eta_mu) log((1/N) sum exp((alpha (log mu(c_i) - log mu~_i(c_i)) + omega^T phi_i)/(alpha + eta_mu)))
+///  + lambda |omega|^2`.
+#[derive(Debug, Clone)]
+pub struct SprlDual<'a> {
+    rewards: &'a [f64],
+    phi: &'a DMatrix<f64>,
+    /// `alpha (log mu(c_i) - log mu~_i(c_i))`.
+    context_terms: Vec<f64>,
+    alpha: f64,
+    epsilon: f64,
+    regularizer: f64,
+}
+
+impl<'a> SprlDual<'a> {
+    /// The dual for samples `(R_i, phi(c_i))`, the log density ratios
+    /// `log mu(c_i) - log mu~_i(c_i)` of target and current context distribution, penalty
+    /// `alpha >= 0`, KL bound `epsilon` and regulariser `lambda`.
+    pub fn new(
+        rewards: &'a [f64],
+        phi: &'a DMatrix<f64>,
+        log_ratio: &[f64],
+        alpha: f64,
+        epsilon: f64,
+        regularizer: f64,
+    ) -> Result<Self, MathError> {
+        check_inputs(rewards, phi, epsilon)?;
+        if log_ratio.len() != rewards.len() {
+            return Err(MathError::Shape("one log density ratio per sample".into()));
+        }
+        if !(alpha >= 0.0 && alpha.is_finite()) {
+            return Err(MathError::InvalidData(format!("alpha {alpha} must be >= 0")));
+        }
+        if let Some((i, r)) = log_ratio.iter().enumerate().find(|(_, r)| !r.is_finite()) {
+            return Err(MathError::InvalidData(format!("log density ratio {i} is {r}")));
+        }
+        Ok(Self {
+            rewards,
+            phi,
+            context_terms: log_ratio.iter().map(|r| alpha * r).collect(),
+            alpha,
+            epsilon,
+            regularizer,
+        })
+    }
+
+    /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`.
+    pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
+        let (eta_p, eta_mu) = (x[0], x[1]);
+        let f = x.len() - 2;
+        let w = x.rows(2, f).into_owned();
+        let values = self.phi * &w;
+        let tp = lse_term(self.rewards, -1.0, &values, self.phi, eta_p, hess);
+        let tm = lse_term(&self.context_terms, 1.0, &values, self.phi, self.alpha + eta_mu, hess);
+        let value = (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
+        let mut grad = DVector::zeros(x.len());
+        grad[0] = self.epsilon + tp.d_t;
+        grad[1] = self.epsilon + tm.d_t;
+        grad.rows_mut(2, f)
+            .copy_from(&(tp.d_w + tm.d_w + &w * (2.0 * self.regularizer)));
+        let hess = match (tp.hess, tm.hess) {
+            (Some(hp), Some(hm)) => {
+                let mut h = DMatrix::zeros(x.len(), x.len());
+                // policy term over (eta_p, omega), context term over (eta_mu, omega)
+                h[(0, 0)] = hp[(0, 0)];
+                h[(1, 1)] = hm[(0, 0)];
+                for j in 0..f {
+                    h[(0, j + 2)] = hp[(0, j + 1)];
+                    h[(j + 2, 0)] = hp[(j + 1, 0)];
+                    h[(1, j + 2)] = hm[(0, j + 1)];
+                    h[(j + 2, 1)] = hm[(j + 1, 0)];
+                    for k in 0..f {
+                        h[(j + 2, k + 2)] = hp[(j + 1, k + 1)] + hm[(j + 1, k + 1)];
+                    }
+                    h[(j + 2, j + 2)] += 2.0 * self.regularizer;
+                }
+                Some(h)
+            }
+            _ => None,
+        };
+        Evaluation { value, grad, hess }
+    }
+
+    /// Minimises the dual from `omega` by ridge regression (ridge 0.1, as the authors) and
+    /// temperatures from the Gaussian approximation of the bounds.
+    pub fn solve(&self) -> Result<DualSolution, MathError> {
+        let w0 = ridge_regression(self.phi, self.rewards, 0.1)?;
+        let v0 = self.phi * &w0;
+        let delta: Vec<f64> = self.rewards.iter().zip(v0.iter()).map(|(r, v)| r - v).collect();
+        let beta: Vec<f64> = self.context_terms.iter().zip(v0.iter()).map(|(b, v)| b + v).collect();
+        let mut x0 = DVector::zeros(w0.len() + 2);
+        x0[0] = temperature_start(&delta, self.epsilon);
+        x0[1] = (temperature_start(&beta, self.epsilon) - self.alpha).max(1e-6);
+        x0.rows_mut(2, w0.len()).copy_from(&w0);
+        let mut lower = vec![f64::NEG_INFINITY; x0.len()];
+        lower[0] = ETA_MIN;
+        lower[1] = ETA_MIN;
+        let r = optim::minimize(|x, h| self.evaluate(x, h), x0, &lower, NewtonOptions::default())
+            .map_err(|f| MathError::DualFailed {
+                iterations: f.last.iterations,
+                reason: f.reason,
+                value: f.last.value,
+                grad_norm: f.last.grad_norm,
+                eta_p: f.last.x[0],
+                eta_mu: Some(f.last.x[1]),
+            })?;
+        Ok(DualSolution {
+            eta_p: r.x[0],
+            eta_mu: Some(r.x[1]),
+            omega: r.x.rows(2, r.x.len() - 2).into_owned(),
+            value: r.value,
+            iterations: r.iterations,
+            evaluations: r.evaluations,
+        })
+    }
+
+    /// Normalised policy weights `w^pi_i ∝ exp(delta_i / eta_p)` and context weights
+    /// `w^mu_i ∝ exp(beta(c_i) / (alpha + eta_mu))` (Algorithm 2 and (4.14)).
+    pub fn weights(&self, sol: &DualSolution) -> (Vec<f64>, Vec<f64>) {
+        let v = self.phi * &sol.omega;
+        let t = self.alpha + sol.eta_mu.unwrap_or(ETA_MIN);
+        let zp: Vec<f64> = self.rewards.iter().zip(v.iter()).map(|(r, vi)| (r - vi) / sol.eta_p).collect();
+        let zm: Vec<f64> = self
+            .context_terms
+            .iter()
+            .zip(v.iter())
+            .map(|(b, vi)| (b + vi) / t)
+            .collect();
+        (softmax(&zp), softmax(&zm))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lse::weights_kl;
+    use crate::seed::{Stream, stream};
+    use approx::assert_relative_eq;
+    use rand::Rng;
+
+    fn problem(n: usize, f: usize, seed: u64) -> (Vec<f64>, DMatrix<f64>, Vec<f64>) {
+        let mut rng = stream(seed, Stream::Episode, 0, 0);
+        let phi = DMatrix::from_fn(n, f, |_, j| if j == 0 { 1.0 } else { rng.random::<f64>() });
+        let rewards: Vec<f64> = (0..n).map(|i| 10.0 * rng.random::<f64>() + 5.0 * phi[(i, 1)]).collect();
+        let ratio: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..1.0)).collect();
+        (rewards, phi, ratio)
+    }
+
+    fn finite_difference_check(eval: impl Fn(&DVector<f64>, bool) -> Evaluation, x: DVector<f64>) {
+        let e = eval(&x, true);
+        let h = e.hess.expect("hessian");
+        for i in 0..x.len() {
+            let step = 1e-6 * x[i].abs().max(1.0);
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[i] += step;
+            xm[i] -= step;
+            let (ep, em) = (eval(&xp, false), eval(&xm, false));
+            let fd = (ep.value - em.value) / (2.0 * step);
+            assert_relative_eq!(e.grad[i], fd, epsilon = 1e-6, max_relative = 1e-5);
+            let fd_grad = (&ep.grad - &em.grad) / (2.0 * step);
+            for j in 0..x.len() {
+                assert_relative_eq!(h[(j, i)], fd_grad[j], epsilon = 1e-5, max_relative = 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn creps_dual_matches_a_hand_computed_case() {
+        // N = 2, one constant feature, R = (0, 2), eta = 1, omega = 1, phi_bar = 1, eps = 0.5:
+        // G = 0.5 + 1 + log((e^-1 + e^1) / 2) = 1.5 + log(cosh 1)
+        let rewards = [0.0, 2.0];
+        let phi = DMatrix::from_element(2, 1, 1.0);
+        let d = CrepsDual::new(&rewards, &phi, DVector::from_element(1, 1.0), 0.5, 0.0).expect("dual");
+        let e = d.evaluate(&DVector::from_vec(vec![1.0, 1.0]), false);
+        assert_relative_eq!(e.value, 1.5 + 1f64.cosh().ln(), epsilon = 1e-14);
+        // dG/domega = phi_bar - sum p_i phi_i = 1 - 1 = 0; dG/deta = eps + log cosh 1 - tanh 1
+        assert_relative_eq!(e.grad[1], 0.0, epsilon = 1e-14);
+        assert_relative_eq!(e.grad[0], 0.5 + 1f64.cosh().ln() - 1f64.tanh(), epsilon = 1e-14);
+    }
+
+    #[test]
+    fn creps_gradient_and_hessian_match_finite_differences() {
+        let (r, phi, _) = problem(50, 4, 1);
+        let phi_bar = phi.row_mean().transpose();
+        let d = CrepsDual::new(&r, &phi, phi_bar, 0.4, 1e-5).expect("dual");
+        finite_difference_check(|x, h| d.evaluate(x, h), DVector::from_vec(vec![2.0, 1.0, -0.5, 3.0, 0.2]));
+    }
+
+    #[test]
+    fn sprl_gradient_and_hessian_match_finite_differences() {
+        let (r, phi, ratio) = problem(50, 4, 2);
+        for alpha in [0.0, 0.7] {
+            let d = SprlDual::new(&r, &phi, &ratio, alpha, 0.4, 1e-5).expect("dual");
+            finite_difference_check(
+                |x, h| d.evaluate(x, h),
+                DVector::from_vec(vec![2.0, 1.5, 1.0, -0.5, 3.0, 0.2]),
+            );
+        }
+    }
+
+    #[test]
+    fn creps_optimum_puts_the_weights_kl_on_the_bound() {
+        let (r, phi, _) = problem(200, 3, 3);
+        let phi_bar = phi.row_mean().transpose();
+        for eps in [0.1, 0.4, 1.0] {
+            let d = CrepsDual::new(&r, &phi, phi_bar.clone(), eps, 1e-5).expect("dual");
+            let sol = d.solve().expect("solves");
+            let w = d.weights(&sol);
+            assert_relative_eq!(w.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
+            // stationarity in eta: KL(p || q) = epsilon exactly at an interior optimum
+            assert_relative_eq!(weights_kl(&w), eps, epsilon = 1e-7);
+            // stationarity in omega: reweighted features match the target's mean features
+            let reweighted = phi.tr_mul(&DVector::from_column_slice(&w));
+            for j in 0..3 {
+                assert_relative_eq!(reweighted[j], phi_bar[j] + 2e-5 * sol.omega[j], epsilon = 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn sprl_optimum_satisfies_both_bounds() {
+        let (r, phi, ratio) = problem(300, 3, 4);
+        for alpha in [0.0, 1e-6, 0.5, 10.0] {
+            let d = SprlDual::new(&r, &phi, &ratio, alpha, 0.4, 1e-5).expect("dual");
+            let sol = d.solve().expect("solves");
+            let (wp, wm) = d.weights(&sol);
+            assert_relative_eq!(wp.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
+            assert_relative_eq!(wm.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
+            assert!(weights_kl(&wp) <= 0.4 + 1e-7, "policy KL {}", weights_kl(&wp));
+            assert!(weights_kl(&wm) <= 0.4 + 1e-7, "context KL {}", weights_kl(&wm));
+            // the two weightings agree on the features (stationarity in omega)
+            let a = phi.tr_mul(&DVector::from_column_slice(&wp));
+            let b = phi.tr_mul(&DVector::from_column_slice(&wm));
+            for j in 0..3 {
+                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn nan_reward_is_rejected_with_its_index() {
+        let phi = DMatrix::from_element(2, 1, 1.0);
+        let err = CrepsDual::new(&[1.0, f64::NAN], &phi, DVector::from_element(1, 1.0), 0.4, 0.0)
+            .unwrap_err();
+        assert!(err.to_string().contains("reward 1 is NaN"), "{err}");
+    }
+}

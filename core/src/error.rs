@@ -1,0 +1,34 @@
+//! Errors of the learning math.
+
+/// An error of the numerical core, with the numbers that explain it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MathError {
+    /// Mismatched dimensions.
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+    /// A matrix that must be positive definite is not.
+    #[error("{0}")]
+    NotPositiveDefinite(String),
+    /// The dual minimisation did not converge.
+    #[error(
+        "dual minimisation failed after {iterations} Newton steps: {reason} \
+         (dual value {value:e}, gradient max-norm {grad_norm:e}, eta_p {eta_p:e}, eta_mu {eta_mu:?})"
+    )]
+    DualFailed {
+        /// Newton steps taken.
+        iterations: usize,
+        /// Why it stopped.
+        reason: String,
+        /// Dual value at the last iterate.
+        value: f64,
+        /// Max-norm of the projected gradient at the last iterate.
+        grad_norm: f64,
+        /// eta (C-REPS) or eta_p (SPRL) at the last iterate.
+        eta_p: f64,
+        /// eta_mu (SPRL only).
+        eta_mu: Option<f64>,
+    },
+    /// Input data are not usable (NaN rewards, empty batches...).
+    #[error("invalid data: {0}")]
+    InvalidData(String),
+}

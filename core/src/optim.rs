@@ -1,0 +1,235 @@
+//! A bounded Newton method for the few-dimensional, convex duals of C-REPS and SPRL.
+//!
+//! The duals are smooth and convex in `(eta, omega)` (a perspective of log-sum-exp plus
+//! linear terms), with lower bounds on the temperatures only. Newton steps with an Armijo
+//! backtracking line search, a step limit that keeps every bounded variable feasible, and
+//! an active set for variables resting on their bound converge in a handful of steps.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Value, gradient and (optionally) Hessian of an objective at a point.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// Objective value.
+    pub value: f64,
+    /// Gradient.
+    pub grad: DVector<f64>,
+    /// Hessian, when requested.
+    pub hess: Option<DMatrix<f64>>,
+}
+
+/// Stopping rules.
+#[derive(Debug, Clone, Copy)]
+pub struct NewtonOptions {
+    /// Maximum number of Newton steps.
+    pub max_iterations: usize,
+    /// Converged when the projected gradient's max-norm is below this.
+    pub grad_tolerance: f64,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 200,
+            grad_tolerance: 1e-9,
+        }
+    }
+}
+
+/// A converged minimisation.
+#[derive(Debug, Clone)]
+pub struct NewtonResult {
+    /// The minimiser.
+    pub x: DVector<f64>,
+    /// The minimum.
+    pub value: f64,
+    /// Newton steps taken.
+    pub iterations: usize,
+    /// Objective evaluations (with or without Hessian).
+    pub evaluations: usize,
+    /// Projected gradient max-norm at the minimiser.
+    pub grad_norm: f64,
+}
+
+/// A failed minimisation, with the last iterate.
+#[derive(Debug, Clone)]
+pub struct NewtonFailure {
+    /// Why it stopped.
+    pub reason: String,
+    /// The last iterate and its numbers.
+    pub last: NewtonResult,
+}
+
+fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64 {
+    x.iter()
+        .zip(g.iter())
+        .zip(lower)
+        .map(|((xi, gi), lo)| if *xi <= *lo && *gi > 0.0 { 0.0 } else { gi.abs() })
+        .fold(0.0, f64::max)
+}
+
+/// Minimises `f` subject to `x >= lower` (use `-inf` for free variables) from `x0`.
+///
+/// `f(x, true)` must return the Hessian as well; `f(x, false)` may omit it (line search).
+pub fn minimize(
+    mut f: impl FnMut(&DVector<f64>, bool) -> Evaluation,
+    x0: DVector<f64>,
+    lower: &[f64],
+    options: NewtonOptions,
+) -> Result<NewtonResult, NewtonFailure> {
+    let n = x0.len();
+    let mut x = x0;
+    for (xi, lo) in x.iter_mut().zip(lower) {
+        *xi = xi.max(*lo);
+    }
+    let mut evaluations = 1;
+    let mut current = f(&x, true);
+    let result = |x: &DVector<f64>, e: &Evaluation, it: usize, evals: usize| NewtonResult {
+        x: x.clone(),
+        value: e.value,
+        iterations: it,
+        evaluations: evals,
+        grad_norm: projected_grad_norm(x, &e.grad, lower),
+    };
+    for iteration in 0..options.max_iterations {
+        if !current.value.is_finite() || current.grad.iter().any(|g| !g.is_finite()) {
+            return Err(NewtonFailure {
+                reason: "non-finite dual value or gradient".into(),
+                last: result(&x, &current, iteration, evaluations),
+            });
+        }
+        let pg = projected_grad_norm(&x, &current.grad, lower);
+        if pg < options.grad_tolerance {
+            return Ok(result(&x, &current, iteration, evaluations));
+        }
+        // Free variables: not resting on their bound with the gradient pushing outward.
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| !(x[i] <= lower[i] && current.grad[i] > 0.0))
+            .collect();
+        let hess = current.hess.as_ref().ok_or_else(|| NewtonFailure {
+            reason: "objective returned no Hessian".into(),
+            last: result(&x, &current, iteration, evaluations),
+        })?;
+        let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
+        let g = DVector::from_fn(free.len(), |a, _| current.grad[free[a]]);
+        let scale = h.diagonal().iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let mut damping = 0.0;
+        let step_free = loop {
+            let mut hd = h.clone();
+            for a in 0..free.len() {
+                hd[(a, a)] += damping;
+            }
+            if let Some(chol) = hd.cholesky() {
+                break chol.solve(&(-&g));
+            }
+            damping = if damping == 0.0 { 1e-12 * scale } else { damping * 10.0 };
+            if damping > 1e6 * scale {
+                return Err(NewtonFailure {
+                    reason: "Hessian could not be regularised to positive definite".into(),
+                    last: result(&x, &current, iteration, evaluations),
+                });
+            }
+        };
+        let mut step = DVector::zeros(n);
+        for (a, &i) in free.iter().enumerate() {
+            step[i] = step_free[a];
+        }
+        let slope = current.grad.dot(&step);
+        if slope >= 0.0 {
+            return Err(NewtonFailure {
+                reason: format!("Newton direction is not a descent direction (slope {slope:e})"),
+                last: result(&x, &current, iteration, evaluations),
+            });
+        }
+        // Keep bounded variables feasible; let them shrink by at most a factor of 10 per
+        // step so that a far start does not jump onto the bound.
+        let mut t_max: f64 = 1.0;
+        for i in 0..n {
+            if lower[i].is_finite() && step[i] < 0.0 {
+                let room = (x[i] - lower[i]).max(0.0);
+                let limit = if x[i] > 0.0 { room.min(0.9 * x[i]) } else { room };
+                t_max = t_max.min(limit / -step[i]);
+            }
+        }
+        let mut t = t_max;
+        let mut accepted = None;
+        for _ in 0..60 {
+            let mut trial = &x + &step * t;
+            for (xi, lo) in trial.iter_mut().zip(lower) {
+                *xi = xi.max(*lo);
+            }
+            evaluations += 1;
+            let e = f(&trial, false);
+            if e.value.is_finite() && e.value <= current.value + 1e-4 * t * slope {
+                accepted = Some(trial);
+                break;
+            }
+            t *= 0.5;
+        }
+        match accepted {
+            Some(trial) => {
+                x = trial;
+                evaluations += 1;
+                current = f(&x, true);
+            }
+            None => {
+                // No decrease within machine precision: accept a point that is already
+                // nearly stationary, fail otherwise.
+                if pg < 1e-6 {
+                    return Ok(result(&x, &current, iteration, evaluations));
+                }
+                return Err(NewtonFailure {
+                    reason: "line search found no decrease".into(),
+                    last: result(&x, &current, iteration, evaluations),
+                });
+            }
+        }
+    }
+    Err(NewtonFailure {
+        reason: format!("no convergence within {} steps", options.max_iterations),
+        last: result(&x, &current, options.max_iterations, evaluations),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn minimises_a_bounded_convex_function() {
+        // f = (x0 - 2)^2 + exp(x1) - x1 + (x0 x1)^2 / 10 with x1 >= 0.5: the bound is active.
+        let f = |x: &DVector<f64>, h: bool| {
+            let (a, b) = (x[0], x[1]);
+            Evaluation {
+                value: (a - 2.0).powi(2) + b.exp() - b + 0.1 * (a * b).powi(2),
+                grad: DVector::from_vec(vec![
+                    2.0 * (a - 2.0) + 0.2 * a * b * b,
+                    b.exp() - 1.0 + 0.2 * a * a * b,
+                ]),
+                hess: h.then(|| {
+                    DMatrix::from_row_slice(
+                        2,
+                        2,
+                        &[
+                            2.0 + 0.2 * b * b,
+                            0.4 * a * b,
+                            0.4 * a * b,
+                            b.exp() + 0.2 * a * a,
+                        ],
+                    )
+                }),
+            }
+        };
+        let r = minimize(
+            f,
+            DVector::from_vec(vec![10.0, 3.0]),
+            &[f64::NEG_INFINITY, 0.5],
+            NewtonOptions::default(),
+        )
+        .expect("converges");
+        assert_relative_eq!(r.x[1], 0.5, epsilon = 1e-12);
+        // with x1 fixed at 0.5: 2 (a - 2) + 0.05 a = 0 => a = 4 / 2.05
+        assert_relative_eq!(r.x[0], 4.0 / 2.05, epsilon = 1e-9);
+    }
+}

@@ -1,0 +1,379 @@
+//! Refitting the policy and the context distribution from weighted samples.
+//!
+//! Two modes, selectable per setting:
+//! - [`RefitMode::Plain`]: weighted linear regression for the policy and weighted maximum
+//!   likelihood for the context distribution (thesis ch. 5 and Algorithm 2);
+//! - [`RefitMode::KlBounded`]: the fits of appendix A.6, which interpolate the weighted fit
+//!   with the old distribution through a multiplier `eta` so that the KL divergence from the
+//!   old to the new distribution stays within `epsilon`. `eta = 0` when the plain fit already
+//!   satisfies the bound; otherwise the smallest `eta` that does is found by bracketing
+//!   (1, 10, 100) and bisection, as in the authors' code.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::MathError;
+use crate::gaussian::{Gaussian, cholesky};
+use crate::policy::LinearGaussianPolicy;
+
+/// How distributions are refitted after the dual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RefitMode {
+    /// Plain weighted fits (thesis ch. 5).
+    Plain,
+    /// KL-bounded fits (appendix A.6).
+    KlBounded,
+}
+
+/// The largest interpolation multiplier tried; if even it violates the bound, it is used
+/// and [`RefitOutcome::capped`] says so (the authors' `max_eta`).
+pub const MAX_REFIT_ETA: f64 = 100.0;
+
+/// What a refit did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefitOutcome {
+    /// The multiplier `eta` of appendix A.6 (0 for a plain fit).
+    pub eta: f64,
+    /// The KL divergence from the old to the new distribution(s) (the bounded quantity).
+    pub kl: f64,
+    /// True when even [`MAX_REFIT_ETA`] could not bring the KL within the bound.
+    pub capped: bool,
+}
+
+/// The Gaussian of appendix A.6 for multiplier `eta`:
+/// `mu = (sum w x + eta mu~) / (sum w + eta)`,
+/// `Sigma = (sum w (x - mu)(x - mu)^T + eta (Sigma~ + (mu - mu~)(mu - mu~)^T)) / (sum w + eta)`.
+/// With `eta = 0` (or no reference) this is weighted maximum likelihood.
+pub fn fit_gaussian_eta(
+    samples: &[DVector<f64>],
+    weights: &[f64],
+    reference: Option<&Gaussian>,
+    eta: f64,
+) -> Result<Gaussian, MathError> {
+    check_weights(weights, samples.len())?;
+    let d = samples
+        .first()
+        .map(DVector::len)
+        .ok_or_else(|| MathError::InvalidData("no samples to fit".into()))?;
+    let eta = if reference.is_some() { eta } else { 0.0 };
+    let w_sum: f64 = weights.iter().sum();
+    let mut mean = DVector::zeros(d);
+    for (x, w) in samples.iter().zip(weights) {
+        mean.axpy(*w, x, 1.0);
+    }
+    if let Some(r) = reference {
+        mean.axpy(eta, r.mean(), 1.0);
+    }
+    mean /= w_sum + eta;
+    let mut cov = DMatrix::zeros(d, d);
+    for (x, w) in samples.iter().zip(weights) {
+        let diff = x - &mean;
+        cov.ger(*w, &diff, &diff, 1.0);
+    }
+    if let Some(r) = reference {
+        let diff = &mean - r.mean();
+        cov += r.covariance() * eta;
+        cov.ger(eta, &diff, &diff, 1.0);
+    }
+    cov /= w_sum + eta;
+    Gaussian::new(mean, cov)
+}
+
+fn check_weights(weights: &[f64], n: usize) -> Result<(), MathError> {
+    if weights.len() != n {
+        return Err(MathError::Shape(format!(
+            "{} weights for {n} samples",
+            weights.len()
+        )));
+    }
+    if let Some((i, w)) = weights
+        .iter()
+        .enumerate()
+        .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+    {
+        return Err(MathError::InvalidData(format!("weight {i} is {w}")));
+    }
+    if weights.iter().sum::<f64>() <= 0.0 {
+        return Err(MathError::InvalidData("all weights are zero".into()));
+    }
+    Ok(())
+}
+
+/// The samples a policy is refitted from: contexts' features, parameters and the old
+/// policy's mean in each sample's context.
+#[derive(Debug, Clone)]
+pub struct PolicySamples {
+    /// `N x F` policy features `phi_pi(c_i)`.
+    pub features: DMatrix<f64>,
+    /// `N x D` parameters `theta_i`.
+    pub thetas: DMatrix<f64>,
+    /// `N x D` old means `A~ phi_pi(c_i)`.
+    pub old_means: DMatrix<f64>,
+}
+
+impl PolicySamples {
+    /// Collects the samples for refitting `old`.
+    pub fn new(old: &LinearGaussianPolicy, contexts: &[&[f64]], thetas: &[&[f64]]) -> Self {
+        let features = old.features().matrix(contexts.iter().copied());
+        let d = old.theta_dim();
+        let n = thetas.len();
+        let thetas = DMatrix::from_fn(n, d, |i, j| thetas[i][j]);
+        let old_means = &features * old.mean_weights().transpose();
+        Self {
+            features,
+            thetas,
+            old_means,
+        }
+    }
+}
+
+/// The policy of appendix A.6 for multiplier `eta`:
+/// `A = [sum (w_i theta_i + eta/N A~ phi_i) phi_i^T] [sum (w_i + eta/N) phi_i phi_i^T + ridge I]^-1`,
+/// `Sigma = (sum w_i r_i r_i^T + eta (Sigma~ + 1/N sum (A - A~) phi_i phi_i^T (A - A~)^T)) / (sum w + eta)`
+/// with residuals `r_i = theta_i - A phi_i`. With `eta = 0` this is weighted linear
+/// regression with a small ridge (thesis ch. 5).
+pub fn fit_policy_eta(
+    old: &LinearGaussianPolicy,
+    samples: &PolicySamples,
+    weights: &[f64],
+    eta: f64,
+    ridge: f64,
+) -> Result<LinearGaussianPolicy, MathError> {
+    let n = samples.thetas.nrows();
+    check_weights(weights, n)?;
+    let f = samples.features.ncols();
+    let per = eta / n as f64;
+    let w_sum: f64 = weights.iter().sum();
+    // Gram matrix with weights (w_i + eta / N).
+    let mut scaled = samples.features.clone();
+    for (i, w) in weights.iter().enumerate() {
+        scaled.row_mut(i).scale_mut((w + per).sqrt());
+    }
+    let mut gram = scaled.tr_mul(&scaled);
+    for j in 0..f {
+        gram[(j, j)] += ridge;
+    }
+    // Right-hand side: phi^T (diag(w) Theta + eta/N M~).
+    let mut target = samples.old_means.clone() * per;
+    for (i, w) in weights.iter().enumerate() {
+        let row = samples.thetas.row(i) * *w;
+        let mut t = target.row_mut(i);
+        t += row;
+    }
+    let rhs = samples.features.tr_mul(&target);
+    let chol = cholesky(&gram, "policy regression Gram matrix")?;
+    let a_t = chol.solve(&rhs); // F x D
+    let new_means = &samples.features * &a_t;
+    let mut resid = &samples.thetas - &new_means;
+    for (i, w) in weights.iter().enumerate() {
+        resid.row_mut(i).scale_mut(w.sqrt());
+    }
+    let mut cov = resid.tr_mul(&resid);
+    if eta > 0.0 {
+        let shift = &new_means - &samples.old_means;
+        cov += (old.covariance() + shift.tr_mul(&shift) / n as f64) * eta;
+    }
+    cov /= w_sum + eta;
+    LinearGaussianPolicy::new(old.features().clone(), a_t.transpose(), cov)
+}
+
+/// Mean over the samples of `D_KL(pi_old(.|c_i) || pi_new(.|c_i))` (appendix A.6's policy
+/// term of the bound).
+pub fn mean_policy_kl(
+    old: &LinearGaussianPolicy,
+    new: &LinearGaussianPolicy,
+    samples: &PolicySamples,
+) -> f64 {
+    let n = samples.thetas.nrows();
+    let d = old.theta_dim() as f64;
+    let trace = new.chol().solve(old.covariance()).trace();
+    let new_means = &samples.features * new.mean_weights().transpose();
+    let diff = (&new_means - &samples.old_means).transpose(); // D x N
+    let solved = new.chol().solve(&diff);
+    let maha: f64 = diff.component_mul(&solved).sum() / n as f64;
+    0.5 * (trace + maha - d + new.log_det() - old.log_det())
+}
+
+/// The smallest `eta` (up to a bisection tolerance, erring on the side of the bound) with
+/// `kl(eta) <= epsilon`; `kl` is infinite where the fit is degenerate (appendix A.6).
+fn ensure_kl(mut kl: impl FnMut(f64) -> f64, epsilon: f64) -> (f64, bool) {
+    if kl(0.0) <= epsilon {
+        return (0.0, false);
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while kl(hi) > epsilon {
+        if hi >= MAX_REFIT_ETA {
+            return (MAX_REFIT_ETA, true);
+        }
+        lo = hi;
+        hi = (hi * 10.0).min(MAX_REFIT_ETA);
+    }
+    // Bisection to an absolute tolerance of 5e-3 (the authors' xtol); `hi` always
+    // satisfies the bound.
+    while hi - lo > 5e-3 + 4.0 * f64::EPSILON * hi {
+        let mid = 0.5 * (lo + hi);
+        if kl(mid) > epsilon {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (hi, false)
+}
+
+/// Refits the policy alone (C-REPS): plain, or under `mean_c KL(pi_old || pi_new) <= epsilon`.
+pub fn refit_policy(
+    old: &LinearGaussianPolicy,
+    samples: &PolicySamples,
+    weights: &[f64],
+    mode: RefitMode,
+    epsilon: f64,
+    ridge: f64,
+) -> Result<(LinearGaussianPolicy, RefitOutcome), MathError> {
+    let fit = |eta| fit_policy_eta(old, samples, weights, eta, ridge);
+    let (eta, capped) = match mode {
+        RefitMode::Plain => (0.0, false),
+        RefitMode::KlBounded => ensure_kl(
+            |eta| fit(eta).map_or(f64::INFINITY, |p| mean_policy_kl(old, &p, samples)),
+            epsilon,
+        ),
+    };
+    let policy = fit(eta)?;
+    let kl = mean_policy_kl(old, &policy, samples);
+    Ok((policy, RefitOutcome { eta, kl, capped }))
+}
+
+/// Refits policy and context distribution together (SPRL): plain, or under
+/// `KL(mu_old || mu_new) + mean_c KL(pi_old || pi_new) <= epsilon` with one shared `eta`
+/// (appendix A.6, the joint bound of the authors' code).
+#[allow(clippy::too_many_arguments)]
+pub fn refit_joint(
+    old_policy: &LinearGaussianPolicy,
+    old_context: &Gaussian,
+    samples: &PolicySamples,
+    contexts: &[DVector<f64>],
+    policy_weights: &[f64],
+    context_weights: &[f64],
+    mode: RefitMode,
+    epsilon: f64,
+    ridge: f64,
+) -> Result<(LinearGaussianPolicy, Gaussian, RefitOutcome), MathError> {
+    let fit = |eta| -> Result<(LinearGaussianPolicy, Gaussian), MathError> {
+        Ok((
+            fit_policy_eta(old_policy, samples, policy_weights, eta, ridge)?,
+            fit_gaussian_eta(contexts, context_weights, Some(old_context), eta)?,
+        ))
+    };
+    let joint_kl = |p: &LinearGaussianPolicy, g: &Gaussian| {
+        mean_policy_kl(old_policy, p, samples) + old_context.kl(g)
+    };
+    let (eta, capped) = match mode {
+        RefitMode::Plain => (0.0, false),
+        RefitMode::KlBounded => ensure_kl(
+            |eta| fit(eta).map_or(f64::INFINITY, |(p, g)| joint_kl(&p, &g)),
+            epsilon,
+        ),
+    };
+    let (policy, context) = fit(eta)?;
+    let kl = joint_kl(&policy, &context);
+    Ok((policy, context, RefitOutcome { eta, kl, capped }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{FeatureConfig, Features};
+    use crate::seed::{Stream, stream};
+    use approx::assert_relative_eq;
+    use rand::Rng;
+
+    #[test]
+    fn weighted_gaussian_fit_matches_hand_values() {
+        let xs = [
+            DVector::from_column_slice(&[0.0]),
+            DVector::from_column_slice(&[2.0]),
+        ];
+        // weights 1/4, 3/4: mean 1.5, variance 1/4*2.25 + 3/4*0.25 = 0.75
+        let g = fit_gaussian_eta(&xs, &[0.25, 0.75], None, 0.0).expect("fit");
+        assert_relative_eq!(g.mean()[0], 1.5, epsilon = 1e-15);
+        assert_relative_eq!(g.covariance()[(0, 0)], 0.75, epsilon = 1e-15);
+        // With a reference N(0, 1) and eta = 1: mean (1.5 + 0) / 2 = 0.75,
+        // cov = (sum w (x - 0.75)^2 + 1 * (1 + 0.75^2)) / 2
+        let r = Gaussian::new(
+            DVector::from_column_slice(&[0.0]),
+            DMatrix::from_row_slice(1, 1, &[1.0]),
+        )
+        .expect("ref");
+        let g = fit_gaussian_eta(&xs, &[0.25, 0.75], Some(&r), 1.0).expect("fit");
+        assert_relative_eq!(g.mean()[0], 0.75, epsilon = 1e-15);
+        let s = 0.25 * 0.75f64.powi(2) + 0.75 * 1.25f64.powi(2);
+        assert_relative_eq!(g.covariance()[(0, 0)], (s + 1.0 + 0.5625) / 2.0, epsilon = 1e-14);
+    }
+
+    fn toy_problem() -> (LinearGaussianPolicy, PolicySamples, Vec<f64>, Vec<DVector<f64>>) {
+        let features = Features::new(&FeatureConfig::Linear, 1).expect("features");
+        let old = LinearGaussianPolicy::initial(features, &[0.0, 0.0], 1.0).expect("policy");
+        let mut rng = stream(3, Stream::Theta, 0, 0);
+        let n = 200;
+        let cs: Vec<Vec<f64>> = (0..n).map(|_| vec![rng.random_range(-1.0..1.0)]).collect();
+        let ts: Vec<Vec<f64>> = cs
+            .iter()
+            .map(|c| vec![2.0 * c[0] + 0.1 * rng.random::<f64>(), -c[0]])
+            .collect();
+        let cr: Vec<&[f64]> = cs.iter().map(Vec::as_slice).collect();
+        let tr: Vec<&[f64]> = ts.iter().map(Vec::as_slice).collect();
+        let samples = PolicySamples::new(&old, &cr, &tr);
+        let w = vec![1.0 / n as f64; n];
+        let ctx = cs.iter().map(|c| DVector::from_column_slice(c)).collect();
+        (old, samples, w, ctx)
+    }
+
+    #[test]
+    fn plain_policy_fit_is_weighted_least_squares() {
+        let (old, samples, w, _) = toy_problem();
+        let p = fit_policy_eta(&old, &samples, &w, 0.0, 1e-12).expect("fit");
+        // theta_1 = 2 c + U(0, 0.1) noise: slope ~2, intercept ~0.05; theta_2 = -c exactly.
+        let a = p.mean_weights();
+        assert_relative_eq!(a[(0, 1)], 2.0, epsilon = 0.02);
+        assert_relative_eq!(a[(0, 0)], 0.05, epsilon = 0.01);
+        assert_relative_eq!(a[(1, 1)], -1.0, epsilon = 1e-9);
+        assert_relative_eq!(a[(1, 0)], 0.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn kl_bounded_fits_respect_the_bound() {
+        let (old, samples, w, ctx) = toy_problem();
+        let (_, plain) =
+            refit_policy(&old, &samples, &w, RefitMode::Plain, 0.1, 1e-12).expect("plain");
+        assert!(plain.kl > 0.1, "the toy problem must need the bound: {plain:?}");
+        for eps in [0.05, 0.1, 0.5] {
+            let (_, out) =
+                refit_policy(&old, &samples, &w, RefitMode::KlBounded, eps, 1e-12).expect("fit");
+            assert!(out.kl <= eps + 1e-12, "kl {} > {eps}", out.kl);
+            assert!(out.eta > 0.0 && !out.capped);
+            // the bisection returns (nearly) the smallest eta: slightly less violates it
+            let below = fit_policy_eta(&old, &samples, &w, out.eta - 6e-3, 1e-12).expect("fit");
+            assert!(mean_policy_kl(&old, &below, &samples) > eps);
+        }
+        let ref_ctx = Gaussian::new(
+            DVector::from_column_slice(&[0.5]),
+            DMatrix::from_row_slice(1, 1, &[0.01]),
+        )
+        .expect("ref");
+        let (_, g, out) = refit_joint(
+            &old,
+            &ref_ctx,
+            &samples,
+            &ctx,
+            &w,
+            &w,
+            RefitMode::KlBounded,
+            0.2,
+            1e-12,
+        )
+        .expect("joint");
+        assert!(out.kl <= 0.2 + 1e-12);
+        assert!(g.mean()[0] > 0.0, "pulled toward the old mean 0.5: {}", g.mean()[0]);
+    }
+}
