@@ -1,1 +1,123 @@
-//! placeholder
+//! # sprl-msgs
+//!
+//! The Rust types of the `sprl_msgs` ROS 2 interface package that sits beside this crate
+//! (`package.xml`, `CMakeLists.txt`, `msg/*.msg`). The `.msg` files are the single source of
+//! truth: `build.rs` generates one struct per file, fields in the file's order (the order CDR
+//! puts them on the wire) and documented by the file's comments. Each type carries its `.msg`
+//! text as [`SprlMessage::DEFINITION`] (also an inherent `DEFINITION` constant), which is what
+//! ROS 2 tools and the MCAP recorder store as the schema.
+//!
+//! On DDS a message `X` travels as type `sprl_msgs::msg::dds_::X_` ([`SprlMessage::dds_type_name`])
+//! in CDR little-endian with the 4-byte encapsulation header `00 01 00 00` ([`encode`], [`decode`]).
+//!
+//! ```
+//! use sprl_msgs::{msg::EpisodeResult, SprlMessage};
+//! let result = EpisodeResult { run_id: "r".into(), iteration: 3, episode: 7, reward: 1.5, ..Default::default() };
+//! let bytes = sprl_msgs::encode(&result).unwrap();
+//! assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
+//! assert_eq!(sprl_msgs::decode::<EpisodeResult>(&bytes).unwrap(), result);
+//! assert!(EpisodeResult::DEFINITION.contains("float64 reward"));
+//! assert_eq!(EpisodeResult::dds_type_name(), "sprl_msgs::msg::dds_::EpisodeResult_");
+//! ```
+
+use rustdds::{RepresentationIdentifier, serialization};
+
+/// The messages of the package, one type per `msg/*.msg` file.
+pub mod msg {
+    include!(concat!(env!("OUT_DIR"), "/messages.rs"));
+}
+
+pub use msg::*;
+
+/// The ROS 2 package name of these interfaces.
+pub const PACKAGE: &str = "sprl_msgs";
+
+/// One field of a message as declared in its `.msg` file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldSpec {
+    /// The field name.
+    pub name: &'static str,
+    /// The ROS 2 type as written in the `.msg` file (`float64[]`, `uint32`, `string`, ...).
+    pub ros_type: &'static str,
+}
+
+/// A float field that holds NaN or an infinity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NonFinite {
+    /// The field name.
+    pub field: &'static str,
+    /// The index within a sequence field, `None` for a scalar.
+    pub index: Option<usize>,
+    /// The offending value.
+    pub value: f64,
+}
+
+/// What every message of the package offers, whatever its fields.
+pub trait SprlMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + 'static {
+    /// The message name (`EpisodeResult`).
+    const NAME: &'static str;
+    /// The text of the message's `.msg` file.
+    const DEFINITION: &'static str;
+    /// The fields in declaration (and wire) order.
+    const FIELDS: &'static [FieldSpec];
+    /// The run this message belongs to.
+    fn run_id(&self) -> &str;
+    /// The iteration this message belongs to.
+    fn iteration(&self) -> u32;
+    /// The first float field (or sequence element) that is not finite, if any.
+    fn first_non_finite(&self) -> Option<NonFinite>;
+
+    /// The ROS 2 type name, `sprl_msgs/msg/NAME`.
+    fn ros_type_name() -> String {
+        format!("{PACKAGE}/msg/{}", Self::NAME)
+    }
+    /// The DDS type name, `sprl_msgs::msg::dds_::NAME_`.
+    fn dds_type_name() -> String {
+        format!("{PACKAGE}::msg::dds_::{}_", Self::NAME)
+    }
+    /// The type name as `ros2-client` wants it when creating a topic.
+    fn message_type_name() -> ros2_client::MessageTypeName {
+        ros2_client::MessageTypeName::new(PACKAGE, Self::NAME)
+    }
+}
+
+/// A message that could not be encoded or decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum CdrError {
+    /// The bytes are shorter than the 4-byte encapsulation header.
+    #[error("{len} bytes is too short for a CDR encapsulation header")]
+    TooShort {
+        /// The number of bytes received.
+        len: usize,
+    },
+    /// The encapsulation header names a representation other than plain CDR.
+    #[error("unsupported CDR representation {0:02x?}")]
+    Representation([u8; 2]),
+    /// The CDR (de)serialiser failed.
+    #[error("CDR: {0}")]
+    Cdr(#[from] serialization::Error),
+}
+
+/// Serialises a message as DDS and rosbag2 carry it: the encapsulation header `00 01 00 00`
+/// (CDR little-endian) followed by the CDR body.
+pub fn encode<T: serde::Serialize>(message: &T) -> Result<Vec<u8>, CdrError> {
+    let mut bytes = vec![0x00, 0x01, 0x00, 0x00];
+    serialization::to_writer_with_rep_id(&mut bytes, message, RepresentationIdentifier::CDR_LE)?;
+    Ok(bytes)
+}
+
+/// Parses a message from its encapsulation header and CDR body (either byte order).
+pub fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
+    if bytes.len() < 4 {
+        return Err(CdrError::TooShort { len: bytes.len() });
+    }
+    let id = [bytes[0], bytes[1]];
+    let representation = match id {
+        [0x00, 0x01] => RepresentationIdentifier::CDR_LE,
+        [0x00, 0x00] => RepresentationIdentifier::CDR_BE,
+        other => return Err(CdrError::Representation(other)),
+    };
+    let (message, _) =
+        serialization::deserialize_from_cdr_with_rep_id(&bytes[4..], representation)?;
+    Ok(message)
+}

@@ -1,1 +1,17 @@
-//! placeholder
+//! # sprl-nodes
+//!
+//! The node graph of SPRL over DDS with `ros2-client`: a curriculum node publishes the contexts
+//! of an iteration, a policy node one parameter vector per episode, environment nodes execute
+//! them and publish rewards, and the update node closes the loop by publishing the next policy,
+//! context distribution and an iteration summary. The learning itself lives in `sprl-core`'s
+//! roles; this crate is the transport around them:
+//!
+//! - [`args`]: the ROS 2 command line (`--ros-args -p -r --params-file`);
+//! - [`params`]: ROS 2 parameter files and parameter trees;
+//! - [`names`]: name resolution and remapping;
+//! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions.
+
+pub mod args;
+pub mod names;
+pub mod params;
+pub mod transport;

@@ -1,0 +1,497 @@
+//! The DDS side of a node: one `ros2-client` context and node per process, the topics of the
+//! graph with their QoS, and typed publishers and subscriptions that log what goes wrong with
+//! the topic's name.
+//!
+//! `ros2-client` reads neither `ROS_DOMAIN_ID` nor the ROS command line; [`NodeSpec`] carries
+//! both, resolved by [`crate::args`] and [`domain_id_from_env`].
+
+use std::marker::PhantomData;
+use std::time::{Duration, Instant};
+
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{
+    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    QosProfile, Subscription,
+};
+use sprl_msgs::SprlMessage;
+use sprl_msgs::msg::*;
+
+use crate::args::Remap;
+use crate::names::{self, NameError};
+
+/// The namespace of the graph unless `-r __ns:=` says otherwise.
+pub const DEFAULT_NAMESPACE: &str = "/sprl";
+
+/// History depth of the per-episode topics: a whole iteration of requests or results (100 for
+/// the gate, 50 for the reacher) several times over, so that no reliable sample is replaced
+/// before every reader has it.
+pub const EPISODE_HISTORY: usize = 4096;
+
+/// How long a reliable `publish` waits for room in the send window before it is retried.
+const PUBLISH_WAIT: Duration = Duration::from_millis(200);
+
+/// Reliable, volatile, deep history: traffic where every sample matters (episode requests,
+/// results, retries).
+pub const fn per_episode_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Wait(PUBLISH_WAIT),
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: EPISODE_HISTORY,
+        })
+}
+
+/// Reliable, transient-local, depth 1: the latest state of learning (policy, context
+/// distribution, summary, contexts, weights), which a late joiner receives at once.
+pub const fn latched_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Wait(PUBLISH_WAIT),
+        })
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// Which of the two QoS profiles a topic uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// [`per_episode_qos`].
+    PerEpisode,
+    /// [`latched_qos`].
+    Latched,
+}
+
+impl Delivery {
+    /// The QoS profile.
+    pub const fn qos(self) -> QosProfile {
+        match self {
+            Delivery::PerEpisode => per_episode_qos(),
+            Delivery::Latched => latched_qos(),
+        }
+    }
+}
+
+/// A topic of the graph: relative name, message type, QoS.
+#[derive(Debug)]
+pub struct TopicSpec<T> {
+    /// The topic name relative to the node's namespace.
+    pub name: &'static str,
+    /// Its QoS.
+    pub delivery: Delivery,
+    message: PhantomData<fn() -> T>,
+}
+
+impl<T> TopicSpec<T> {
+    const fn new(name: &'static str, delivery: Delivery) -> Self {
+        TopicSpec {
+            name,
+            delivery,
+            message: PhantomData,
+        }
+    }
+}
+
+/// The contexts of an iteration, curriculum to policy.
+pub const CONTEXTS: TopicSpec<ContextBatch> = TopicSpec::new("contexts", Delivery::Latched);
+/// Episodes to execute, policy to environments (and to update, which keeps them with the results).
+pub const EPISODE_REQUESTS: TopicSpec<EpisodeRequest> =
+    TopicSpec::new("episode_requests", Delivery::PerEpisode);
+/// Episode outcomes, environments to update.
+pub const EPISODE_RESULTS: TopicSpec<EpisodeResult> =
+    TopicSpec::new("episode_results", Delivery::PerEpisode);
+/// Episodes the update node still misses, update to policy.
+pub const EPISODE_RETRIES: TopicSpec<EpisodeRetry> =
+    TopicSpec::new("episode_retries", Delivery::PerEpisode);
+/// The context distribution of the next iteration, update to curriculum.
+pub const CONTEXT_DISTRIBUTION: TopicSpec<ContextDistribution> =
+    TopicSpec::new("context_distribution", Delivery::Latched);
+/// The policy of the next iteration, update to policy.
+pub const POLICY: TopicSpec<Policy> = TopicSpec::new("policy", Delivery::Latched);
+/// What each update found, update to tools.
+pub const SUMMARY: TopicSpec<IterationSummary> = TopicSpec::new("summary", Delivery::Latched);
+/// The sample weights of each update, update to tools.
+pub const WEIGHTS: TopicSpec<Weights> = TopicSpec::new("weights", Delivery::Latched);
+
+/// Something the DDS layer could not do.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// `ROS_DOMAIN_ID` is not a domain id.
+    #[error("ROS_DOMAIN_ID={0:?} is not an integer from 0 to 232")]
+    DomainId(String),
+    /// A node or topic name breaks the naming rules.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// `ros2-client` refused to create an entity.
+    #[error("creating {what}: {reason}")]
+    Create {
+        /// What was being created.
+        what: String,
+        /// `ros2-client`'s message.
+        reason: String,
+    },
+    /// A reliable publish did not find room in the send window in time.
+    #[error("publishing on {topic}: {reason}")]
+    Publish {
+        /// The resolved topic name.
+        topic: String,
+        /// `ros2-client`'s message.
+        reason: String,
+    },
+}
+
+/// The DDS domain from `ROS_DOMAIN_ID` (unset or empty: 0), as ROS 2 reads it.
+pub fn domain_id_from_env() -> Result<u16, TransportError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(text) => parse_domain_id(&text),
+    }
+}
+
+/// Parses a `ROS_DOMAIN_ID` value.
+pub fn parse_domain_id(text: &str) -> Result<u16, TransportError> {
+    let trimmed = text.trim();
+    if trimmed.is_empty() {
+        return Ok(0);
+    }
+    match trimmed.parse::<u16>() {
+        Ok(id) if id <= 232 => Ok(id),
+        _ => Err(TransportError::DomainId(text.to_string())),
+    }
+}
+
+/// Who a node is: its name, namespace, remapping rules, domain and declared parameters.
+#[derive(Debug, Clone)]
+pub struct NodeSpec {
+    /// The node's base name (after `__node`).
+    pub name: String,
+    /// The node's absolute namespace (after `__ns`).
+    pub namespace: String,
+    /// Remapping rules that apply to this node.
+    pub remaps: Vec<Remap>,
+    /// The DDS domain.
+    pub domain_id: u16,
+    /// Parameters to declare, with their initial values (dotted names).
+    pub parameters: Vec<(String, ParameterValue)>,
+}
+
+/// One process's connection to the graph: its DDS context and its ROS 2 node, whose spinner
+/// (discovery, parameter services, rosout) runs on a thread of its own.
+pub struct Transport {
+    node: Node,
+    spec: NodeSpec,
+    // Kept for the lifetime of the node; dropping it shuts DDS down.
+    _context: Context,
+}
+
+impl std::fmt::Debug for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Transport")
+            .field("spec", &self.spec)
+            .finish()
+    }
+}
+
+fn create_error(
+    what: impl Into<String>,
+) -> impl FnOnce(ros2_client::CreateError) -> TransportError {
+    let what = what.into();
+    move |e| TransportError::Create {
+        what,
+        reason: e.to_string(),
+    }
+}
+
+impl Transport {
+    /// Joins the domain and creates the node, declaring `spec.parameters` and starting the
+    /// standard parameter services.
+    pub fn new(spec: NodeSpec) -> Result<Transport, TransportError> {
+        names::check_node_name(&spec.name)?;
+        names::check_namespace(&spec.namespace)?;
+        let context =
+            Context::with_options(ContextOptions::new().domain_id(spec.domain_id)).map_err(
+                create_error(format!("a DDS participant in domain {}", spec.domain_id)),
+            )?;
+        let mut options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(true);
+        for (name, value) in &spec.parameters {
+            options = options.declare_parameter(name, value.clone());
+        }
+        let node_name = NodeName::new(&spec.namespace, &spec.name).map_err(|e| {
+            TransportError::Name(NameError {
+                name: format!("{}/{}", spec.namespace, spec.name),
+                reason: match e {
+                    ros2_client::names::NameError::Empty => "empty",
+                    _ => "rejected by ros2-client",
+                },
+            })
+        })?;
+        let mut node =
+            context
+                .new_node(node_name, options)
+                .map_err(|e| TransportError::Create {
+                    what: format!("node {}/{}", spec.namespace, spec.name),
+                    reason: format!("{e:?}"),
+                })?;
+        let spinner = node.spinner().map_err(create_error("the node's spinner"))?;
+        let fqn = node.fully_qualified_name();
+        std::thread::Builder::new()
+            .name("ros-spinner".into())
+            .spawn(move || {
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    tracing::error!(node = %fqn, "spinner stopped: {e}");
+                }
+            })
+            .map_err(|e| TransportError::Create {
+                what: "the spinner thread".into(),
+                reason: e.to_string(),
+            })?;
+        tracing::info!(
+            node = %node.fully_qualified_name(),
+            domain = spec.domain_id,
+            "joined the graph"
+        );
+        Ok(Transport {
+            node,
+            spec,
+            _context: context,
+        })
+    }
+
+    /// The node's fully qualified name (`/sprl/update`).
+    pub fn fully_qualified_name(&self) -> String {
+        self.node.fully_qualified_name()
+    }
+
+    /// The node's specification.
+    pub fn spec(&self) -> &NodeSpec {
+        &self.spec
+    }
+
+    /// The current value of a declared parameter (set at start or through the parameter
+    /// services since).
+    pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
+        self.node.get_parameter(name)
+    }
+
+    /// The absolute name `topic` resolves to for this node, after remapping.
+    pub fn resolve(&self, topic: &str) -> Result<String, TransportError> {
+        Ok(names::resolve_remapped(
+            topic,
+            &self.spec.namespace,
+            &self.spec.name,
+            &self.spec.remaps,
+        )?)
+    }
+
+    fn topic<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<(String, ros2_client::dds::rustdds::Topic), TransportError> {
+        let resolved = self.resolve(spec.name)?;
+        let name = Name::parse(&resolved).map_err(|_| NameError {
+            name: resolved.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let topic = self
+            .node
+            .create_topic(&name, T::message_type_name(), &spec.delivery.qos())
+            .map_err(create_error(format!("topic {resolved}")))?;
+        Ok((resolved, topic))
+    }
+
+    /// A publisher on `spec`'s topic with `spec`'s QoS.
+    pub fn publisher<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<Pub<T>, TransportError> {
+        let (resolved, topic) = self.topic(spec)?;
+        let inner = self
+            .node
+            .create_publisher(&topic, Some(spec.delivery.qos()))
+            .map_err(create_error(format!("a publisher on {resolved}")))?;
+        Ok(Pub {
+            inner,
+            topic: resolved,
+        })
+    }
+
+    /// A subscription to `spec`'s topic with `spec`'s QoS.
+    pub fn subscription<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<Sub<T>, TransportError> {
+        let (resolved, topic) = self.topic(spec)?;
+        let inner = self
+            .node
+            .create_subscription(&topic, Some(spec.delivery.qos()))
+            .map_err(create_error(format!("a subscription to {resolved}")))?;
+        Ok(Sub {
+            inner,
+            topic: resolved,
+        })
+    }
+
+    /// Number of matched subscriptions of a publisher.
+    pub fn subscription_count<T: SprlMessage>(&self, publisher: &Pub<T>) -> usize {
+        publisher.inner.get_subscription_count(&self.node)
+    }
+
+    /// Number of matched publishers of a subscription.
+    pub fn publisher_count<T: SprlMessage>(&self, subscription: &Sub<T>) -> usize {
+        subscription.inner.get_publisher_count(&self.node)
+    }
+
+    /// Waits until `publisher` has at least `count` matched subscriptions, or `timeout` passes;
+    /// returns whether it has.
+    pub fn wait_for_subscriptions<T: SprlMessage>(
+        &self,
+        publisher: &Pub<T>,
+        count: usize,
+        timeout: Duration,
+    ) -> bool {
+        let start = Instant::now();
+        while self.subscription_count(publisher) < count {
+            if start.elapsed() > timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        true
+    }
+}
+
+/// A typed publisher that knows its topic.
+pub struct Pub<T: SprlMessage> {
+    inner: Publisher<T>,
+    topic: String,
+}
+
+impl<T: SprlMessage> std::fmt::Debug for Pub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pub").field("topic", &self.topic).finish()
+    }
+}
+
+/// How many times a reliable publish that finds the send window full is retried (each waits
+/// [`PUBLISH_WAIT`]) before it counts as failed.
+const PUBLISH_ATTEMPTS: usize = 50;
+
+impl<T: SprlMessage> Pub<T> {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Publishes `message`, waiting for room in a full reliable send window.
+    pub fn publish(&self, message: T) -> Result<(), TransportError> {
+        let mut message = message;
+        for _ in 0..PUBLISH_ATTEMPTS {
+            match self.inner.publish(message) {
+                Ok(()) => return Ok(()),
+                Err(ros2_client::WriteError::WouldBlock { data }) => {
+                    tracing::debug!(topic = %self.topic, "send window full, retrying");
+                    message = data;
+                }
+                Err(e) => {
+                    return Err(TransportError::Publish {
+                        topic: self.topic.clone(),
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+        Err(TransportError::Publish {
+            topic: self.topic.clone(),
+            reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
+        })
+    }
+}
+
+/// A typed subscription that knows its topic.
+pub struct Sub<T: SprlMessage> {
+    inner: Subscription<T>,
+    topic: String,
+}
+
+impl<T: SprlMessage> std::fmt::Debug for Sub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sub").field("topic", &self.topic).finish()
+    }
+}
+
+impl<T: SprlMessage> Sub<T> {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// The next received message, if any. A sample that does not decode as `T` is logged with
+    /// the topic and dropped.
+    pub fn try_take(&self) -> Option<T> {
+        loop {
+            match self.inner.take() {
+                Ok(Some((message, _info))) => return Some(message),
+                Ok(None) => return None,
+                Err(e) => {
+                    tracing::warn!(topic = %self.topic, "dropped a malformed {}: {e}", T::NAME);
+                }
+            }
+        }
+    }
+
+    /// All messages received so far.
+    pub fn drain(&self) -> Vec<T> {
+        std::iter::from_fn(|| self.try_take()).collect()
+    }
+}
+
+/// Sleeps a little between polls of idle subscriptions: short enough not to matter next to an
+/// episode, long enough not to spin a core.
+pub fn idle() {
+    std::thread::sleep(Duration::from_micros(300));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_ids_follow_ros2() {
+        assert_eq!(parse_domain_id("").unwrap(), 0);
+        assert_eq!(parse_domain_id(" 42 ").unwrap(), 42);
+        assert_eq!(parse_domain_id("232").unwrap(), 232);
+        assert!(parse_domain_id("233").is_err());
+        assert!(parse_domain_id("-1").is_err());
+        assert!(parse_domain_id("seven").is_err());
+    }
+
+    #[test]
+    fn per_episode_and_latched_profiles_are_what_the_issue_asks() {
+        let e = per_episode_qos();
+        assert!(matches!(e.reliability, Reliability::Reliable { .. }));
+        assert_eq!(e.durability, Durability::Volatile);
+        assert_eq!(
+            e.history,
+            History::KeepLast {
+                depth: EPISODE_HISTORY
+            }
+        );
+        let l = latched_qos();
+        assert!(matches!(l.reliability, Reliability::Reliable { .. }));
+        assert_eq!(l.durability, Durability::TransientLocal);
+        assert_eq!(l.history, History::KeepLast { depth: 1 });
+        for latched in [
+            CONTEXT_DISTRIBUTION.delivery,
+            POLICY.delivery,
+            SUMMARY.delivery,
+        ] {
+            assert_eq!(latched, Delivery::Latched);
+        }
+        for per_episode in [EPISODE_REQUESTS.delivery, EPISODE_RESULTS.delivery] {
+            assert_eq!(per_episode, Delivery::PerEpisode);
+        }
+    }
+}

@@ -1,0 +1,152 @@
+"""Follows a running sprl graph as a ROS 2 tool would, over the PyPI `cyclonedds` package, and
+checks what it sees: every episode result and every iteration summary.
+
+    python subscriber.py --run-id RUN --episodes 100 --iterations 5 [--namespace /sprl] \
+        [--timeout 300] [--report report.json]
+
+Checks, failing (exit 1) on the first violation:
+- results: the run id is the run's, the episode index is below --episodes, the reward is finite;
+- summaries: the run id, iterations ascending, every float finite, rates in [0, 1], the run's
+  iteration count as given;
+- for every summarised iteration whose results it saw from the start (all but the first it
+  heard of), all --episodes results arrived, and the summary's mean reward and success rate are
+  those of the distinct results (duplicates, from re-requests, are counted once).
+Exits 0 once the summary of the last iteration arrived and everything held; writes a JSON report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import sprl_dds
+
+
+class Failure(Exception):
+    pass
+
+
+def check(condition: bool, message: str) -> None:
+    if not condition:
+        raise Failure(message)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run-id", required=True)
+    parser.add_argument("--episodes", type=int, required=True)
+    parser.add_argument("--iterations", type=int, required=True)
+    parser.add_argument("--namespace", default="/sprl")
+    parser.add_argument("--timeout", type=float, default=300.0)
+    parser.add_argument("--report")
+    args = parser.parse_args()
+
+    sprl_dds.configure_loopback()
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+
+    types = sprl_dds.load_types()
+    dp = DomainParticipant(sprl_dds.domain_id())
+    episode_qos = sprl_dds.per_episode_qos()
+    results = DataReader(
+        dp,
+        Topic(dp, sprl_dds.dds_topic("episode_results", args.namespace), types["EpisodeResult"], qos=episode_qos),
+        qos=episode_qos,
+    )
+    # Transient-local like the writer, with a deep reader history so that no summary is
+    # replaced before it is taken.
+    summary_qos = Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)),
+        Policy.Durability.TransientLocal,
+        Policy.History.KeepLast(1000),
+    )
+    summaries = DataReader(
+        dp,
+        Topic(dp, sprl_dds.dds_topic("summary", args.namespace), types["IterationSummary"], qos=sprl_dds.latched_qos()),
+        qos=summary_qos,
+    )
+    print("subscriber: following", args.namespace, flush=True)
+
+    seen: dict[tuple[int, int], tuple[float, bool]] = {}
+    duplicates = 0
+    first_result_iteration = None
+    checked = []
+    last_summary = -1
+    deadline = time.monotonic() + args.timeout
+    report = {"run_id": args.run_id, "ok": False}
+    try:
+        done = False
+        while not done:
+            check(time.monotonic() < deadline, f"timeout after {args.timeout} s at summary {last_summary}")
+            got = False
+            for r in results.take(N=512):
+                got = True
+                check(r.run_id == args.run_id, f"episode_results: run_id {r.run_id!r}")
+                check(0 <= r.episode < args.episodes, f"episode_results: episode {r.episode}")
+                check(math.isfinite(r.reward), f"episode_results: reward {r.reward} (iteration {r.iteration})")
+                key = (r.iteration, r.episode)
+                if key in seen:
+                    duplicates += 1
+                    check(seen[key] == (r.reward, r.success), f"episode_results: duplicate {key} differs")
+                    continue
+                seen[key] = (r.reward, r.success)
+                if first_result_iteration is None:
+                    first_result_iteration = r.iteration
+            for s in summaries.take(N=64):
+                got = True
+                check(s.run_id == args.run_id, f"summary: run_id {s.run_id!r}")
+                check(s.iteration > last_summary, f"summary: iteration {s.iteration} after {last_summary}")
+                check(s.iterations == args.iterations, f"summary: iterations {s.iterations}")
+                for field in (
+                    "epsilon", "alpha", "eta_p", "eta_mu", "mean_reward", "success_rate", "eval_reward",
+                    "eval_success", "greedy_success", "kl_to_target", "context_entropy",
+                ):
+                    check(math.isfinite(getattr(s, field)), f"summary {s.iteration}: {field} not finite")
+                for field in ("success_rate", "eval_success", "greedy_success"):
+                    check(0.0 <= getattr(s, field) <= 1.0, f"summary {s.iteration}: {field} out of [0, 1]")
+                last_summary = s.iteration
+                if first_result_iteration is not None and s.iteration > first_result_iteration:
+                    # Results of iteration i are all published before its summary.
+                    rewards = [seen[(s.iteration, e)] for e in range(args.episodes) if (s.iteration, e) in seen]
+                    check(
+                        len(rewards) == args.episodes,
+                        f"summary {s.iteration}: saw {len(rewards)} of {args.episodes} results",
+                    )
+                    mean = math.fsum(r for r, _ in rewards) / args.episodes
+                    rate = sum(1 for _, ok in rewards if ok) / args.episodes
+                    check(
+                        abs(mean - s.mean_reward) <= 1e-9 * max(1.0, abs(mean)),
+                        f"summary {s.iteration}: mean_reward {s.mean_reward} but results give {mean}",
+                    )
+                    check(abs(rate - s.success_rate) <= 1e-12, f"summary {s.iteration}: success_rate {s.success_rate} vs {rate}")
+                    checked.append(s.iteration)
+                if s.iteration + 1 >= args.iterations:
+                    done = True
+            if not got:
+                time.sleep(0.001)
+        check(len(checked) >= 1, "no iteration could be checked against its results")
+        report.update(ok=True)
+    except Failure as failure:
+        report["failure"] = str(failure)
+        print("subscriber: FAIL:", failure, file=sys.stderr, flush=True)
+    report.update(
+        results=len(seen),
+        duplicates=duplicates,
+        last_summary=last_summary,
+        checked_iterations=checked,
+    )
+    if args.report:
+        with open(args.report, "w") as f:
+            json.dump(report, f, indent=1)
+    print("subscriber:", json.dumps(report), flush=True)
+    return 0 if report["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
