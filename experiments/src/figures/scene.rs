@@ -1,0 +1,81 @@
+//! An environment drawn as plain shapes in a plane, so the trajectory figure needs no
+//! knowledge of any environment. Each environment's drawing module turns a context into a
+//! [`Scene`]; [`scene_for`] picks the module by the environment's name.
+
+use plotters::style::RGBColor;
+use sprl_core::env::Point;
+
+/// One shape of a scene, in the scene's plane coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// A polyline.
+    Line {
+        /// Vertices.
+        points: Vec<(f64, f64)>,
+        /// Colour.
+        color: RGBColor,
+        /// Width in pixels.
+        width: u32,
+    },
+    /// A filled polygon.
+    Filled {
+        /// Vertices.
+        points: Vec<(f64, f64)>,
+        /// Colour.
+        color: RGBColor,
+    },
+    /// A filled dot (a start position).
+    Dot {
+        /// Centre.
+        at: (f64, f64),
+        /// Colour.
+        color: RGBColor,
+        /// Radius in pixels.
+        radius: u32,
+    },
+    /// A cross (a goal).
+    Cross {
+        /// Centre.
+        at: (f64, f64),
+        /// Colour.
+        color: RGBColor,
+        /// Half-size in pixels.
+        size: u32,
+    },
+}
+
+/// An environment for one context, drawn as shapes.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// X axis range of the plot.
+    pub x_range: (f64, f64),
+    /// Y axis range of the plot.
+    pub y_range: (f64, f64),
+    /// X axis label.
+    pub x_label: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// Drawn below the trajectories, in order.
+    pub background: Vec<Shape>,
+    /// Drawn above the trajectories (start and goal markers).
+    pub foreground: Vec<Shape>,
+    /// Maps a trajectory point (environment world frame) into the plane.
+    pub project: fn(Point) -> (f64, f64),
+}
+
+/// Draws environments of one kind for given contexts.
+pub trait SceneDrawer: std::fmt::Debug {
+    /// The scene of `context`.
+    fn scene(&self, context: &[f64]) -> Scene;
+}
+
+/// The drawer of the environment named `env_name` ([`sprl_core::env::Environment::name`]),
+/// configured from the setting's resolved YAML text, or `None` if it has no drawing yet.
+pub fn scene_for(env_name: &str, setting_yaml: &str) -> Option<Box<dyn SceneDrawer>> {
+    match env_name {
+        "gate" => Some(Box::new(super::gate::GateDrawer::from_setting_yaml(
+            setting_yaml,
+        ))),
+        _ => None,
+    }
+}

@@ -1,0 +1,193 @@
+//! Trajectories of final policies drawn into the environment (thesis figs. 5.3, 5.7): one
+//! panel per algorithm, the scene of a representative context (the target mean) below,
+//! the trajectories of several target contexts in the algorithm's colour above.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use sprl_core::env::Point;
+use sprl_viz::{DrawResult, FONT, Figure, series_color};
+
+use super::scene::{Scene, Shape};
+
+/// One algorithm's panel.
+#[derive(Debug, Clone)]
+pub struct TrajectoryPanel {
+    /// Panel title (algorithm, seed, success count).
+    pub title: String,
+    /// The environment drawn below.
+    pub scene: Scene,
+    /// Visited positions per episode, in the environment's world frame.
+    pub paths: Vec<Vec<Point>>,
+    /// Whether each episode succeeded (failed ones are drawn thinner and fainter).
+    pub success: Vec<bool>,
+}
+
+/// The figure: panels side by side.
+#[derive(Debug, Clone)]
+pub struct Trajectories {
+    /// Figure title.
+    pub title: String,
+    /// Panel `i` is drawn in [`series_color`]`(i)`.
+    pub panels: Vec<TrajectoryPanel>,
+}
+
+impl Figure for Trajectories {
+    fn size(&self) -> (u32, u32) {
+        (520 * self.panels.len().max(1) as u32, 500)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let root = root.titled(&self.title, (FONT, 20))?;
+        let areas = root.split_evenly((1, self.panels.len().max(1)));
+        for (i, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
+            draw_panel(panel, series_color(i), area)?;
+        }
+        Ok(())
+    }
+}
+
+fn draw_shape<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    shape: &Shape,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    match shape {
+        Shape::Line {
+            points,
+            color,
+            width,
+        } => {
+            chart.draw_series(LineSeries::new(points.clone(), color.stroke_width(*width)))?;
+        }
+        Shape::Filled { points, color } => {
+            chart.draw_series(std::iter::once(Polygon::new(
+                points.clone(),
+                color.filled(),
+            )))?;
+        }
+        Shape::Dot { at, color, radius } => {
+            chart.draw_series(std::iter::once(Circle::new(*at, *radius, color.filled())))?;
+        }
+        Shape::Cross { at, color, size } => {
+            chart.draw_series(std::iter::once(Cross::new(
+                *at,
+                *size,
+                color.stroke_width(3),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    panel: &TrajectoryPanel,
+    color: RGBColor,
+    area: &DrawingArea<DB, Shift>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let s = &panel.scene;
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FONT, 16))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(s.x_range.0..s.x_range.1, s.y_range.0..s.y_range.1)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE.mix(0.0))
+        .x_desc(s.x_label.as_str())
+        .y_desc(s.y_label.as_str())
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .draw()?;
+    for shape in &s.background {
+        draw_shape(&mut chart, shape)?;
+    }
+    let (xr, yr) = (s.x_range, s.y_range);
+    for (path, ok) in panel.paths.iter().zip(&panel.success) {
+        // Points outside the plot are clamped to its border so lines do not spill over.
+        let pts: Vec<(f64, f64)> = path
+            .iter()
+            .map(|p| {
+                let (x, y) = (s.project)(*p);
+                (x.clamp(xr.0, xr.1), y.clamp(yr.0, yr.1))
+            })
+            .collect();
+        let style = if *ok {
+            color.mix(0.8).stroke_width(2)
+        } else {
+            color.mix(0.5).stroke_width(1)
+        };
+        chart.draw_series(LineSeries::new(pts, style))?;
+    }
+    for shape in &s.foreground {
+        draw_shape(&mut chart, shape)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::figures::gate::GateDrawer;
+    use crate::figures::scene::SceneDrawer;
+    use crate::figures::{hex, svg_check};
+
+    #[test]
+    fn one_polyline_per_episode_in_the_panel_colour() {
+        let drawer = GateDrawer::default();
+        let path = |x_gate: f64| -> Vec<Point> {
+            (0..=20)
+                .map(|k| {
+                    let t = k as f64 / 20.0;
+                    let y = 5.0 * (1.0 - t);
+                    let x = if y > 2.5 {
+                        x_gate * (5.0 - y) / 2.5
+                    } else {
+                        x_gate * y / 2.5
+                    };
+                    [x, y, 0.0]
+                })
+                .collect()
+        };
+        let panels = vec![
+            TrajectoryPanel {
+                title: "sprl".into(),
+                scene: drawer.scene(&[-4.0, 0.2]),
+                paths: vec![path(-4.0), path(-3.9), path(-4.1)],
+                success: vec![true, true, false],
+            },
+            TrajectoryPanel {
+                title: "creps".into(),
+                scene: drawer.scene(&[-4.0, 0.2]),
+                paths: vec![path(0.0), path(0.5)],
+                success: vec![false, false],
+            },
+        ];
+        let fig = Trajectories {
+            title: "trajectories".into(),
+            panels,
+        };
+        let dir = std::env::temp_dir().join(format!("sprl-exp-traj-{}", std::process::id()));
+        let [png, svg] = sprl_viz::save(&fig, &dir.join("traj")).expect("saved");
+        assert_eq!(svg_check::png_size(&png), fig.size());
+        let text = svg_check::svg_text(&svg);
+        let lines = svg_check::count_by_attr(&text, "polyline", "stroke");
+        assert_eq!(lines.get(&hex(series_color(0))), Some(&3), "{lines:?}");
+        assert_eq!(lines.get(&hex(series_color(1))), Some(&2), "{lines:?}");
+        // Two wall segments per panel.
+        assert_eq!(lines.get("#5A5A5A"), Some(&4), "{lines:?}");
+        std::fs::remove_dir_all(dir).ok();
+    }
+}
