@@ -19,3 +19,8 @@ pub mod lse;
 pub mod optim;
 pub mod policy;
 pub mod refit;
+pub mod alpha;
+pub mod config;
+pub mod roles;
+pub mod rundir;
+pub mod runner;

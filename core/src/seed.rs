@@ -26,6 +26,9 @@ pub enum Stream {
     /// The environment's noise in one evaluation episode (shared by the sampled and the
     /// greedy evaluation of the same context).
     EvalNoise = 6,
+    /// Contexts from the target distribution whose mean features C-REPS uses as
+    /// `E_mu[phi(c)]`.
+    FeatureMean = 7,
 }
 
 /// SplitMix64 finaliser: a bijective mixer of 64-bit words.

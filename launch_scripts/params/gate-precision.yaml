@@ -39,7 +39,7 @@ update:
     buffer_iterations: 10
     prefill_buffer: true
     refit: kl-bounded
-    policy_ridge: 1.0e-6
+    policy_ridge: 1.0e-10
     value_ridge: 1.0e-5
     value_features:
       kind: rbf

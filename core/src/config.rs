@@ -1,0 +1,551 @@
+//! Settings: ROS 2 parameter files (`<node>: ros__parameters: ...`) with one section per
+//! node of the graph (curriculum, policy, environment, update), read by `sprl train` and by
+//! the DDS nodes alike. Values are validated once, into errors that name the parameter,
+//! its value and the file it came from.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_yaml_ng::{Mapping, Value};
+
+use crate::alpha::AlphaSchedule;
+use crate::features::{FeatureConfig, Features};
+use crate::gaussian::Gaussian;
+use crate::refit::RefitMode;
+
+/// The settings shipped with the project (the files of `launch_scripts/params/`), embedded
+/// so that `sprl train` needs no set-up.
+pub const BUILTIN: &[(&str, &str)] = &[
+    (
+        "gate-precision",
+        include_str!("../../launch_scripts/params/gate-precision.yaml"),
+    ),
+    (
+        "gate-global",
+        include_str!("../../launch_scripts/params/gate-global.yaml"),
+    ),
+    (
+        "gate-precision-authors",
+        include_str!("../../launch_scripts/params/gate-precision-authors.yaml"),
+    ),
+    (
+        "gate-global-authors",
+        include_str!("../../launch_scripts/params/gate-global-authors.yaml"),
+    ),
+];
+
+/// The node sections a parameter file may hold.
+pub const SECTIONS: [&str; 4] = ["curriculum", "policy", "environment", "update"];
+
+/// Why a setting could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read parameter file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// No built-in setting of that name.
+    #[error("unknown setting `{name}`; known settings: {known}")]
+    UnknownSetting {
+        /// The requested name.
+        name: String,
+        /// The built-in names.
+        known: String,
+    },
+    /// The YAML does not have the expected structure.
+    #[error("{source_name}: {message}")]
+    Parse {
+        /// File or built-in name.
+        source_name: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{source_name}: parameter `{parameter}` = {value}: {reason}")]
+    Invalid {
+        /// File or built-in name.
+        source_name: String,
+        /// Dotted parameter name, e.g. `update.epsilon`.
+        parameter: String,
+        /// The value, as text.
+        value: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// Which learner the update runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// Self-paced contextual RL (Algorithm 2, dual (4.15)).
+    Sprl,
+    /// Episodic C-REPS (thesis 4.1), contexts from the target distribution.
+    Creps,
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "sprl" => Ok(Algorithm::Sprl),
+            "creps" => Ok(Algorithm::Creps),
+            other => Err(format!("unknown algorithm `{other}` (known: sprl, creps)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algorithm::Sprl => "sprl",
+            Algorithm::Creps => "creps",
+        })
+    }
+}
+
+/// `curriculum.context`: the context space and its distributions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContextParams {
+    /// A name per context dimension (for tables and figures).
+    pub names: Vec<String>,
+    /// Lower bounds of the context box.
+    pub lower: Vec<f64>,
+    /// Upper bounds of the context box.
+    pub upper: Vec<f64>,
+    /// Mean of the initial sampling distribution `mu~_0`.
+    pub initial_mean: Vec<f64>,
+    /// Covariance of `mu~_0`, row-major.
+    pub initial_covariance: Vec<f64>,
+    /// Mean of the target distribution `mu`.
+    pub target_mean: Vec<f64>,
+    /// Covariance of `mu`, row-major.
+    pub target_covariance: Vec<f64>,
+}
+
+/// The `curriculum` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumParams {
+    /// Episodes (contexts) per iteration, `N` (thesis ch. 5: 100).
+    pub episodes_per_iteration: usize,
+    /// Redraws of an out-of-bounds context before it is clipped.
+    pub sampling_retries: usize,
+    /// Context space and distributions.
+    pub context: ContextParams,
+}
+
+/// The `policy` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyParams {
+    /// Dimension of theta.
+    pub theta_dim: usize,
+    /// Lower bounds of theta (one value is used for every entry).
+    pub theta_lower: Vec<f64>,
+    /// Upper bounds of theta (one value is used for every entry).
+    pub theta_upper: Vec<f64>,
+    /// Initial mean (one value is used for every entry).
+    pub initial_mean: Vec<f64>,
+    /// Initial covariance is `initial_variance * I`.
+    pub initial_variance: f64,
+    /// Redraws of an out-of-bounds theta before it is clipped.
+    pub sampling_retries: usize,
+    /// Policy features `phi_pi`.
+    pub features: FeatureConfig,
+}
+
+/// `update.evaluation`: the evaluation protocol.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluationParams {
+    /// Number of contexts drawn from the target distribution.
+    pub contexts: usize,
+    /// Seed of the evaluation streams (the same for every run, so runs are comparable).
+    pub seed: u64,
+    /// Evaluate after every `every`-th update (and after the last one).
+    pub every: usize,
+}
+
+/// The `update` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UpdateParams {
+    /// SPRL or C-REPS.
+    pub algorithm: Algorithm,
+    /// Number of iterations (updates).
+    pub iterations: usize,
+    /// KL bound epsilon of (4.3) / (4.8), (4.12), and of the A.6 refits.
+    pub epsilon: f64,
+    /// Each update uses the samples of the last `buffer_iterations` iterations.
+    pub buffer_iterations: usize,
+    /// Pre-fill the buffer with `buffer_iterations - 1` batches from the initial
+    /// distributions before the first update (the authors' practice).
+    pub prefill_buffer: bool,
+    /// Plain or KL-bounded refits.
+    pub refit: RefitMode,
+    /// Ridge of the policy regression.
+    pub policy_ridge: f64,
+    /// L2 regulariser on the value weights omega in the dual.
+    pub value_ridge: f64,
+    /// Value features `phi` of `V(c) = omega^T phi(c)`.
+    pub value_features: FeatureConfig,
+    /// The alpha schedule (SPRL only).
+    pub alpha: AlphaSchedule,
+    /// Evaluation protocol.
+    pub evaluation: EvaluationParams,
+}
+
+/// A loaded and validated setting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting {
+    /// Setting name (file stem or built-in name).
+    pub name: String,
+    /// Where it came from (file path or `builtin:<name>`), for error messages.
+    pub source: String,
+    /// The whole parameter tree after overrides (written back as `config.yaml`).
+    pub raw: Value,
+    /// Curriculum node parameters.
+    pub curriculum: CurriculumParams,
+    /// Policy node parameters.
+    pub policy: PolicyParams,
+    /// Environment node parameters, parsed by `sprl-envs`.
+    pub environment: Value,
+    /// Update node parameters.
+    pub update: UpdateParams,
+}
+
+fn section<'a>(raw: &'a Value, name: &str, source: &str) -> Result<&'a Value, ConfigError> {
+    raw.get(name)
+        .and_then(|s| s.get("ros__parameters"))
+        .ok_or_else(|| ConfigError::Parse {
+            source_name: source.to_string(),
+            message: format!("missing section `{name}: ros__parameters:`"),
+        })
+}
+
+fn typed<T: serde::de::DeserializeOwned>(raw: &Value, name: &str, source: &str) -> Result<T, ConfigError> {
+    serde_yaml_ng::from_value(section(raw, name, source)?.clone()).map_err(|e| ConfigError::Parse {
+        source_name: source.to_string(),
+        message: format!("section `{name}`: {e}"),
+    })
+}
+
+impl Setting {
+    /// A built-in setting by name.
+    pub fn builtin(name: &str) -> Result<Self, ConfigError> {
+        let text = BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| ConfigError::UnknownSetting {
+                name: name.to_string(),
+                known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+            })?;
+        Self::from_yaml_str(text, name, &format!("builtin:{name}"))
+    }
+
+    /// A setting from a parameter file; its name is the file stem.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let name = path
+            .file_stem()
+            .map_or_else(|| "setting".to_string(), |s| s.to_string_lossy().into_owned());
+        Self::from_yaml_str(&text, &name, &path.display().to_string())
+    }
+
+    /// A setting from YAML text.
+    pub fn from_yaml_str(text: &str, name: &str, source: &str) -> Result<Self, ConfigError> {
+        let raw: Value = serde_yaml_ng::from_str(text).map_err(|e| ConfigError::Parse {
+            source_name: source.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_value(raw, name, source)
+    }
+
+    fn from_value(raw: Value, name: &str, source: &str) -> Result<Self, ConfigError> {
+        let map = raw.as_mapping().ok_or_else(|| ConfigError::Parse {
+            source_name: source.to_string(),
+            message: "a parameter file is a mapping of node names".into(),
+        })?;
+        for key in map.keys() {
+            let k = key.as_str().unwrap_or("?");
+            if !SECTIONS.contains(&k) {
+                return Err(ConfigError::Parse {
+                    source_name: source.to_string(),
+                    message: format!("unknown node section `{k}` (known: {})", SECTIONS.join(", ")),
+                });
+            }
+        }
+        let setting = Setting {
+            name: name.to_string(),
+            source: source.to_string(),
+            curriculum: typed(&raw, "curriculum", source)?,
+            policy: typed(&raw, "policy", source)?,
+            environment: section(&raw, "environment", source)?.clone(),
+            update: typed(&raw, "update", source)?,
+            raw,
+        };
+        setting.validate()?;
+        Ok(setting)
+    }
+
+    /// Sets one parameter, `node.name[.sub]` (e.g. `update.epsilon`), to a YAML scalar or
+    /// list given as text, as `-p name:=value` does, and re-validates.
+    pub fn set(&mut self, parameter: &str, value: &str) -> Result<(), ConfigError> {
+        let mut parts = parameter.split('.');
+        let node = parts.next().unwrap_or_default();
+        if !SECTIONS.contains(&node) {
+            return Err(ConfigError::Invalid {
+                source_name: self.source.clone(),
+                parameter: parameter.to_string(),
+                value: value.to_string(),
+                reason: format!("the first part must be a node section ({})", SECTIONS.join(", ")),
+            });
+        }
+        let parsed: Value = serde_yaml_ng::from_str(value).map_err(|e| ConfigError::Invalid {
+            source_name: self.source.clone(),
+            parameter: parameter.to_string(),
+            value: value.to_string(),
+            reason: e.to_string(),
+        })?;
+        let mut raw = self.raw.clone();
+        let mut cursor = raw
+            .get_mut(node)
+            .and_then(|s| s.get_mut("ros__parameters"))
+            .ok_or_else(|| ConfigError::Parse {
+                source_name: self.source.clone(),
+                message: format!("missing section `{node}`"),
+            })?;
+        let keys: Vec<&str> = parts.collect();
+        for (k, key) in keys.iter().enumerate() {
+            let map = cursor.as_mapping_mut().ok_or_else(|| ConfigError::Invalid {
+                source_name: self.source.clone(),
+                parameter: parameter.to_string(),
+                value: value.to_string(),
+                reason: format!("`{}` is not a group of parameters", keys[..k].join(".")),
+            })?;
+            let key_value = Value::String((*key).to_string());
+            if k + 1 == keys.len() {
+                map.insert(key_value, parsed.clone());
+                break;
+            }
+            if !map.contains_key(&key_value) {
+                map.insert(key_value.clone(), Value::Mapping(Mapping::new()));
+            }
+            cursor = map.get_mut(&key_value).expect("inserted above");
+        }
+        let source = format!("{} (with {parameter}:={value})", self.source);
+        *self = Self::from_value(raw, &self.name, &source)?;
+        Ok(())
+    }
+
+    /// The parameter tree as YAML text (a loadable parameter file).
+    pub fn to_yaml(&self) -> String {
+        serde_yaml_ng::to_string(&self.raw).unwrap_or_default()
+    }
+
+    fn invalid(&self, parameter: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            source_name: self.source.clone(),
+            parameter: parameter.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Context dimension.
+    pub fn context_dim(&self) -> usize {
+        self.curriculum.context.lower.len()
+    }
+
+    /// `theta` bounds expanded to `theta_dim` entries.
+    pub fn theta_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let d = self.policy.theta_dim;
+        (expand(&self.policy.theta_lower, d), expand(&self.policy.theta_upper, d))
+    }
+
+    /// The initial context distribution `mu~_0`.
+    pub fn initial_context(&self) -> Gaussian {
+        self.gaussian(&self.curriculum.context.initial_mean, &self.curriculum.context.initial_covariance)
+            .expect("validated")
+    }
+
+    /// The target context distribution `mu`.
+    pub fn target_context(&self) -> Gaussian {
+        self.gaussian(&self.curriculum.context.target_mean, &self.curriculum.context.target_covariance)
+            .expect("validated")
+    }
+
+    fn gaussian(&self, mean: &[f64], cov: &[f64]) -> Result<Gaussian, crate::error::MathError> {
+        let d = mean.len();
+        Gaussian::new(
+            nalgebra::DVector::from_column_slice(mean),
+            nalgebra::DMatrix::from_row_slice(d, d, cov),
+        )
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let c = &self.curriculum;
+        let ctx = &c.context;
+        let d = ctx.lower.len();
+        if d == 0 {
+            return Err(self.invalid("curriculum.context.lower", "[]", "the context needs a dimension"));
+        }
+        if c.episodes_per_iteration == 0 {
+            return Err(self.invalid("curriculum.episodes_per_iteration", 0, "must be at least 1"));
+        }
+        for (name, v) in [
+            ("names", ctx.names.len()),
+            ("upper", ctx.upper.len()),
+            ("initial_mean", ctx.initial_mean.len()),
+            ("target_mean", ctx.target_mean.len()),
+        ] {
+            if v != d {
+                return Err(self.invalid(
+                    &format!("curriculum.context.{name}"),
+                    format!("{v} entries"),
+                    format!("the context has {d} dimensions (from `lower`)"),
+                ));
+            }
+        }
+        for k in 0..d {
+            if !(ctx.lower[k] < ctx.upper[k]) {
+                return Err(self.invalid(
+                    &format!("curriculum.context.lower[{k}]"),
+                    ctx.lower[k],
+                    format!("must be below upper[{k}] = {}", ctx.upper[k]),
+                ));
+            }
+        }
+        for (name, mean, cov) in [
+            ("initial", &ctx.initial_mean, &ctx.initial_covariance),
+            ("target", &ctx.target_mean, &ctx.target_covariance),
+        ] {
+            let param = format!("curriculum.context.{name}_covariance");
+            if cov.len() != d * d {
+                return Err(self.invalid(&param, format!("{} entries", cov.len()), format!("needs {} (row-major {d}x{d})", d * d)));
+            }
+            if let Err(e) = self.gaussian(mean, cov) {
+                return Err(self.invalid(&param, format!("{cov:?}"), e.to_string()));
+            }
+        }
+        let p = &self.policy;
+        if p.theta_dim == 0 {
+            return Err(self.invalid("policy.theta_dim", 0, "must be at least 1"));
+        }
+        for (name, v) in [
+            ("theta_lower", &p.theta_lower),
+            ("theta_upper", &p.theta_upper),
+            ("initial_mean", &p.initial_mean),
+        ] {
+            if v.len() != 1 && v.len() != p.theta_dim {
+                return Err(self.invalid(
+                    &format!("policy.{name}"),
+                    format!("{} entries", v.len()),
+                    format!("give 1 value or theta_dim = {}", p.theta_dim),
+                ));
+            }
+        }
+        let (lo, hi) = self.theta_bounds();
+        if let Some(k) = (0..p.theta_dim).find(|&k| !(lo[k] < hi[k])) {
+            return Err(self.invalid(
+                &format!("policy.theta_lower[{k}]"),
+                lo[k],
+                format!("must be below theta_upper[{k}] = {}", hi[k]),
+            ));
+        }
+        if !(p.initial_variance > 0.0 && p.initial_variance.is_finite()) {
+            return Err(self.invalid("policy.initial_variance", p.initial_variance, "must be positive (the covariance is variance * I)"));
+        }
+        if let Err(e) = Features::new(&p.features, d) {
+            return Err(self.invalid("policy.features", format!("{:?}", p.features), e));
+        }
+        let u = &self.update;
+        if u.iterations == 0 {
+            return Err(self.invalid("update.iterations", 0, "must be at least 1"));
+        }
+        if !(u.epsilon > 0.0 && u.epsilon.is_finite()) {
+            return Err(self.invalid("update.epsilon", u.epsilon, "the KL bound must be positive"));
+        }
+        if u.buffer_iterations == 0 {
+            return Err(self.invalid("update.buffer_iterations", 0, "must be at least 1"));
+        }
+        for (name, v) in [("policy_ridge", u.policy_ridge), ("value_ridge", u.value_ridge)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(self.invalid(&format!("update.{name}"), v, "must be >= 0"));
+            }
+        }
+        if let Err(e) = Features::new(&u.value_features, d) {
+            return Err(self.invalid("update.value_features", format!("{:?}", u.value_features), e));
+        }
+        if let Err((field, reason)) = u.alpha.validate() {
+            return Err(self.invalid(&format!("update.{field}"), format!("{:?}", u.alpha), reason));
+        }
+        if u.evaluation.contexts == 0 {
+            return Err(self.invalid("update.evaluation.contexts", 0, "must be at least 1"));
+        }
+        if u.evaluation.every == 0 {
+            return Err(self.invalid("update.evaluation.every", 0, "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A one-value list broadcast to `n` entries; longer lists unchanged.
+pub fn expand(v: &[f64], n: usize) -> Vec<f64> {
+    if v.len() == 1 { vec![v[0]; n] } else { v.to_vec() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_settings_load() {
+        for (name, _) in BUILTIN {
+            let s = Setting::builtin(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(s.context_dim(), 2);
+        }
+        let err = Setting::builtin("nope").unwrap_err().to_string();
+        assert!(err.contains("unknown setting `nope`") && err.contains("gate-precision"), "{err}");
+    }
+
+    #[test]
+    fn overrides_are_validated_and_named() {
+        let mut s = Setting::builtin("gate-precision").expect("builtin");
+        s.set("update.epsilon", "0.3").expect("valid override");
+        assert_eq!(s.update.epsilon, 0.3);
+        let err = s.set("update.epsilon", "-0.1").unwrap_err().to_string();
+        assert!(err.contains("`update.epsilon` = -0.1") && err.contains("builtin:gate-precision"), "{err}");
+        assert_eq!(s.update.epsilon, 0.3, "a failed override leaves the setting unchanged");
+    }
+
+    #[test]
+    fn bad_values_name_parameter_and_file() {
+        let base = BUILTIN[0].1;
+        let cases = [
+            ("initial_covariance: [7.0, 0.0, 0.0, 0.003]", "initial_covariance: [7.0, 8.0, 8.0, 0.003]", "curriculum.context.initial_covariance"),
+            ("lower: [-5.0, 0.1]\n      upper", "lower: [6.0, 0.1]\n      upper", "curriculum.context.lower[0]"),
+            ("iterations: 350", "iterations: 0", "update.iterations"),
+            ("theta_lower: [-10.0]", "theta_lower: [-10.0, 1.0]", "policy.theta_lower"),
+        ];
+        for (from, to, param) in cases {
+            assert!(base.contains(from), "{from}");
+            let text = base.replacen(from, to, 1);
+            let err = Setting::from_yaml_str(&text, "x", "params/x.yaml").unwrap_err().to_string();
+            assert!(err.contains(param) && err.contains("params/x.yaml"), "{param}: {err}");
+        }
+        let typo = base.replacen("epsilon: 0.4", "epsilom: 0.4", 1);
+        let err = Setting::from_yaml_str(&typo, "x", "params/x.yaml").unwrap_err().to_string();
+        assert!(err.contains("epsilom"), "{err}");
+    }
+}

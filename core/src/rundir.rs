@@ -1,0 +1,183 @@
+//! The run directory a training run writes: `config.yaml` (the resolved setting),
+//! `metrics.csv` (one row per iteration, flushed as it goes, so a failed run keeps what it
+//! learned), `policy.json` (final policy and context distribution) and, last,
+//! `summary.json` (its presence marks a finished run).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Setting;
+use crate::gaussian::Gaussian;
+use crate::policy::LinearGaussianPolicy;
+use crate::roles::IterationSummary;
+
+/// A file of the run directory could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    /// I/O failure.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The directory already holds a run.
+    #[error("{path} already holds a run (metrics.csv exists); choose another --out or remove it")]
+    Exists {
+        /// The directory.
+        path: PathBuf,
+    },
+}
+
+/// `policy.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FinalState {
+    /// Setting name.
+    pub setting: String,
+    /// Seed.
+    pub seed: u64,
+    /// Last iteration.
+    pub iteration: i64,
+    /// Final policy.
+    pub policy: LinearGaussianPolicy,
+    /// Final context distribution.
+    pub context: Gaussian,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Setting name.
+    pub setting: String,
+    /// Algorithm.
+    pub algorithm: String,
+    /// Seed.
+    pub seed: u64,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Wall time of the run in seconds (not part of the result; for information).
+    pub wall_seconds: f64,
+    /// Final metrics row.
+    pub last: IterationSummary,
+}
+
+/// The metrics header for a context of dimension `d`.
+pub fn metrics_header(d: usize) -> String {
+    let mut h = String::from(
+        "iteration,alpha,eta_p,eta_mu,mean_reward,success_rate,eval_reward,eval_success,greedy_success,kl_to_target,context_entropy",
+    );
+    for i in 0..d {
+        h.push_str(&format!(",context_mean_{i}"));
+    }
+    for i in 0..d {
+        for j in 0..d {
+            h.push_str(&format!(",context_cov_{i}_{j}"));
+        }
+    }
+    h.push_str(",buffer_mean_reward,policy_entropy,dual_value,dual_iterations,policy_weights_kl,context_weights_kl,refit_eta,refit_kl,refit_capped");
+    h
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |x| format!("{x:e}"))
+}
+
+/// One metrics row, in the order of [`metrics_header`]; floats in shortest round-trip form.
+pub fn metrics_row(s: &IterationSummary) -> String {
+    let mut cells = vec![
+        s.iteration.to_string(),
+        format!("{:e}", s.alpha),
+        format!("{:e}", s.eta_p),
+        opt(s.eta_mu),
+        format!("{:e}", s.mean_reward),
+        format!("{:e}", s.success_rate),
+        opt(s.eval.map(|e| e.reward)),
+        opt(s.eval.map(|e| e.success)),
+        opt(s.eval.map(|e| e.greedy_success)),
+        format!("{:e}", s.kl_to_target),
+        format!("{:e}", s.context_entropy),
+    ];
+    cells.extend(s.context_mean.iter().map(|v| format!("{v:e}")));
+    cells.extend(s.context_cov.iter().map(|v| format!("{v:e}")));
+    cells.extend([
+        format!("{:e}", s.buffer_mean_reward),
+        format!("{:e}", s.policy_entropy),
+        format!("{:e}", s.dual_value),
+        s.dual_iterations.to_string(),
+        format!("{:e}", s.policy_weights_kl),
+        opt(s.context_weights_kl),
+        format!("{:e}", s.refit.eta),
+        format!("{:e}", s.refit.kl),
+        u8::from(s.refit.capped).to_string(),
+    ]);
+    cells.join(",")
+}
+
+/// A run directory being written.
+#[derive(Debug)]
+pub struct RunDir {
+    dir: PathBuf,
+    metrics: BufWriter<File>,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
+    move |source| RunDirError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+impl RunDir {
+    /// Creates `dir` and writes `config.yaml` and the metrics header. Refuses a directory
+    /// that already holds `metrics.csv`.
+    pub fn create(dir: &Path, setting: &Setting) -> Result<Self, RunDirError> {
+        let metrics_path = dir.join("metrics.csv");
+        if metrics_path.exists() {
+            return Err(RunDirError::Exists { path: dir.to_path_buf() });
+        }
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let config = dir.join("config.yaml");
+        std::fs::write(&config, setting.to_yaml()).map_err(io(&config))?;
+        let file = File::create(&metrics_path).map_err(io(&metrics_path))?;
+        let mut metrics = BufWriter::new(file);
+        writeln!(metrics, "{}", metrics_header(setting.context_dim())).map_err(io(&metrics_path))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            metrics,
+        })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Appends and flushes one metrics row.
+    pub fn record(&mut self, s: &IterationSummary) -> Result<(), RunDirError> {
+        let path = self.dir.join("metrics.csv");
+        writeln!(self.metrics, "{}", metrics_row(s)).map_err(io(&path))?;
+        self.metrics.flush().map_err(io(&path))
+    }
+
+    /// Writes `policy.json` and then `summary.json`.
+    pub fn finish(mut self, state: &FinalState, summary: &RunSummary) -> Result<(), RunDirError> {
+        let path = self.dir.join("metrics.csv");
+        self.metrics.flush().map_err(io(&path))?;
+        for (name, text) in [
+            ("policy.json", serde_json::to_string_pretty(state)),
+            ("summary.json", serde_json::to_string_pretty(summary)),
+        ] {
+            let p = self.dir.join(name);
+            let text = text.map_err(|e| RunDirError::Io {
+                path: p.clone(),
+                source: std::io::Error::other(e),
+            })?;
+            std::fs::write(&p, text).map_err(io(&p))?;
+        }
+        Ok(())
+    }
+}
