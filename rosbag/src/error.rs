@@ -75,7 +75,10 @@ impl fmt::Display for DamageKind {
                 opcode_name(*opcode)
             ),
             Self::EndsWithoutSummary => {
-                write!(f, "file ends without data end, summary and footer (writer did not finish)")
+                write!(
+                    f,
+                    "file ends without data end, summary and footer (writer did not finish)"
+                )
             }
             Self::BadRecord { opcode, reason } => {
                 write!(f, "unreadable {} record: {reason}", opcode_name(*opcode))

@@ -86,7 +86,10 @@ pub(crate) fn locate(path: &Path) -> Result<BagFiles, BagError> {
         if !name.ends_with(".mcap") || !entry.path().is_file() {
             continue;
         }
-        if files.iter().any(|f| f.file_name() == Some(entry.file_name().as_os_str())) {
+        if files
+            .iter()
+            .any(|f| f.file_name() == Some(entry.file_name().as_os_str()))
+        {
             continue;
         }
         others.push((split_index(&name).unwrap_or(u64::MAX), name));
@@ -234,7 +237,10 @@ impl BagInfo {
         let mut total = Span::default();
         for s in scans {
             total.merge(&s.span);
-            if s.profile.as_deref().is_some_and(|p| p != crate::writer::PROFILE) {
+            if s.profile
+                .as_deref()
+                .is_some_and(|p| p != crate::writer::PROFILE)
+            {
                 problems.push(format!(
                     "{}: MCAP profile {:?}, not \"ros2\"",
                     s.path.display(),
@@ -270,7 +276,9 @@ impl BagInfo {
                 ));
             }
             for t in &m.topics_with_message_count {
-                let found = topics.get(&t.topic_metadata.name).map_or(0, |x| x.message_count);
+                let found = topics
+                    .get(&t.topic_metadata.name)
+                    .map_or(0, |x| x.message_count);
                 if found != t.message_count {
                     problems.push(format!(
                         "{METADATA_FILE}: topic {} has {} messages, the files hold {found}",
@@ -353,10 +361,10 @@ impl fmt::Display for BagInfo {
         writeln!(f, "Bag:               {}", self.path.display())?;
         for (i, file) in self.files.iter().enumerate() {
             let label = if i == 0 { "Files:" } else { "" };
-            let name = file
-                .path
-                .file_name()
-                .map_or_else(|| file.path.display().to_string(), |n| n.to_string_lossy().into());
+            let name = file.path.file_name().map_or_else(
+                || file.path.display().to_string(),
+                |n| n.to_string_lossy().into(),
+            );
             let state = if file.complete {
                 "complete".to_string()
             } else {

@@ -50,8 +50,8 @@ pub use info::{BagInfo, BagMessage, FileInfo, MetadataState, TopicInfo};
 pub use metadata::BagMetadata;
 pub use recover::{FileRecovery, RecoverAction, RecoverReport, recover};
 pub use writer::{
-    BagWriter, BagWriterOptions, MESSAGE_ENCODING, MessageTimes, PROFILE, SCHEMA_ENCODING,
-    TopicId, TopicSpec,
+    BagWriter, BagWriterOptions, MESSAGE_ENCODING, MessageTimes, PROFILE, SCHEMA_ENCODING, TopicId,
+    TopicSpec,
 };
 
 /// The line that separates a definition from each dependency's in `ros2msg` schema text.
@@ -86,7 +86,10 @@ mod tests {
     fn full_definition_layout() {
         let text = super::full_definition(
             "Header header\nfloat64 x\n",
-            &[("std_msgs/msg/Header", "builtin_interfaces/Time stamp\nstring frame_id")],
+            &[(
+                "std_msgs/msg/Header",
+                "builtin_interfaces/Time stamp\nstring frame_id",
+            )],
         );
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "Header header");

@@ -20,7 +20,9 @@ use crate::error::Damage;
 use crate::info::{MetadataState, locate};
 use crate::metadata::{BagMetadata, Span, TopicEntry, compose};
 use crate::scan::{FileScan, scan_path};
-use crate::writer::{PROFILE, QOS_KEY, ROSBAG2_METADATA_RECORD, SERIALIZED_METADATA_KEY, TYPE_HASH_KEY};
+use crate::writer::{
+    PROFILE, QOS_KEY, ROSBAG2_METADATA_RECORD, SERIALIZED_METADATA_KEY, TYPE_HASH_KEY,
+};
 
 /// What happened to one file.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -121,7 +123,11 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
                         .unwrap_or_default(),
                     serialization_format: c.message_encoding.clone(),
                     offered_qos_profiles: qos,
-                    type_description_hash: c.metadata.get(TYPE_HASH_KEY).cloned().unwrap_or_default(),
+                    type_description_hash: c
+                        .metadata
+                        .get(TYPE_HASH_KEY)
+                        .cloned()
+                        .unwrap_or_default(),
                 },
                 count,
             ));
@@ -171,7 +177,10 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
 /// custom_data and ros_distro from metadata.yaml, else from the last `rosbag2` record.
 fn carried_over(state: &MetadataState, scans: &[FileScan]) -> (BTreeMap<String, String>, String) {
     if let MetadataState::Present(m) = state {
-        return (m.custom_data.clone().unwrap_or_default(), m.ros_distro.clone());
+        return (
+            m.custom_data.clone().unwrap_or_default(),
+            m.ros_distro.clone(),
+        );
     }
     for s in scans.iter().rev() {
         if let Some(text) = &s.rosbag2_metadata

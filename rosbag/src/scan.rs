@@ -178,7 +178,9 @@ pub(crate) fn scan<R: Read>(
                         });
                     }
                 }
-                other => s.damage.push(bad_record(record_offset, opcode, other.err())),
+                other => s
+                    .damage
+                    .push(bad_record(record_offset, opcode, other.err())),
             }
             in_summary = true;
             continue;
@@ -386,7 +388,10 @@ fn commit_message(
         return Ok(());
     }
     on_message(s, &m)?;
-    s.per_channel.entry(m.channel_id).or_default().add(m.log_time);
+    s.per_channel
+        .entry(m.channel_id)
+        .or_default()
+        .add(m.log_time);
     s.span.add(m.log_time);
     Ok(())
 }

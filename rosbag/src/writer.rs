@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
+use crate::BagError;
 use crate::metadata::{BagMetadata, Span, TopicEntry, compose};
 use crate::qos::parse_offered_qos;
-use crate::BagError;
 
 /// MCAP header profile of ROS 2 bags.
 pub const PROFILE: &str = "ros2";
@@ -402,11 +402,7 @@ impl BagWriter {
         debug_assert_eq!(file.channels.len(), id);
         let schema_id = file
             .mcap
-            .add_schema(
-                &spec.type_name,
-                SCHEMA_ENCODING,
-                spec.definition.as_bytes(),
-            )
+            .add_schema(&spec.type_name, SCHEMA_ENCODING, spec.definition.as_bytes())
             .map_err(BagError::mcap(&file.path))?;
         let mut metadata = BTreeMap::new();
         metadata.insert(QOS_KEY.to_string(), spec.offered_qos_profiles.clone());
@@ -484,9 +480,9 @@ fn validate_topic_name(name: &str) -> Result<(), BagError> {
 fn validate_type_name(topic: &str, type_name: &str) -> Result<(), BagError> {
     let parts: Vec<&str> = type_name.split('/').collect();
     let ok = parts.len() == 3
-        && parts.iter().all(|p| {
-            !p.is_empty() && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-        })
+        && parts
+            .iter()
+            .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
         && matches!(parts[1], "msg" | "srv" | "action");
     if ok {
         Ok(())
@@ -520,7 +516,12 @@ mod tests {
     #[test]
     fn type_names() {
         assert!(validate_type_name("/t", "sprl_msgs/msg/Weights").is_ok());
-        for bad in ["Weights", "sprl_msgs/Weights", "sprl_msgs/foo/Weights", "a//b"] {
+        for bad in [
+            "Weights",
+            "sprl_msgs/Weights",
+            "sprl_msgs/foo/Weights",
+            "a//b",
+        ] {
             assert!(validate_type_name("/t", bad).is_err(), "{bad}");
         }
     }

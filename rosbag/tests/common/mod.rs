@@ -1,0 +1,226 @@
+//! Shared by the integration tests and the `demo_bag` example: two test message types with a
+//! nested dependency, a little-endian CDR encoder for them, and the values a demo run records
+//! (the Python check in tests/python/bag_check.py recomputes the same values).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use sprl_rosbag::qos::{Durability, QosProfile, Reliability, offered_qos_yaml};
+use sprl_rosbag::{BagWriter, MessageTimes, TopicId, TopicSpec, full_definition};
+
+/// Epoch of the demo run: 2023-11-14T22:13:20Z, in ns.
+pub const T0: u64 = 1_700_000_000_000_000_000;
+/// Episodes per iteration in the demo.
+pub const EPISODES: u32 = 20;
+
+pub const EPISODE_TYPE: &str = "sprl_test_msgs/msg/EpisodeResult";
+pub const EPISODE_MSG: &str = "uint32 iteration\nuint32 episode\nfloat64[] context\nfloat64 reward\nbool success\nstring label\n";
+pub const ITERATION_TYPE: &str = "sprl_test_msgs/msg/Iteration";
+pub const ITERATION_MSG: &str =
+    "uint32 iteration\nGaussian context_distribution\nfloat64 mean_reward\n";
+pub const GAUSSIAN_TYPE: &str = "sprl_test_msgs/msg/Gaussian";
+pub const GAUSSIAN_MSG: &str = "float64[] mean\nfloat64[] covariance\n";
+
+/// A unique empty scratch directory path (not created).
+pub fn scratch(name: &str) -> PathBuf {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos();
+    std::env::temp_dir()
+        .join("sprl-rosbag-tests")
+        .join(format!("{name}-{}-{nanos}", std::process::id()))
+        .join(name)
+}
+
+/// Little-endian CDR with the 4-byte encapsulation header; alignment counts from after it.
+#[derive(Default)]
+pub struct Cdr {
+    body: Vec<u8>,
+}
+
+impl Cdr {
+    fn align(&mut self, n: usize) {
+        while self.body.len() % n != 0 {
+            self.body.push(0);
+        }
+    }
+    pub fn u32(&mut self, v: u32) -> &mut Self {
+        self.align(4);
+        self.body.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.align(8);
+        self.body.extend_from_slice(&v.to_le_bytes());
+        self
+    }
+    pub fn bool(&mut self, v: bool) -> &mut Self {
+        self.body.push(u8::from(v));
+        self
+    }
+    pub fn f64_seq(&mut self, v: &[f64]) -> &mut Self {
+        self.u32(v.len() as u32);
+        for x in v {
+            self.f64(*x);
+        }
+        self
+    }
+    pub fn string(&mut self, v: &str) -> &mut Self {
+        self.u32(v.len() as u32 + 1);
+        self.body.extend_from_slice(v.as_bytes());
+        self.body.push(0);
+        self
+    }
+    pub fn finish(&self) -> Vec<u8> {
+        let mut out = vec![0, 1, 0, 0];
+        out.extend_from_slice(&self.body);
+        out
+    }
+}
+
+/// The demo's values, as functions of iteration and episode.
+pub fn context(i: u32, e: u32) -> [f64; 2] {
+    [f64::from(i) + f64::from(e) / 100.0, -0.5 * f64::from(e)]
+}
+pub fn reward(i: u32, e: u32) -> f64 {
+    f64::from(i * 1000 + e) * 0.25
+}
+pub fn success(e: u32) -> bool {
+    e % 3 == 0
+}
+pub fn label(i: u32, e: u32) -> String {
+    format!("it{i}-ep{e}")
+}
+pub fn mean(i: u32) -> [f64; 2] {
+    [f64::from(i), 2.0 * f64::from(i)]
+}
+pub fn covariance(i: u32) -> [f64; 4] {
+    [1.0, 0.0, 0.0, 1.0 / f64::from(i + 1)]
+}
+pub fn mean_reward(i: u32) -> f64 {
+    f64::from(i) * 0.5
+}
+/// Log time of episode `e` of iteration `i`; the iteration message follows its last episode.
+pub fn episode_time(i: u32, e: u32) -> u64 {
+    T0 + (u64::from(i) * u64::from(EPISODES + 1) + u64::from(e)) * 1_000_000
+}
+pub fn iteration_time(i: u32) -> u64 {
+    episode_time(i, EPISODES)
+}
+
+pub fn episode_cdr(i: u32, e: u32) -> Vec<u8> {
+    Cdr::default()
+        .u32(i)
+        .u32(e)
+        .f64_seq(&context(i, e))
+        .f64(reward(i, e))
+        .bool(success(e))
+        .string(&label(i, e))
+        .finish()
+}
+
+pub fn iteration_cdr(i: u32) -> Vec<u8> {
+    Cdr::default()
+        .u32(i)
+        .f64_seq(&mean(i))
+        .f64_seq(&covariance(i))
+        .f64(mean_reward(i))
+        .finish()
+}
+
+pub fn episode_spec() -> TopicSpec {
+    TopicSpec {
+        name: "/sprl/episode_result".into(),
+        type_name: EPISODE_TYPE.into(),
+        definition: full_definition(EPISODE_MSG, &[]),
+        offered_qos_profiles: offered_qos_yaml(&[QosProfile::keep_last(
+            100,
+            Reliability::Reliable,
+            Durability::Volatile,
+        )]),
+        type_description_hash: String::new(),
+    }
+}
+
+pub fn iteration_spec() -> TopicSpec {
+    TopicSpec {
+        name: "/sprl/iteration".into(),
+        type_name: ITERATION_TYPE.into(),
+        definition: full_definition(ITERATION_MSG, &[(GAUSSIAN_TYPE, GAUSSIAN_MSG)]),
+        offered_qos_profiles: offered_qos_yaml(&[QosProfile::keep_last(
+            10,
+            Reliability::Reliable,
+            Durability::TransientLocal,
+        )]),
+        type_description_hash: String::new(),
+    }
+}
+
+/// Topics of a demo recording.
+pub struct Demo {
+    pub episode: TopicId,
+    pub iteration: TopicId,
+}
+
+impl Demo {
+    pub fn add(bag: &mut BagWriter) -> Self {
+        Self {
+            episode: bag.add_topic(episode_spec()).unwrap(),
+            iteration: bag.add_topic(iteration_spec()).unwrap(),
+        }
+    }
+
+    /// Records iteration `i`: its episodes, then the iteration message.
+    pub fn record_iteration(&self, bag: &mut BagWriter, i: u32) {
+        for e in 0..EPISODES {
+            let t = episode_time(i, e);
+            bag.write(
+                self.episode,
+                MessageTimes {
+                    log_time: t,
+                    publish_time: t - 1_000,
+                },
+                &episode_cdr(i, e),
+            )
+            .unwrap();
+        }
+        let t = iteration_time(i);
+        bag.write(
+            self.iteration,
+            MessageTimes {
+                log_time: t,
+                publish_time: t - 1_000,
+            },
+            &iteration_cdr(i),
+        )
+        .unwrap();
+    }
+}
+
+/// Every message of the demo's first `iterations` iterations, in write order:
+/// (topic, log time, bytes).
+pub fn expected_messages(iterations: u32) -> Vec<(&'static str, u64, Vec<u8>)> {
+    let mut out = Vec::new();
+    for i in 0..iterations {
+        for e in 0..EPISODES {
+            out.push((
+                "/sprl/episode_result",
+                episode_time(i, e),
+                episode_cdr(i, e),
+            ));
+        }
+        out.push(("/sprl/iteration", iteration_time(i), iteration_cdr(i)));
+    }
+    out
+}
+
+/// All messages of a bag, in order: (topic, log time, bytes).
+pub fn read_all(bag: &Path) -> (sprl_rosbag::BagInfo, Vec<(String, u64, Vec<u8>)>) {
+    let mut got = Vec::new();
+    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |m| {
+        got.push((m.topic.to_string(), m.log_time, m.data.to_vec()));
+    })
+    .unwrap();
+    (info, got)
+}
