@@ -13,3 +13,4 @@
 //!   and 3.2.6 on the 4 x 4 grid world with height levels.
 
 pub mod continuation;
+pub mod sensitivity;
