@@ -166,7 +166,7 @@ fn parse(file: &Path) -> Result<Msg, String> {
             float,
         });
     }
-    for (required, ty) in [("run_id", "string"), ("iteration", "uint32")] {
+    for (required, ty) in [("run_id", "string"), ("iteration", "int64")] {
         if !fields
             .iter()
             .any(|f| f.name == required && f.ros_type == ty)
@@ -241,7 +241,7 @@ fn generate(msg: &Msg) -> String {
     }
     let _ = writeln!(out, "    ];");
     let _ = writeln!(out, "    fn run_id(&self) -> &str {{ &self.run_id }}");
-    let _ = writeln!(out, "    fn iteration(&self) -> u32 {{ self.iteration }}");
+    let _ = writeln!(out, "    fn iteration(&self) -> i64 {{ self.iteration }}");
     let _ = writeln!(
         out,
         "    fn first_non_finite(&self) -> Option<crate::NonFinite> {{"

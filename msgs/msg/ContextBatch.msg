@@ -4,7 +4,8 @@
 # Identifies the run; messages of other runs are rejected.
 string run_id
 # The iteration i these contexts are for (0-based).
-uint32 iteration
+# Negative iterations pre-fill the sample buffer from the initial distributions.
+int64 iteration
 # The dimension of one context (2 for the gate: gate position, gate half-width).
 uint32 dim
 # All contexts of the iteration, row-major: episodes x dim values (episode j at [j*dim, (j+1)*dim)).

@@ -5,7 +5,7 @@
 # Identifies the run; messages of other runs are rejected.
 string run_id
 # The iteration i this distribution is sampled in (the update of iteration i - 1 produced it).
-uint32 iteration
+int64 iteration
 # The context dimension d.
 uint32 dim
 # The mean (d values).

@@ -4,7 +4,8 @@
 # Identifies the run; messages of other runs are rejected.
 string run_id
 # The iteration i (0-based).
-uint32 iteration
+# Negative iterations pre-fill the sample buffer from the initial distributions.
+int64 iteration
 # The episode index j within the iteration (0-based).
 uint32 episode
 # The episode's return r(theta_j, c_j).

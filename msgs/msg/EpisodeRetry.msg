@@ -5,6 +5,7 @@
 # Identifies the run; messages of other runs are rejected.
 string run_id
 # The iteration i (0-based).
-uint32 iteration
+# Negative iterations pre-fill the sample buffer from the initial distributions.
+int64 iteration
 # The missing episode indices, ascending.
 uint32[] episodes

@@ -5,7 +5,7 @@
 # Identifies the run; messages of other runs are rejected.
 string run_id
 # The iteration i whose update produced these weights (0-based).
-uint32 iteration
+int64 iteration
 # The policy weights w^pi, one per buffered sample.
 float64[] policy_weights
 # The context weights w^mu, one per buffered sample (empty for C-REPS).

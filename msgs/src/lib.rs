@@ -63,7 +63,7 @@ pub trait SprlMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + '
     /// The run this message belongs to.
     fn run_id(&self) -> &str;
     /// The iteration this message belongs to.
-    fn iteration(&self) -> u32;
+    fn iteration(&self) -> i64;
     /// The first float field (or sequence element) that is not finite, if any.
     fn first_non_finite(&self) -> Option<NonFinite>;
 

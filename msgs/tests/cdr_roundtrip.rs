@@ -22,7 +22,7 @@ fn run() -> String {
 fn every_message_round_trips() {
     roundtrip(ContextBatch {
         run_id: run(),
-        iteration: 4,
+        iteration: -9,
         dim: 2,
         contexts: vec![-4.0, 0.2, 1.0 / 3.0, 0.1, f64::MIN_POSITIVE, 0.5],
     });
@@ -32,6 +32,7 @@ fn every_message_round_trips() {
         episode: 99,
         context: vec![-4.0, 0.2],
         theta: (0..14).map(|i| f64::from(i) * 0.7 - 3.0).collect(),
+        attempt: 2,
     });
     roundtrip(EpisodeResult {
         run_id: run(),
@@ -51,10 +52,10 @@ fn every_message_round_trips() {
     roundtrip(Policy {
         run_id: run(),
         iteration: 5,
-        features: "linear".into(),
-        feature_dim: 3,
+        features: r#"{"kind":"linear"}"#.into(),
         theta_dim: 2,
-        feature_matrix: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        feature_dim: 3,
+        mean_weights: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
         covariance: vec![100.0, 0.5, 0.5, 100.0],
     });
     roundtrip(IterationSummary {
@@ -68,11 +69,21 @@ fn every_message_round_trips() {
         eta_mu: 0.003,
         mean_reward: 41.25,
         success_rate: 0.07,
+        buffer_mean_reward: 30.5,
+        evaluated: true,
         eval_reward: 3.5,
         eval_success: 0.0,
         greedy_success: 0.01,
         kl_to_target: 83.2,
         context_entropy: -1.7,
+        policy_entropy: 12.25,
+        dual_value: 7.5,
+        dual_iterations: 31,
+        policy_weights_kl: 0.9,
+        context_weights_kl: 0.2,
+        refit_eta: 0.0,
+        refit_kl: 0.39,
+        refit_capped: false,
     });
     roundtrip(Weights {
         run_id: run(),
@@ -121,7 +132,7 @@ fn non_finite_values_cross_the_wire_unchanged_and_are_found() {
 fn episode_result_has_the_ros2_wire_layout() {
     let message = EpisodeResult {
         run_id: "ab".into(),
-        iteration: 3,
+        iteration: -3,
         episode: 258,
         reward: 1.5,
         success: true,
@@ -130,10 +141,11 @@ fn episode_result_has_the_ros2_wire_layout() {
     let mut expected = vec![0x00, 0x01, 0x00, 0x00];
     // string run_id: length including the NUL, bytes, NUL, then 1 byte of padding to 4.
     expected.extend([3, 0, 0, 0, b'a', b'b', 0, 0]);
-    expected.extend(3u32.to_le_bytes()); // iteration, offset 8
-    expected.extend(258u32.to_le_bytes()); // episode, offset 12
-    expected.extend(1.5f64.to_le_bytes()); // reward, offset 16 (8-aligned)
-    expected.push(1); // success, offset 24
+    expected.extend((-3i64).to_le_bytes()); // iteration, offset 8 (8-aligned)
+    expected.extend(258u32.to_le_bytes()); // episode, offset 16
+    expected.extend([0, 0, 0, 0]); // padding to 8
+    expected.extend(1.5f64.to_le_bytes()); // reward, offset 24
+    expected.push(1); // success, offset 32
     expected.extend([0, 0, 0]); // padding to 4 for the string length
     expected.extend([2, 0, 0, 0, b'w', 0]); // worker
     let bytes = encode(&message).unwrap();

@@ -9,9 +9,14 @@
 //! - [`args`]: the ROS 2 command line (`--ros-args -p -r --params-file`);
 //! - [`params`]: ROS 2 parameter files and parameter trees;
 //! - [`names`]: name resolution and remapping;
-//! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions.
+//! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions;
+//! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging);
+//! - [`validate`]: the checks every received message passes before it reaches a role.
 
 pub mod args;
+pub mod convert;
 pub mod names;
 pub mod params;
+pub mod shell;
 pub mod transport;
+pub mod validate;

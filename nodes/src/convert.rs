@@ -1,0 +1,421 @@
+//! Between the core's transport-neutral messages (`sprl_core::roles`) and the `sprl_msgs`
+//! types on the wire. Every conversion from the wire validates first ([`crate::validate`]):
+//! run id, iteration range, sizes and finiteness, so a role never sees a malformed message.
+//!
+//! Floats cross unchanged, so a run over DDS is bit for bit the run in process: distributions
+//! are rebuilt from their covariances with the same constructor the update used (which
+//! symmetrises, an exact no-op on an already symmetric matrix).
+
+use nalgebra::{DMatrix, DVector};
+use sprl_core::config::Setting;
+use sprl_core::features::{FeatureConfig, Features};
+use sprl_core::gaussian::Gaussian;
+use sprl_core::policy::LinearGaussianPolicy;
+use sprl_core::roles;
+use sprl_msgs::msg;
+
+use crate::validate::{Checker, Rejection};
+
+/// The shapes a run's messages must have, from its setting.
+#[derive(Debug, Clone)]
+pub struct Shapes {
+    /// Episodes per iteration.
+    pub episodes: usize,
+    /// Context dimension.
+    pub context_dim: usize,
+    /// Theta dimension.
+    pub theta_dim: usize,
+    /// The iterations a message may carry: pre-fill iterations are negative.
+    pub iterations: std::ops::Range<i64>,
+    /// The policy features.
+    pub policy_features: FeatureConfig,
+}
+
+impl Shapes {
+    /// The shapes of `setting`'s run.
+    pub fn of(setting: &Setting) -> Shapes {
+        let u = &setting.update;
+        let prefill = if u.prefill_buffer {
+            u.buffer_iterations as i64 - 1
+        } else {
+            0
+        };
+        Shapes {
+            episodes: setting.curriculum.episodes_per_iteration,
+            context_dim: setting.context_dim(),
+            theta_dim: setting.policy.theta_dim,
+            iterations: -prefill..u.iterations as i64,
+            policy_features: setting.policy.features.clone(),
+        }
+    }
+
+    /// Iterations that carry a distribution: the update of iteration `i` publishes those of
+    /// `i + 1`, up to the one after the last.
+    fn distribution_iterations(&self) -> std::ops::Range<i64> {
+        1..self.iterations.end + 1
+    }
+}
+
+fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
+    (0..m.nrows())
+        .flat_map(|i| (0..m.ncols()).map(move |j| m[(i, j)]))
+        .collect()
+}
+
+/// The contexts of an iteration on the wire.
+pub fn contexts_to_msg(run_id: &str, batch: &roles::ContextBatch, dim: usize) -> msg::ContextBatch {
+    msg::ContextBatch {
+        run_id: run_id.to_string(),
+        iteration: batch.iteration,
+        dim: dim as u32,
+        contexts: batch.contexts.iter().flatten().copied().collect(),
+    }
+}
+
+/// The contexts of an iteration from the wire.
+pub fn contexts_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::ContextBatch,
+) -> Result<roles::ContextBatch, Rejection> {
+    check.common(m, shapes.iterations.clone())?;
+    check.equals(m, "dim", m.dim as usize, shapes.context_dim)?;
+    check.len(
+        m,
+        "contexts",
+        m.contexts.len(),
+        shapes.episodes * shapes.context_dim,
+    )?;
+    Ok(roles::ContextBatch {
+        iteration: m.iteration,
+        contexts: m
+            .contexts
+            .chunks(shapes.context_dim)
+            .map(<[f64]>::to_vec)
+            .collect(),
+    })
+}
+
+/// An episode request on the wire.
+pub fn request_to_msg(
+    run_id: &str,
+    r: &roles::EpisodeRequest,
+    attempt: u32,
+) -> msg::EpisodeRequest {
+    msg::EpisodeRequest {
+        run_id: run_id.to_string(),
+        iteration: r.iteration,
+        episode: r.episode,
+        context: r.context.clone(),
+        theta: r.theta.clone(),
+        attempt,
+    }
+}
+
+/// An episode request from the wire.
+pub fn request_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::EpisodeRequest,
+) -> Result<roles::EpisodeRequest, Rejection> {
+    check.common(m, shapes.iterations.clone())?;
+    check.below(m, "episode", u64::from(m.episode), shapes.episodes as u64)?;
+    check.len(m, "context", m.context.len(), shapes.context_dim)?;
+    check.len(m, "theta", m.theta.len(), shapes.theta_dim)?;
+    Ok(roles::EpisodeRequest {
+        iteration: m.iteration,
+        episode: m.episode,
+        context: m.context.clone(),
+        theta: m.theta.clone(),
+    })
+}
+
+/// An episode result on the wire, naming the node that executed it.
+pub fn result_to_msg(run_id: &str, r: &roles::EpisodeResult, worker: &str) -> msg::EpisodeResult {
+    msg::EpisodeResult {
+        run_id: run_id.to_string(),
+        iteration: r.iteration,
+        episode: r.episode,
+        reward: r.reward,
+        success: r.success,
+        worker: worker.to_string(),
+    }
+}
+
+/// An episode result from the wire.
+pub fn result_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::EpisodeResult,
+) -> Result<roles::EpisodeResult, Rejection> {
+    check.common(m, shapes.iterations.clone())?;
+    check.below(m, "episode", u64::from(m.episode), shapes.episodes as u64)?;
+    Ok(roles::EpisodeResult {
+        iteration: m.iteration,
+        episode: m.episode,
+        reward: m.reward,
+        success: m.success,
+    })
+}
+
+/// A retry request from the wire: the episodes must be valid indices.
+pub fn retry_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::EpisodeRetry,
+) -> Result<Vec<u32>, Rejection> {
+    check.common(m, shapes.iterations.clone())?;
+    for (k, e) in m.episodes.iter().enumerate() {
+        check.below(
+            m,
+            &format!("episodes[{k}]"),
+            u64::from(*e),
+            shapes.episodes as u64,
+        )?;
+    }
+    Ok(m.episodes.clone())
+}
+
+/// A context distribution on the wire, for iteration `iteration`.
+pub fn distribution_to_msg(run_id: &str, iteration: i64, g: &Gaussian) -> msg::ContextDistribution {
+    msg::ContextDistribution {
+        run_id: run_id.to_string(),
+        iteration,
+        dim: g.dim() as u32,
+        mean: g.mean().iter().copied().collect(),
+        covariance: row_major(g.covariance()),
+    }
+}
+
+/// A context distribution from the wire; the covariance must be positive definite.
+pub fn distribution_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::ContextDistribution,
+) -> Result<Gaussian, Rejection> {
+    check.common(m, shapes.distribution_iterations())?;
+    let d = shapes.context_dim;
+    check.equals(m, "dim", m.dim as usize, d)?;
+    check.len(m, "mean", m.mean.len(), d)?;
+    check.len(m, "covariance", m.covariance.len(), d * d)?;
+    Gaussian::new(
+        DVector::from_column_slice(&m.mean),
+        DMatrix::from_row_slice(d, d, &m.covariance),
+    )
+    .map_err(|e| check.invalid(m, "covariance", e.to_string()))
+}
+
+/// The policy on the wire, for iteration `iteration`.
+pub fn policy_to_msg(run_id: &str, iteration: i64, p: &LinearGaussianPolicy) -> msg::Policy {
+    let a = p.mean_weights();
+    msg::Policy {
+        run_id: run_id.to_string(),
+        iteration,
+        features: serde_json::to_string(p.features().config()).unwrap_or_default(),
+        theta_dim: a.nrows() as u32,
+        feature_dim: a.ncols() as u32,
+        mean_weights: row_major(a),
+        covariance: row_major(p.covariance()),
+    }
+}
+
+/// The policy from the wire: its features must be the run's, its shapes consistent and its
+/// covariance positive definite.
+pub fn policy_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::Policy,
+) -> Result<LinearGaussianPolicy, Rejection> {
+    check.common(m, shapes.distribution_iterations())?;
+    let config: FeatureConfig = serde_json::from_str(&m.features).map_err(|e| {
+        check.invalid(
+            m,
+            "features",
+            format!("is not a feature configuration: {e}"),
+        )
+    })?;
+    if config != shapes.policy_features {
+        return Err(check.invalid(
+            m,
+            "features",
+            format!("is {}, this run's policy features differ", m.features),
+        ));
+    }
+    let features =
+        Features::new(&config, shapes.context_dim).map_err(|e| check.invalid(m, "features", e))?;
+    let (t, f) = (shapes.theta_dim, features.dim());
+    check.equals(m, "theta_dim", m.theta_dim as usize, t)?;
+    check.equals(m, "feature_dim", m.feature_dim as usize, f)?;
+    check.len(m, "mean_weights", m.mean_weights.len(), t * f)?;
+    check.len(m, "covariance", m.covariance.len(), t * t)?;
+    LinearGaussianPolicy::new(
+        features,
+        DMatrix::from_row_slice(t, f, &m.mean_weights),
+        DMatrix::from_row_slice(t, t, &m.covariance),
+    )
+    .map_err(|e| check.invalid(m, "covariance", e.to_string()))
+}
+
+/// What the summary message needs besides the core's summary.
+#[derive(Debug, Clone, Copy)]
+pub struct SummaryContext<'a> {
+    /// The run id.
+    pub run_id: &'a str,
+    /// The run's iteration count.
+    pub iterations: u32,
+    /// `sprl` or `creps`.
+    pub algorithm: &'a str,
+    /// The epsilon the update used.
+    pub epsilon: f64,
+}
+
+/// An iteration summary on the wire.
+pub fn summary_to_msg(c: SummaryContext<'_>, s: &roles::IterationSummary) -> msg::IterationSummary {
+    let eval = s.eval;
+    msg::IterationSummary {
+        run_id: c.run_id.to_string(),
+        iteration: s.iteration,
+        iterations: c.iterations,
+        algorithm: c.algorithm.to_string(),
+        epsilon: c.epsilon,
+        alpha: s.alpha,
+        eta_p: s.eta_p,
+        eta_mu: s.eta_mu.unwrap_or(0.0),
+        mean_reward: s.mean_reward,
+        success_rate: s.success_rate,
+        buffer_mean_reward: s.buffer_mean_reward,
+        evaluated: eval.is_some(),
+        eval_reward: eval.map_or(0.0, |e| e.reward),
+        eval_success: eval.map_or(0.0, |e| e.success),
+        greedy_success: eval.map_or(0.0, |e| e.greedy_success),
+        kl_to_target: s.kl_to_target,
+        context_entropy: s.context_entropy,
+        policy_entropy: s.policy_entropy,
+        dual_value: s.dual_value,
+        dual_iterations: s.dual_iterations as u32,
+        policy_weights_kl: s.policy_weights_kl,
+        context_weights_kl: s.context_weights_kl.unwrap_or(0.0),
+        refit_eta: s.refit.eta,
+        refit_kl: s.refit.kl,
+        refit_capped: s.refit.capped,
+    }
+}
+
+/// The weights of an update on the wire.
+pub fn weights_to_msg(run_id: &str, u: &roles::UpdateResult) -> msg::Weights {
+    msg::Weights {
+        run_id: run_id.to_string(),
+        iteration: u.iteration,
+        policy_weights: u.policy_weights.clone(),
+        context_weights: u.context_weights.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setting() -> Setting {
+        Setting::builtin("gate-precision").unwrap()
+    }
+
+    const CHECK: Checker<'static> = Checker {
+        topic: "/sprl/t",
+        run_id: "run",
+    };
+
+    #[test]
+    fn distributions_and_policies_cross_bit_for_bit() {
+        let s = setting();
+        let shapes = Shapes::of(&s);
+        let g = Gaussian::new(
+            DVector::from_vec(vec![0.1, 0.25]),
+            DMatrix::from_row_slice(2, 2, &[7.0, 0.01 / 3.0, 0.01 / 3.0, 0.003]),
+        )
+        .unwrap();
+        let back =
+            distribution_from_msg(&CHECK, &shapes, &distribution_to_msg("run", 3, &g)).unwrap();
+        assert_eq!(back, g);
+        let p = roles::initial_policy(&s).unwrap();
+        let back = policy_from_msg(&CHECK, &shapes, &policy_to_msg("run", 3, &p)).unwrap();
+        assert_eq!(back, p);
+        assert_eq!(back.covariance(), p.covariance());
+    }
+
+    #[test]
+    fn malformed_messages_name_their_field() {
+        let s = setting();
+        let shapes = Shapes::of(&s);
+        let request = msg::EpisodeRequest {
+            run_id: "run".into(),
+            iteration: 0,
+            episode: 3,
+            context: vec![-4.0, 0.2],
+            theta: vec![0.0; 13],
+            attempt: 0,
+        };
+        let e = request_from_msg(&CHECK, &shapes, &request).unwrap_err();
+        assert_eq!(e.field, "theta");
+        let e = request_from_msg(
+            &CHECK,
+            &shapes,
+            &msg::EpisodeRequest {
+                episode: 100,
+                theta: vec![0.0; 14],
+                ..request.clone()
+            },
+        )
+        .unwrap_err();
+        assert_eq!(e.field, "episode");
+        let e = request_from_msg(
+            &CHECK,
+            &shapes,
+            &msg::EpisodeRequest {
+                iteration: -10,
+                theta: vec![0.0; 14],
+                ..request.clone()
+            },
+        )
+        .unwrap_err();
+        assert_eq!(e.field, "iteration");
+        assert!(
+            request_from_msg(
+                &CHECK,
+                &shapes,
+                &msg::EpisodeRequest {
+                    iteration: -9,
+                    theta: vec![0.0; 14],
+                    ..request
+                }
+            )
+            .is_ok()
+        );
+        let mut bad = distribution_to_msg("run", 2, &s.initial_context());
+        bad.covariance = vec![1.0, 2.0, 2.0, 1.0]; // not positive definite
+        assert_eq!(
+            distribution_from_msg(&CHECK, &shapes, &bad)
+                .unwrap_err()
+                .field,
+            "covariance"
+        );
+        let mut bad = policy_to_msg("run", 2, &roles::initial_policy(&s).unwrap());
+        bad.features =
+            r#"{"kind":"rbf","grid":[2,2],"lower":[0,0],"upper":[1,1],"bandwidth":[1,1]}"#.into();
+        assert_eq!(
+            policy_from_msg(&CHECK, &shapes, &bad).unwrap_err().field,
+            "features"
+        );
+        let batch = msg::ContextBatch {
+            run_id: "run".into(),
+            iteration: 0,
+            dim: 2,
+            contexts: vec![0.0; 199],
+        };
+        assert_eq!(
+            contexts_from_msg(&CHECK, &shapes, &batch)
+                .unwrap_err()
+                .field,
+            "contexts"
+        );
+    }
+}

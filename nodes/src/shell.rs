@@ -1,0 +1,370 @@
+//! What every node binary does before its role runs: read the ROS 2 command line, load the
+//! setting, apply `-p` overrides, choose name, namespace, domain and run id, and start logging.
+//!
+//! # Where a node's parameters come from
+//! - The setting: `--params-file FILE` (a setting file such as
+//!   `launch_scripts/params/gate-precision.yaml`, with `curriculum`, `policy`, `environment` and
+//!   `update` sections), else the built-in setting named by `-p setting:=NAME`, else
+//!   `gate-precision`. Every node loads the whole setting (the update node evaluates, so it
+//!   needs the environment's section too).
+//! - `-p name:=value` sets `name` in the node's own section (`-p epsilon:=0.3` on the update
+//!   node sets `update.epsilon`); a name that starts with a section (`-p policy.theta_dim:=14`)
+//!   sets that section, so the same rule can be given to every node of a graph.
+//! - The node's own parameters ([`ShellParams`]: `seed`, `run_id`, and per role a few more) are
+//!   set with `-p` too, or in a further `--params-file` whose sections name the node (`/**`,
+//!   `update`, `/sprl/update`).
+
+use serde_yaml_ng::{Mapping, Value};
+use sprl_core::config::{SECTIONS, Setting};
+
+use crate::args::{ArgsError, RosArgs};
+use crate::params::{self, ParamsError};
+use crate::transport::{self, DEFAULT_NAMESPACE, NodeSpec, TransportError};
+
+/// The four roles of the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Samples the contexts of each iteration.
+    Curriculum,
+    /// Samples one theta per episode.
+    Policy,
+    /// Executes episodes.
+    Environment,
+    /// Collects an iteration and runs the SPRL / C-REPS update.
+    Update,
+}
+
+impl Role {
+    /// The node's default name, which is also its section of the setting.
+    pub const fn section(self) -> &'static str {
+        match self {
+            Role::Curriculum => "curriculum",
+            Role::Policy => "policy",
+            Role::Environment => "environment",
+            Role::Update => "update",
+        }
+    }
+}
+
+/// Why a node could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartupError {
+    /// The ROS command line is malformed.
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    /// A further parameter file could not be read.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// The setting could not be loaded or an override is invalid.
+    #[error(transparent)]
+    Setting(#[from] sprl_core::config::ConfigError),
+    /// Domain or names.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// A node parameter has the wrong type.
+    #[error("parameter `{name}` = {value}: {reason}")]
+    Parameter {
+        /// The parameter.
+        name: String,
+        /// Its value as YAML.
+        value: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Arguments that are neither ROS arguments nor understood by the node.
+    #[error("unexpected arguments {0:?} (node options go after --ros-args as -p name:=value)")]
+    UserArgs(Vec<String>),
+}
+
+/// The node's own parameters (not part of the setting), with their values after the command
+/// line and parameter files.
+#[derive(Debug, Clone, Default)]
+pub struct ShellParams(pub Mapping);
+
+impl ShellParams {
+    fn get(&self, name: &str) -> Option<&Value> {
+        self.0.get(name)
+    }
+
+    fn bad(name: &str, value: &Value, reason: &str) -> StartupError {
+        StartupError::Parameter {
+            name: name.to_string(),
+            value: serde_yaml_ng::to_string(value)
+                .unwrap_or_default()
+                .trim()
+                .to_string(),
+            reason: reason.to_string(),
+        }
+    }
+
+    /// An unsigned integer parameter.
+    pub fn u64(&self, name: &str) -> Result<u64, StartupError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_u64()
+            .ok_or_else(|| Self::bad(name, v, "expected a non-negative integer"))
+    }
+
+    /// A number parameter (integers accepted).
+    pub fn f64(&self, name: &str) -> Result<f64, StartupError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| Self::bad(name, v, "expected a finite number"))
+    }
+
+    /// A string parameter.
+    pub fn string(&self, name: &str) -> Result<String, StartupError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_str()
+            .map(str::to_string)
+            .ok_or_else(|| Self::bad(name, v, "expected a string"))
+    }
+}
+
+/// Everything a node needs from its start-up.
+#[derive(Debug, Clone)]
+pub struct Startup {
+    /// The role.
+    pub role: Role,
+    /// The setting after overrides.
+    pub setting: Setting,
+    /// Node name, namespace, remaps, domain and parameters to declare.
+    pub node: NodeSpec,
+    /// The run's seed.
+    pub seed: u64,
+    /// The run id every message carries.
+    pub run_id: String,
+    /// The node's own parameters.
+    pub shell: ShellParams,
+}
+
+/// The default run id: setting, algorithm and seed.
+pub fn default_run_id(setting: &Setting, seed: u64) -> String {
+    format!("{}-{}-seed{seed}", setting.name, setting.update.algorithm)
+}
+
+fn yaml_text(value: &Value) -> String {
+    match value {
+        Value::String(s) => serde_yaml_ng::to_string(s)
+            .unwrap_or_default()
+            .trim()
+            .to_string(),
+        other => serde_yaml_ng::to_string(other)
+            .unwrap_or_default()
+            .trim()
+            .to_string(),
+    }
+}
+
+/// Reads the command line `args` (without the program name) for a node of `role`, whose own
+/// parameters and their defaults are `own` (`seed` and `run_id` are added for every role).
+pub fn start<I, S>(role: Role, args: I, own: &[(&str, Value)]) -> Result<Startup, StartupError>
+where
+    I: IntoIterator<Item = S>,
+    S: Into<String>,
+{
+    let args = RosArgs::parse(args)?;
+    if !args.user_args.is_empty() {
+        return Err(StartupError::UserArgs(args.user_args));
+    }
+    let default_name = role.section();
+    let name = args.resolved_node_name(default_name);
+    let namespace = args.resolved_namespace(default_name, DEFAULT_NAMESPACE);
+
+    let mut shell = Mapping::new();
+    shell.insert("seed".into(), Value::from(1u64));
+    shell.insert("run_id".into(), Value::from(""));
+    shell.insert("setting".into(), Value::from("gate-precision"));
+    for (k, v) in own {
+        shell.insert(Value::from(*k), v.clone());
+    }
+    let shell_names: Vec<String> = shell
+        .keys()
+        .filter_map(|k| k.as_str().map(str::to_string))
+        .collect();
+    let is_shell = |name: &str| shell_names.iter().any(|n| n == name);
+
+    // The first parameter file is the setting; further files may set node parameters.
+    let mut extra_files = Vec::new();
+    for path in args.params_files.iter().skip(1) {
+        extra_files.push(params::read_file(path)?);
+    }
+    let from_files = params::node_parameters(&extra_files, &namespace, &name);
+
+    let mut setting_overrides = Vec::new();
+    for (k, v) in params::flatten(&from_files) {
+        if is_shell(&k) {
+            shell.insert(Value::from(k), v);
+        } else {
+            setting_overrides.push((format!("{default_name}.{k}"), v));
+        }
+    }
+    for p in args.params_for(default_name) {
+        if is_shell(&p.name) {
+            shell.insert(Value::from(p.name.clone()), p.value.clone());
+        } else if SECTIONS
+            .iter()
+            .any(|s| p.name.starts_with(&format!("{s}.")))
+        {
+            setting_overrides.push((p.name.clone(), p.value.clone()));
+        } else {
+            setting_overrides.push((format!("{default_name}.{}", p.name), p.value.clone()));
+        }
+    }
+    let shell = ShellParams(shell);
+
+    let mut setting = match args.params_files.first() {
+        Some(path) => Setting::load(path)?,
+        None => Setting::builtin(&shell.string("setting")?)?,
+    };
+    for (name, value) in &setting_overrides {
+        setting.set(name, &yaml_text(value))?;
+    }
+
+    let seed = shell.u64("seed")?;
+    let run_id = match shell.string("run_id")? {
+        id if id.is_empty() => default_run_id(&setting, seed),
+        id => id,
+    };
+
+    // Declared parameters: the node's section of the setting, then its own parameters.
+    let mut declared = Vec::new();
+    if let Some(Value::Mapping(section)) = setting
+        .raw
+        .get(default_name)
+        .and_then(|s| s.get(params::ROS_PARAMETERS))
+    {
+        for (k, v) in params::flatten(section) {
+            if let Some(p) = params::to_parameter_value(&v) {
+                declared.push((k, p));
+            }
+        }
+    }
+    for (k, v) in params::flatten(&shell.0) {
+        let v = if k == "run_id" {
+            Value::from(run_id.clone())
+        } else {
+            v
+        };
+        if let Some(p) = params::to_parameter_value(&v) {
+            declared.push((k, p));
+        }
+    }
+
+    let node = NodeSpec {
+        remaps: args.remaps_for(default_name).cloned().collect(),
+        domain_id: transport::domain_id_from_env()?,
+        name,
+        namespace,
+        parameters: declared,
+    };
+    Ok(Startup {
+        role,
+        setting,
+        node,
+        seed,
+        run_id,
+        shell,
+    })
+}
+
+/// Starts logging to stderr: `RUST_LOG` if set, else the `--log-level` of the command line
+/// (ROS 2 levels: debug, info, warn, error, fatal), else `info`.
+pub fn init_logging(args: &[String]) {
+    let level = args
+        .iter()
+        .rev()
+        .find(|l| !l.contains(":="))
+        .map(|l| match l.to_ascii_lowercase().as_str() {
+            "fatal" => "error".to_string(),
+            other => other.to_string(),
+        })
+        .unwrap_or_else(|| "info".to_string());
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn start_with(role: Role, line: &str) -> Result<Startup, StartupError> {
+        start(
+            role,
+            line.split_whitespace(),
+            &[("episode_timeout", Value::from(5.0))],
+        )
+    }
+
+    #[test]
+    fn defaults_give_the_builtin_setting_in_sprl_namespace() {
+        let s = start_with(Role::Update, "--ros-args").unwrap();
+        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.node.name, "update");
+        assert_eq!(s.node.namespace, "/sprl");
+        assert_eq!(s.seed, 1);
+        assert_eq!(s.run_id, "gate-precision-sprl-seed1");
+        assert_eq!(s.shell.f64("episode_timeout").unwrap(), 5.0);
+        let declared: Vec<&str> = s.node.parameters.iter().map(|(n, _)| n.as_str()).collect();
+        assert!(declared.contains(&"epsilon"), "{declared:?}");
+        assert!(declared.contains(&"alpha.mode"), "{declared:?}");
+        assert!(declared.contains(&"seed"), "{declared:?}");
+    }
+
+    #[test]
+    fn overrides_reach_the_setting_and_the_node() {
+        let s = start_with(
+            Role::Update,
+            "--ros-args -p epsilon:=0.3 -p policy.initial_variance:=50.0 -p seed:=7 \
+             -p policy:theta_dim:=3 -r __node:=update_b -r __ns:=/runs/a -p episode_timeout:=2",
+        )
+        .unwrap();
+        assert_eq!(s.setting.update.epsilon, 0.3);
+        assert_eq!(s.setting.policy.initial_variance, 50.0);
+        assert_eq!(
+            s.setting.policy.theta_dim, 14,
+            "a rule aimed at the policy node"
+        );
+        assert_eq!(s.seed, 7);
+        assert_eq!(s.run_id, "gate-precision-sprl-seed7");
+        assert_eq!(
+            (s.node.name.as_str(), s.node.namespace.as_str()),
+            ("update_b", "/runs/a")
+        );
+        assert_eq!(s.shell.f64("episode_timeout").unwrap(), 2.0);
+    }
+
+    #[test]
+    fn a_params_file_is_the_setting() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../launch_scripts/params/gate-precision.yaml"
+        );
+        let s = start_with(
+            Role::Policy,
+            &format!("--ros-args --params-file {path} -p run_id:=r1"),
+        )
+        .unwrap();
+        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.run_id, "r1");
+        assert_eq!(s.node.name, "policy");
+    }
+
+    #[test]
+    fn bad_values_are_errors_naming_the_parameter() {
+        let e = start_with(Role::Update, "--ros-args -p epsilon:=-1").unwrap_err();
+        assert!(e.to_string().contains("epsilon"), "{e}");
+        let e = start_with(Role::Update, "--ros-args -p seed:=x").unwrap_err();
+        assert!(e.to_string().contains("seed"), "{e}");
+        let e = start_with(Role::Update, "--ros-args -p bogus:=1").unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+        assert!(matches!(
+            start_with(Role::Update, "stray"),
+            Err(StartupError::UserArgs(_))
+        ));
+    }
+}
