@@ -35,7 +35,8 @@ pub struct BagWriterOptions {
     /// is recoverable, so this bounds what a crash loses. Default 256 KiB.
     pub chunk_size: u64,
     /// Start a new file `<run>_<n+1>.mcap` once a file reaches this many bytes (checked when a
-    /// chunk closes, so files overshoot by up to one compressed chunk). Default: no splitting.
+    /// chunk closes, so files overshoot by up to one compressed chunk plus the summary and the
+    /// `rosbag2` metadata record). Default: no splitting.
     pub max_file_size: Option<u64>,
     /// zstd level; 0 is zstd's default (3). Default 0.
     pub compression_level: u32,

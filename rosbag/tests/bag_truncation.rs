@@ -62,7 +62,7 @@ fn data_end_offset(file: &Path) -> u64 {
 /// A copy of the bag directory with its file cut to `len` bytes.
 fn truncated_copy(dir: &Path, file: &Path, len: u64, tag: &str, keep_metadata: bool) -> PathBuf {
     let name = dir.file_name().unwrap();
-    let copy = dir.parent().unwrap().join(format!("{tag}")).join(name);
+    let copy = dir.parent().unwrap().join(tag).join(name);
     std::fs::create_dir_all(&copy).unwrap();
     let bytes = std::fs::read(file).unwrap();
     std::fs::write(copy.join(file.file_name().unwrap()), &bytes[..len as usize]).unwrap();

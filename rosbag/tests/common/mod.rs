@@ -41,7 +41,7 @@ pub struct Cdr {
 
 impl Cdr {
     fn align(&mut self, n: usize) {
-        while self.body.len() % n != 0 {
+        while !self.body.len().is_multiple_of(n) {
             self.body.push(0);
         }
     }
@@ -87,7 +87,7 @@ pub fn reward(i: u32, e: u32) -> f64 {
     f64::from(i * 1000 + e) * 0.25
 }
 pub fn success(e: u32) -> bool {
-    e % 3 == 0
+    e.is_multiple_of(3)
 }
 pub fn label(i: u32, e: u32) -> String {
     format!("it{i}-ep{e}")
