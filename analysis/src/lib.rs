@@ -14,3 +14,4 @@
 
 pub mod continuation;
 pub mod sensitivity;
+pub mod mdp;
