@@ -276,3 +276,46 @@ fn rewrite(s: &FileScan, serialized_metadata: &str) -> Result<PathBuf, BagError>
     std::fs::rename(&tmp, &s.path).map_err(BagError::io(&s.path))?;
     Ok(damaged_copy)
 }
+
+impl std::fmt::Display for RecoverReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for file in &self.files {
+            let name = file.path.display();
+            match &file.action {
+                RecoverAction::KeptIntact => {
+                    writeln!(f, "{name}: intact, kept ({} messages)", file.messages_kept)?
+                }
+                RecoverAction::Rewritten { damaged_copy } => writeln!(
+                    f,
+                    "{name}: rewritten with {} messages from {} intact chunks; \
+                     {} bytes after the last intact record; original kept as {}",
+                    file.messages_kept,
+                    file.chunks_kept,
+                    file.bytes_after_intact,
+                    damaged_copy.display()
+                )?,
+                RecoverAction::Excluded { damaged_copy } => writeln!(
+                    f,
+                    "{name}: nothing readable, left out of the bag; original kept as {}",
+                    damaged_copy.display()
+                )?,
+            }
+            for d in &file.damage {
+                writeln!(f, "  damage: {d}")?;
+            }
+        }
+        let before = match &self.metadata_before {
+            MetadataState::Present(_) => "rebuilt",
+            MetadataState::Missing => "was missing, written",
+            MetadataState::Unreadable(_) => "was unreadable, rewritten",
+            MetadataState::NotABagDirectory => "written",
+        };
+        writeln!(
+            f,
+            "{}: {before}: {} messages in {} files",
+            self.bag.join(crate::metadata::METADATA_FILE).display(),
+            self.metadata.message_count,
+            self.metadata.relative_file_paths.len()
+        )
+    }
+}
