@@ -17,6 +17,7 @@ struct Cli {
 enum Command {
     /// Train one run of a setting (default: gate-precision with SPRL).
     Train(cli::train::TrainArgs),
+    Bag(cli::bag::BagArgs),
     // (new subcommands go here, one line each)
 }
 
@@ -30,6 +31,7 @@ fn main() -> anyhow::Result<()> {
         .init();
     match Cli::parse().command {
         Command::Train(args) => cli::train::run(args),
+        Command::Bag(args) => cli::bag::run(args),
         // (new dispatch arms go here, one line each)
     }
 }
