@@ -344,20 +344,21 @@ fn bad_configurations_are_build_errors() {
 
 #[test]
 fn unknown_environment_keys_are_rejected() {
-    let yaml = "env: reacher-obstacle\nsteps: 150\nbasis_functions: 20\nbasis_offset: 0.2\n\
-                basis_width: 0.03\nkappa: 20.0\nnu: 0.01\naction_scale: 0.05\n\
-                success_distance: 0.05\nhold_height: 0.5\nhold_gain: 2.0\nstop_at_goal: true\n\
-                ik: {damping: 0.1, iterations: 10, tolerance: 1.0e-4}\n";
-    let value: serde_yaml_ng::Value = serde_yaml_ng::from_str(yaml).unwrap();
-    assert!(EnvConfig::deserialize(value).is_ok());
-    let typo = format!("{yaml}kapa: 3.0\n");
-    let value: serde_yaml_ng::Value = serde_yaml_ng::from_str(&typo).unwrap();
-    assert!(EnvConfig::deserialize(value).is_err());
+    let path = params_dir().join("reacher-obstacle.yaml");
+    let mut setting = Setting::load(&path).unwrap();
+    assert!(EnvConfig::deserialize(setting.environment.clone()).is_ok());
+    setting.set("environment.kapa", "3.0").unwrap();
+    let err = EnvConfig::deserialize(setting.environment.clone()).unwrap_err();
+    assert!(err.to_string().contains("kapa"), "{err}");
+}
+
+fn params_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/params")
 }
 
 #[test]
 fn shipped_parameter_files_load_and_match_the_environment() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/params");
+    let dir = params_dir();
     let expected = [
         ("reacher", EnvConfig::Reacher(ReacherConfig::thesis())),
         (
