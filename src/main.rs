@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// Train one run of a setting (default: gate-precision with SPRL).
     Train(cli::train::TrainArgs),
+    Experiment(cli::experiment::ExperimentArgs),
+    Plot(cli::experiment::PlotArgs),
     Bag(cli::bag::BagArgs),
     // (new subcommands go here, one line each)
 }
@@ -31,6 +33,8 @@ fn main() -> anyhow::Result<()> {
         .init();
     match Cli::parse().command {
         Command::Train(args) => cli::train::run(args),
+        Command::Experiment(args) => cli::experiment::run_experiment(args),
+        Command::Plot(args) => cli::experiment::run_plot(args),
         Command::Bag(args) => cli::bag::run(args),
         // (new dispatch arms go here, one line each)
     }

@@ -4,7 +4,8 @@
 //! greedy_success,kl_to_target,context_entropy,context_mean_0..{d-1},context_cov_0_0..`.
 //! Row `i` holds the statistics of the samples drawn from the distributions of iteration `i`,
 //! the multipliers of update `i`, and (`eval_*`, `context_*`) the distributions after update
-//! `i`. Empty cells (evaluation skipped on that iteration) are read as missing.
+//! `i`. Empty cells (evaluation skipped on that iteration) are read as missing. Further
+//! columns after the context covariance (diagnostics of the update) are read too.
 
 use std::path::{Path, PathBuf};
 
@@ -79,12 +80,11 @@ impl RunMetrics {
                 expected.push(format!("context_cov_{r}_{c}"));
             }
         }
-        if columns != expected {
+        if columns.len() < expected.len() || columns[..expected.len()] != expected[..] {
             return Err(ExperimentError::format(
                 path,
                 format!(
-                    "header has {} columns; for a {context_dim}-dimensional context expected {}",
-                    columns.len(),
+                    "for a {context_dim}-dimensional context the header must start with {}",
                     expected.join(",")
                 ),
             ));
@@ -233,5 +233,11 @@ mod tests {
         assert!(e.to_string().contains("mean_reward"), "{e}");
         let missing_cov = format!("{},context_mean_1\n", header(1));
         assert!(RunMetrics::parse(Path::new("m.csv"), &missing_cov).is_err());
+        let extra = format!(
+            "{},dual_value\n0,0,1,2,3,0.1,,,,4,1.2,0.5,7,-3.5\n",
+            header(1)
+        );
+        let m = RunMetrics::parse(Path::new("m.csv"), &extra).expect("extra columns allowed");
+        assert_eq!(m.value("dual_value", 0), Some(-3.5));
     }
 }

@@ -1,4 +1,5 @@
 //! One module per subcommand.
 
 pub mod bag;
+pub mod experiment;
 pub mod train;

@@ -4,10 +4,11 @@
 
 use plotters::style::{BLACK, RGBColor};
 use sprl_core::env::Point;
+use sprl_envs::gate::{GOAL2_Y, START, WALL_Y};
 
 use super::scene::{Scene, SceneDrawer, Shape};
 
-/// The geometry a gate scene needs (defaults: thesis 5.1 and the authors' code).
+/// The geometry a gate scene needs (defaults: the gate environment's constants, thesis 5.1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GateDrawer {
     /// Height of the wall `y` (2.5).
@@ -25,21 +26,12 @@ pub struct GateDrawer {
 impl Default for GateDrawer {
     fn default() -> Self {
         GateDrawer {
-            wall_y: 2.5,
-            start: (0.0, 5.0),
-            goal: (0.0, 0.0),
+            wall_y: WALL_Y,
+            start: (START[0], START[1]),
+            goal: (0.0, GOAL2_Y),
             x_range: (-6.0, 6.0),
             y_range: (-0.5, 5.5),
         }
-    }
-}
-
-impl GateDrawer {
-    /// The drawer for a setting. The wall height, start and goal are fixed by the thesis
-    /// (5.1) and not parameters of the gate's configuration; `_setting_yaml` is accepted
-    /// so that a configurable geometry can be read here later.
-    pub fn from_setting_yaml(_setting_yaml: &str) -> GateDrawer {
-        GateDrawer::default()
     }
 }
 

@@ -6,12 +6,13 @@
 //! - [`context`]: the evolution of one run's context distribution as 3-sigma ellipses over
 //!   the context box, the target dotted (right panels of figs. 5.2 and 5.6);
 //! - [`trajectories`]: trajectories of final policies drawn into a [`scene::Scene`] of the
-//!   environment (figs. 5.3, 5.7); the environment-specific drawing lives in [`gate`] only (the
-//!   reacher's drawing follows when its geometry lands), selected by [`scene::scene_for`].
+//!   environment (figs. 5.3, 5.7); the environment-specific drawing lives in [`gate`] and
+//!   [`reacher`] only, selected by [`scene::scene_for`].
 
 pub mod context;
 pub mod curves;
 pub mod gate;
+pub mod reacher;
 pub mod scene;
 pub mod trajectories;
 

@@ -69,13 +69,15 @@ pub trait SceneDrawer: std::fmt::Debug {
     fn scene(&self, context: &[f64]) -> Scene;
 }
 
-/// The drawer of the environment named `env_name` ([`sprl_core::env::Environment::name`]),
-/// configured from the setting's resolved YAML text, or `None` if it has no drawing yet.
-pub fn scene_for(env_name: &str, setting_yaml: &str) -> Option<Box<dyn SceneDrawer>> {
-    match env_name {
-        "gate" => Some(Box::new(super::gate::GateDrawer::from_setting_yaml(
-            setting_yaml,
-        ))),
-        _ => None,
+/// The drawer of the environment a setting's `environment` section configures, or `None`
+/// for an environment without a top-down drawing (the free 3-D reacher: the thesis shows
+/// no trajectories for it either) or a section that does not build.
+pub fn scene_for(environment: &sprl_envs::EnvConfig) -> Option<Box<dyn SceneDrawer>> {
+    match environment {
+        sprl_envs::EnvConfig::Gate(_) => Some(Box::new(super::gate::GateDrawer::default())),
+        sprl_envs::EnvConfig::ReacherObstacle(c) => super::reacher::ObstacleDrawer::new(c)
+            .ok()
+            .map(|d| Box::new(d) as Box<dyn SceneDrawer>),
+        sprl_envs::EnvConfig::Reacher(_) => None,
     }
 }

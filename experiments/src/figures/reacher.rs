@@ -1,0 +1,84 @@
+//! The reacher with obstacles drawn from above (thesis figs. 5.5, 5.7): the table, its
+//! walls, the obstacles (cyan; A and B sized by the context), the start (black dot) and the
+//! goal (red dot). The geometry comes from `sprl_envs::reacher::ReacherObstacle::top_down`.
+
+use plotters::style::{BLACK, RGBColor};
+use sprl_core::env::Point;
+use sprl_envs::reacher::obstacles::Rect;
+use sprl_envs::reacher::{ObstacleConfig, ReacherObstacle};
+
+use super::scene::{Scene, SceneDrawer, Shape};
+
+/// Draws obstacle tasks.
+#[derive(Debug)]
+pub struct ObstacleDrawer {
+    env: ReacherObstacle,
+}
+
+impl ObstacleDrawer {
+    /// Builds the environment (for its start position and geometry).
+    pub fn new(config: &ObstacleConfig) -> Result<ObstacleDrawer, sprl_envs::BuildError> {
+        Ok(ObstacleDrawer {
+            env: ReacherObstacle::new(config)?,
+        })
+    }
+}
+
+const TABLE: RGBColor = RGBColor(235, 225, 205);
+const WALL: RGBColor = RGBColor(120, 120, 120);
+const OBSTACLE: RGBColor = RGBColor(0, 200, 220);
+const GOAL: RGBColor = RGBColor(220, 30, 30);
+
+fn polygon(r: &Rect, color: RGBColor) -> Shape {
+    Shape::Filled {
+        points: r.corners().iter().map(|c| (c[0], c[1])).collect(),
+        color,
+    }
+}
+
+fn project(p: Point) -> (f64, f64) {
+    (p[0], p[1])
+}
+
+impl SceneDrawer for ObstacleDrawer {
+    /// `context = [half-length of A, half-length of B]` (m).
+    fn scene(&self, context: &[f64]) -> Scene {
+        let c = [
+            context.first().copied().unwrap_or(0.05),
+            context.get(1).copied().unwrap_or(0.05),
+        ];
+        let td = self.env.top_down(c);
+        let t = &td.table;
+        let (x0, x1) = (
+            t.centre[0] - t.half_extents[0],
+            t.centre[0] + t.half_extents[0],
+        );
+        let (y0, y1) = (
+            t.centre[1] - t.half_extents[1],
+            t.centre[1] + t.half_extents[1],
+        );
+        let mut background = vec![polygon(t, TABLE)];
+        background.extend(td.walls.iter().map(|w| polygon(w, WALL)));
+        background.extend(td.obstacles.iter().map(|o| polygon(o, OBSTACLE)));
+        Scene {
+            x_range: (x0 - 0.03, x1 + 0.03),
+            y_range: (y0 - 0.03, y1 + 0.03),
+            x_label: "x (m)".into(),
+            y_label: "y (m)".into(),
+            background,
+            foreground: vec![
+                Shape::Dot {
+                    at: (td.start[0], td.start[1]),
+                    color: BLACK,
+                    radius: 6,
+                },
+                Shape::Dot {
+                    at: (td.goal[0], td.goal[1]),
+                    color: GOAL,
+                    radius: 6,
+                },
+            ],
+            project,
+        }
+    }
+}
