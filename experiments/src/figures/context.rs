@@ -77,6 +77,46 @@ pub struct ContextFrame {
     pub target: Gaussian2,
 }
 
+/// The part of polygon `pts` inside the box `[lower, upper]` (Sutherland-Hodgman; the
+/// ellipses are convex, so the result is one polygon), empty if none is inside.
+pub fn clip_to_box(pts: &[(f64, f64)], lower: [f64; 2], upper: [f64; 2]) -> Vec<(f64, f64)> {
+    let mut poly = pts.to_vec();
+    // Each edge of the box: (axis, bound, keep values >= bound?).
+    for (axis, bound, above) in [
+        (0, lower[0], true),
+        (0, upper[0], false),
+        (1, lower[1], true),
+        (1, upper[1], false),
+    ] {
+        let coord = |p: (f64, f64)| if axis == 0 { p.0 } else { p.1 };
+        let inside = |p: (f64, f64)| {
+            if above {
+                coord(p) >= bound
+            } else {
+                coord(p) <= bound
+            }
+        };
+        let cross = |a: (f64, f64), b: (f64, f64)| {
+            let t = (bound - coord(a)) / (coord(b) - coord(a));
+            (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
+        };
+        let input = std::mem::take(&mut poly);
+        for (k, &cur) in input.iter().enumerate() {
+            let prev = input[(k + input.len() - 1) % input.len()];
+            match (inside(prev), inside(cur)) {
+                (true, true) => poly.push(cur),
+                (true, false) => poly.push(cross(prev, cur)),
+                (false, true) => {
+                    poly.push(cross(prev, cur));
+                    poly.push(cur);
+                }
+                (false, false) => {}
+            }
+        }
+    }
+    poly
+}
+
 /// The figure: snapshots of the context distribution over the context box.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContextEvolution {
@@ -186,6 +226,9 @@ impl Figure for ContextEvolution {
         for (i, (_, g)) in self.snapshots.iter().enumerate() {
             let c = self.color(i);
             let pts = clip(g.ellipse(3.0, 120));
+            if pts.is_empty() {
+                continue;
+            }
             chart.draw_series(std::iter::once(Polygon::new(
                 pts.clone(),
                 c.mix(0.55).filled(),
@@ -195,8 +238,10 @@ impl Figure for ContextEvolution {
             chart.draw_series(LineSeries::new(outline, c.stroke_width(1)))?;
         }
         let mut target = clip(target.ellipse(3.0, 120));
-        target.push(target[0]);
-        chart.draw_series(DashedLineSeries::new(target, 4, 4, BLACK.stroke_width(2)))?;
+        if let Some(&first) = target.first() {
+            target.push(first);
+            chart.draw_series(DashedLineSeries::new(target, 4, 4, BLACK.stroke_width(2)))?;
+        }
 
         // Legend: one swatch per snapshot, the target last.
         let row = 24;
@@ -244,6 +289,22 @@ mod tests {
             let m = (cov[3] * dx * dx - 2.0 * cov[1] * dx * dy + cov[0] * dy * dy) / det;
             assert!((m.sqrt() - 3.0).abs() < 1e-9, "{}", m.sqrt());
         }
+    }
+
+    #[test]
+    fn clipping_keeps_the_inside_of_the_box() {
+        let square = [(-2.0, -2.0), (2.0, -2.0), (2.0, 2.0), (-2.0, 2.0)];
+        let clipped = clip_to_box(&square, [0.0, -1.0], [5.0, 1.0]);
+        let xs: Vec<f64> = clipped.iter().map(|p| p.0).collect();
+        let ys: Vec<f64> = clipped.iter().map(|p| p.1).collect();
+        assert_eq!(clipped.len(), 4, "{clipped:?}");
+        assert!(xs.iter().all(|x| (0.0..=2.0).contains(x)));
+        assert!(ys.iter().all(|y| (-1.0..=1.0).contains(y)));
+        assert!(clip_to_box(&square, [3.0, 3.0], [4.0, 4.0]).is_empty());
+        assert_eq!(
+            clip_to_box(&square, [-5.0, -5.0], [5.0, 5.0]),
+            square.to_vec()
+        );
     }
 
     #[test]

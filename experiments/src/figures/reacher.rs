@@ -82,3 +82,45 @@ impl SceneDrawer for ObstacleDrawer {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn area(shape: &Shape) -> f64 {
+        let Shape::Filled { points, .. } = shape else {
+            return 0.0;
+        };
+        let n = points.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = (points[i], points[(i + 1) % n]);
+                a.0 * b.1 - b.0 * a.1
+            })
+            .sum::<f64>()
+            .abs()
+            / 2.0
+    }
+
+    #[test]
+    fn table_walls_four_obstacles_start_and_goal() {
+        let d = ObstacleDrawer::new(&ObstacleConfig::thesis()).expect("builds");
+        let small = d.scene(&[0.02, 0.02]);
+        let large = d.scene(&[0.08, 0.08]);
+        assert_eq!(small.background.len(), 1 + 3 + 4);
+        assert_eq!(small.foreground.len(), 2);
+        // Obstacle A (index 4) is 0.05 m wide: area = 4 * half-length * half-width.
+        assert!((area(&small.background[4]) - 4.0 * 0.02 * 0.025).abs() < 1e-9);
+        assert!((area(&large.background[4]) - 4.0 * 0.08 * 0.025).abs() < 1e-9);
+        // The fixed obstacle C does not change.
+        assert!((area(&small.background[6]) - area(&large.background[6])).abs() < 1e-12);
+        // Start and goal lie on the table.
+        for m in &small.foreground {
+            let Shape::Dot { at, .. } = m else {
+                panic!("markers are dots")
+            };
+            assert!(at.0 > small.x_range.0 && at.0 < small.x_range.1);
+            assert!(at.1 > small.y_range.0 && at.1 < small.y_range.1);
+        }
+    }
+}

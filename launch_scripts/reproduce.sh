@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Regenerates docs/results.md's evidence: the gate experiments of thesis 5.1 (SPRL vs
+# C-REPS, "precision" and "global", thesis and authors' variants), their summary tables
+# and figures, copied to docs/figures/<setting>/.
+#
+# Usage: launch_scripts/reproduce.sh [SEEDS] [JOBS]
+#   SEEDS  seeds per algorithm (default 20; the thesis used 50)
+#   JOBS   runs trained at the same time (default: all cores)
+# Environment: RESULTS (default results/) holds the run directories; an interrupted call
+# resumes where it stopped (finished seeds are kept).
+#
+# Measured on this machine (2 cores shared with other work): see docs/results.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SEEDS="${1:-20}"
+JOBS="${2:-$(nproc)}"
+RESULTS="${RESULTS:-results}"
+SETTINGS=(gate-precision gate-global gate-precision-authors gate-global-authors)
+
+cargo build --release --bin sprl
+SPRL=target/release/sprl
+
+start=$(date +%s)
+for setting in "${SETTINGS[@]}"; do
+    t0=$(date +%s)
+    "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
+        --seeds "$SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null
+    echo "$setting: $(( $(date +%s) - t0 )) s"
+    mkdir -p "docs/figures/$setting"
+    cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"
+    cp "$RESULTS/$setting/final.md" "docs/figures/$setting/final.md"
+    cp "$RESULTS/$setting/summary.csv" "docs/figures/$setting/summary.csv"
+    echo
+    cat "$RESULTS/$setting/final.md"
+    echo
+done
+echo "total: $(( $(date +%s) - start )) s for ${#SETTINGS[@]} settings x 2 algorithms x $SEEDS seeds on $JOBS jobs"
