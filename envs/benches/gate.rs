@@ -15,7 +15,10 @@ use std::hint::black_box;
 
 const BATCH: usize = 1_000;
 
-fn inputs() -> Vec<(&'static str, Vec<[f64; 2]>, Vec<Vec<f64>>)> {
+/// A named batch of contexts and controller parameters.
+type Batch = (&'static str, Vec<[f64; 2]>, Vec<Vec<f64>>);
+
+fn inputs() -> Vec<Batch> {
     let mut r = StreamRng::seed_from_u64(1);
     let contexts: Vec<[f64; 2]> = (0..BATCH)
         .map(|_| [r.random_range(-4.5..-3.5), r.random_range(0.15..0.25)])

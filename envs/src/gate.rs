@@ -423,8 +423,9 @@ impl GateWall {
     }
 
     /// The smallest box half-thickness that f32 resolves for the step `from -> to` in the gate
-    /// frame `o, d`: [`BASE_HALF_THICKNESS`] times `max(1, |o|_inf, |d|_inf)`, a power of 10, so
-    /// the box is always ~10^4 f32 ulps of the step's scale thick.
+    /// frame `o, d`: [`BASE_HALF_THICKNESS`] times `max(1, max(|o|_inf, |d|_inf) / 100)` rounded up
+    /// to a power of 10, so the box is always at least ~100 f32 ulps of the step's scale thick.
+    /// Steps within 100 units of the gate (all but diverging controllers) use the base thickness.
     pub fn half_thickness_for(gate_x: f64, from: [f64; 2], to: [f64; 2]) -> f64 {
         let scale = [
             from[0] - gate_x,
@@ -433,7 +434,7 @@ impl GateWall {
             to[1] - from[1],
         ]
         .iter()
-        .fold(1.0_f64, |m, v| m.max(v.abs()));
+        .fold(1.0_f64, |m, v| m.max(v.abs() / 100.0));
         BASE_HALF_THICKNESS * 10f64.powi(scale.log10().ceil() as i32)
     }
 
