@@ -6,7 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use sprl_rosbag::qos::{Durability, QosProfile, Reliability, offered_qos_yaml};
-use sprl_rosbag::{BagWriter, MessageTimes, TopicId, TopicSpec, full_definition};
+use sprl_rosbag::{
+    BagError, BagInfo, BagWriter, BagWriterOptions, MessageTimes, TopicId, TopicSpec,
+    full_definition, recover,
+};
 
 /// Epoch of the demo run: 2023-11-14T22:13:20Z, in ns.
 pub const T0: u64 = 1_700_000_000_000_000_000;
@@ -223,4 +226,61 @@ pub fn read_all(bag: &Path) -> (sprl_rosbag::BagInfo, Vec<(String, u64, Vec<u8>)
     })
     .unwrap();
     (info, got)
+}
+
+fn write_flushed(
+    dir: &Path,
+    iterations: u32,
+    options: BagWriterOptions,
+) -> Result<BagWriter, BagError> {
+    let mut bag = BagWriter::create(dir, options)?;
+    let demo = Demo::add(&mut bag);
+    for i in 0..iterations {
+        demo.record_iteration(&mut bag, i);
+        bag.flush()?;
+    }
+    Ok(bag)
+}
+
+/// Writes the bags tests/python/bag_check.py checks, and `<out>/manifest.json`:
+/// `demo_plain` (12 iterations, one file), `demo_split` (40 iterations, several files) and
+/// `demo_recovered` (15 iterations flushed, the writer then abandoned as a SIGKILL would
+/// leave it: no finish, no destructor; then `recover`). Returns a printable report.
+pub fn write_demo_bags(out: &Path) -> Result<String, BagError> {
+    let small = BagWriterOptions {
+        chunk_size: 4096,
+        ..BagWriterOptions::default()
+    };
+    write_flushed(&out.join("demo_plain"), 12, small.clone())?.finish()?;
+    let split = BagWriterOptions {
+        max_file_size: Some(8 * 1024),
+        ..small.clone()
+    };
+    write_flushed(&out.join("demo_split"), 40, split)?.finish()?;
+    let crashed = write_flushed(&out.join("demo_recovered"), 15, small)?;
+    // What a SIGKILL leaves: everything flushed is in the file, nothing else runs.
+    std::mem::forget(crashed);
+    let mut report = recover(out.join("demo_recovered"))?.to_string();
+    let mut manifest = Vec::new();
+    for (name, iterations) in [
+        ("demo_plain", 12),
+        ("demo_split", 40),
+        ("demo_recovered", 15),
+    ] {
+        let info = BagInfo::read(out.join(name))?;
+        info.check()?;
+        report.push_str(&format!(
+            "{name}: {} messages in {} files\n",
+            info.message_count,
+            info.files.len()
+        ));
+        manifest.push(format!(
+            "  \"{name}\": {{\"iterations\": {iterations}, \"episodes\": {EPISODES}, \"files\": {}}}",
+            info.files.len()
+        ));
+    }
+    let path = out.join("manifest.json");
+    std::fs::write(&path, format!("{{\n{}\n}}\n", manifest.join(",\n")))
+        .map_err(|source| BagError::Io { path, source })?;
+    Ok(report)
 }
