@@ -154,14 +154,11 @@ fn free_space_never_collides_and_walls_hold_the_gripper() {
     assert!(d < 1.0e-3);
 }
 
-#[test]
-fn a_curved_path_around_the_obstacles_reaches_the_goal() {
-    // Down the table between B's tip and D's right end, then across to the goal under D.
+/// Drives the arm through `waypoints` (xy, m) in straight segments of at most 4 cm per step,
+/// with one basis function per step so theta is the list of per-step actions.
+fn drive_through(c: [f64; 2], waypoints: &[[f64; 2]]) -> (sprl_core::env::Outcome, bool) {
     let env = ReacherObstacle::new(&ObstacleConfig::thesis()).unwrap();
-    let c = [0.01, 0.01];
-    // Piecewise waypoints through free space, executed as per-step displacements.
     let start = env.start();
-    let waypoints = [[1.40, 1.05], [1.40, 0.45], [1.30, 0.35]];
     let mut pos = [start[0], start[1]];
     let mut steps: Vec<[f64; 2]> = Vec::new();
     for w in waypoints {
@@ -170,11 +167,12 @@ fn a_curved_path_around_the_obstacles_reaches_the_goal() {
         for _ in 0..n {
             steps.push([dx / n as f64 / 0.05, dy / n as f64 / 0.05]);
         }
-        pos = w;
+        pos = *w;
     }
     assert!(steps.len() <= 150);
+    // The path itself keeps the fingers off every obstacle.
+    let rects = obstacle_rects(c);
     let mut p = [start[0], start[1]];
-    let rects = sprl_envs::reacher::obstacles::obstacle_rects(c);
     for s in &steps {
         p = [p[0] + 0.05 * s[0], p[1] + 0.05 * s[1]];
         assert!(
@@ -184,9 +182,6 @@ fn a_curved_path_around_the_obstacles_reaches_the_goal() {
             "the test path itself touches an obstacle at {p:?}"
         );
     }
-    // Feed the displacements directly: a theta whose basis output reproduces them is not
-    // needed to test the geometry, so drive the arm through `rollout_detailed` with a
-    // one-basis-per-step configuration.
     let config = ObstacleConfig {
         steps: steps.len(),
         basis_functions: steps.len(),
@@ -196,8 +191,33 @@ fn a_curved_path_around_the_obstacles_reaches_the_goal() {
     };
     let env = ReacherObstacle::new(&config).unwrap();
     let theta: Vec<f64> = steps.iter().flat_map(|s| *s).collect();
-    let mut rng = StreamRng::seed_from_u64(0);
-    let outcome = env.rollout(&c, &theta, &mut rng, None).unwrap();
+    env.rollout_detailed(&c, &theta, None).unwrap()
+}
+
+#[test]
+fn a_curved_path_around_small_obstacles_reaches_the_goal() {
+    // Down the table between B's tip and D's right end, then across to the goal under D.
+    let (outcome, collided) =
+        drive_through([0.01, 0.01], &[[1.40, 1.05], [1.40, 0.45], [1.30, 0.35]]);
+    assert!(!collided);
     assert!(outcome.success, "{outcome:?}");
     assert!(outcome.reward > 0.0);
+}
+
+#[test]
+fn the_target_tasks_are_solvable() {
+    // Target context (0.08, 0.08): right of A, left above B, down between C and B's tip,
+    // right above D, down past D's end, to the goal.
+    let path = [
+        [1.40, 1.05],
+        [1.40, 0.77],
+        [1.245, 0.77],
+        [1.245, 0.605],
+        [1.39, 0.605],
+        [1.39, 0.45],
+        [1.30, 0.35],
+    ];
+    let (outcome, collided) = drive_through([0.08, 0.08], &path);
+    assert!(!collided, "{outcome:?}");
+    assert!(outcome.success, "{outcome:?}");
 }
