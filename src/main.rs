@@ -20,6 +20,7 @@ enum Command {
     Experiment(cli::experiment::ExperimentArgs),
     Plot(cli::experiment::PlotArgs),
     Bag(cli::bag::BagArgs),
+    Analyze(cli::analyze::AnalyzeArgs),
     // (new subcommands go here, one line each)
 }
 
@@ -36,6 +37,7 @@ fn main() -> anyhow::Result<()> {
         Command::Experiment(args) => cli::experiment::run_experiment(args),
         Command::Plot(args) => cli::experiment::run_plot(args),
         Command::Bag(args) => cli::bag::run(args),
+        Command::Analyze(args) => cli::analyze::run(args),
         // (new dispatch arms go here, one line each)
     }
 }

@@ -221,3 +221,46 @@ fn the_target_tasks_are_solvable() {
     assert!(!collided, "{outcome:?}");
     assert!(outcome.success, "{outcome:?}");
 }
+
+#[test]
+fn top_down_scene_matches_the_task() {
+    let env = ReacherObstacle::new(&ObstacleConfig::thesis()).unwrap();
+    let scene = env.top_down([0.08, 0.03]);
+    let start = env.start();
+    assert_eq!(scene.start, [start[0], start[1]]);
+    assert_eq!(scene.goal, [1.30, 0.35]);
+    assert_eq!(scene.obstacles, obstacle_rects([0.08, 0.03]));
+    // A keeps its fixed end at (1.14, 0.92) and B at (1.47, 0.65) whatever their lengths:
+    // the midpoint of the corners' short side is the fixed end.
+    let end = |r: &Rect, side: [usize; 2]| {
+        let k = r.corners();
+        [
+            (k[side[0]][0] + k[side[1]][0]) / 2.0,
+            (k[side[0]][1] + k[side[1]][1]) / 2.0,
+        ]
+    };
+    for c in [[0.01, 0.09], [0.09, 0.01]] {
+        let r = obstacle_rects(c);
+        let a = end(&r[0], [0, 3]);
+        let b = end(&r[1], [1, 2]);
+        assert!(
+            (a[0] - 1.14).abs() < 1.0e-12 && (a[1] - 0.92).abs() < 1.0e-12,
+            "{a:?}"
+        );
+        assert!(
+            (b[0] - 1.47).abs() < 1.0e-12 && (b[1] - 0.65).abs() < 1.0e-12,
+            "{b:?}"
+        );
+    }
+    // The table spans x in [1.1, 1.5], y in [0.35, 1.15].
+    let k = scene.table.corners();
+    assert_eq!(k[0], [1.1, 0.35]);
+    assert!((k[2][0] - 1.5).abs() < 1.0e-12 && (k[2][1] - 1.15).abs() < 1.0e-12);
+    // Start and goal lie on the table, between its walls.
+    for p in [scene.start, scene.goal] {
+        assert!(
+            (1.1..=1.5).contains(&p[0]) && (0.35..=1.15).contains(&p[1]),
+            "{p:?}"
+        );
+    }
+}

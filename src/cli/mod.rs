@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod analyze;
 pub mod bag;
 pub mod experiment;
 pub mod train;
