@@ -32,11 +32,8 @@
 
 use rand::Rng;
 use rand_distr::StandardNormal;
-use rapier3d::parry::partitioning::{Bvh, BvhBuildStrategy};
-use rapier3d::parry::query::DefaultQueryDispatcher;
-use rapier3d::prelude::{
-    ColliderBuilder, ColliderSet, QueryFilter, QueryPipeline, Ray, RigidBodySet, SharedShape,
-};
+use rapier3d::parry::query::RayCast;
+use rapier3d::prelude::{ColliderBuilder, ColliderSet, Ray, RayIntersection, SharedShape};
 use serde::{Deserialize, Serialize};
 use sprl_core::env::{EnvError, Environment, Outcome, Point};
 use sprl_core::seed::StreamRng;
@@ -368,8 +365,6 @@ pub struct GateWall {
     half_width: f64,
     half_thickness: f64,
     colliders: ColliderSet,
-    bodies: RigidBodySet,
-    bvh: Bvh,
 }
 
 impl GateWall {
@@ -396,19 +391,11 @@ impl GateWall {
                 );
             }
         }
-        let bvh = Bvh::from_iter(
-            BvhBuildStrategy::Binned,
-            colliders
-                .iter()
-                .map(|(handle, co)| (handle.into_raw_parts().0 as usize, co.compute_aabb())),
-        );
         GateWall {
             gate_x,
             half_width,
             half_thickness: shapes.half_thickness,
             colliders,
-            bodies: RigidBodySet::new(),
-            bvh,
         }
     }
 
@@ -438,6 +425,21 @@ impl GateWall {
         BASE_HALF_THICKNESS * 10f64.powi(scale.log10().ceil() as i32)
     }
 
+    /// The first hit of `ray` (gate frame, up to [`MAX_TOI`]) on any of the wall's colliders.
+    ///
+    /// Each collider's shape is ray-cast at its pose, as Rapier's `QueryPipeline` does for the
+    /// leaves its BVH selects; with eight boxes, building that BVH per wall (2.4 us measured) costs
+    /// more than casting against all of them (~0.15 us).
+    fn first_hit(&self, ray: &Ray) -> Option<RayIntersection> {
+        self.colliders
+            .iter()
+            .filter_map(|(_, co)| {
+                co.shape()
+                    .cast_ray_and_get_normal(co.position(), ray, MAX_TOI, true)
+            })
+            .min_by(|a, b| a.time_of_impact.total_cmp(&b.time_of_impact))
+    }
+
     /// Checks the step `from -> to` (world frame) against the wall by a Rapier ray cast along
     /// the step (thesis 2.3 wall rule). `None` if the step does not cross `y = 2.5` downwards
     /// (the wall acts only on downward crossings, as in the authors' code).
@@ -465,19 +467,12 @@ impl GateWall {
             rapier3d::math::Vector::new(o[0] as f32, o[1] as f32, 0.0),
             rapier3d::math::Vector::new(d[0] as f32, d[1] as f32, 0.0),
         );
-        let pipeline = QueryPipeline {
-            dispatcher: &DefaultQueryDispatcher,
-            bvh: &self.bvh,
-            bodies: &self.bodies,
-            colliders: &self.colliders,
-            filter: QueryFilter::default(),
-        };
         // The step is known (in f64) to cross the line at some toi in [0, 1]; f32 rounding can put
         // the hit a little past 1 when the crossing is near the step's end, so the ray is cast
         // twice as far. Past the step's end the ray is below the line: it cannot meet a top face
         // there, so the longer ray finds no other crossing.
-        match pipeline.cast_ray_and_get_normal(&ray, MAX_TOI, true) {
-            Some((_, hit)) if hit.normal.y > 0.5 => {
+        match self.first_hit(&ray) {
+            Some(hit) if hit.normal.y > 0.5 => {
                 let toi = f64::from(hit.time_of_impact).clamp(0.0, 1.0);
                 Some(Crossing::Crash {
                     x: from[0] + toi * d[0],
