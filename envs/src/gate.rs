@@ -32,7 +32,6 @@
 
 use rand::Rng;
 use rand_distr::StandardNormal;
-use rapier3d::parry::query::RayCast;
 use rapier3d::prelude::{ColliderBuilder, ColliderSet, Ray, RayIntersection, SharedShape};
 use serde::{Deserialize, Serialize};
 use sprl_core::env::{EnvError, Environment, Outcome, Point};
