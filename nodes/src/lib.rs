@@ -11,10 +11,13 @@
 //! - [`names`]: name resolution and remapping;
 //! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions;
 //! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging);
-//! - [`validate`]: the checks every received message passes before it reaches a role.
+//! - [`validate`]: the checks every received message passes before it reaches a role;
+//! - [`convert`]: between the core's messages and the wire types;
+//! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`).
 
 pub mod args;
 pub mod convert;
+pub mod graph;
 pub mod names;
 pub mod params;
 pub mod shell;

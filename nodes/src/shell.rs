@@ -269,7 +269,8 @@ where
 }
 
 /// Starts logging to stderr: `RUST_LOG` if set, else the `--log-level` of the command line
-/// (ROS 2 levels: debug, info, warn, error, fatal), else `info`.
+/// (ROS 2 levels: debug, info, warn, error, fatal) for the sprl crates, else `info` for them;
+/// the DDS crates log warnings and errors only.
 pub fn init_logging(args: &[String]) {
     let level = args
         .iter()
@@ -280,8 +281,11 @@ pub fn init_logging(args: &[String]) {
             other => other.to_string(),
         })
         .unwrap_or_else(|| "info".to_string());
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(format!(
+            "warn,sprl_nodes={level},sprl_core={level},sprl_envs={level},ros2_client::distributions=error"
+        ))
+    });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

@@ -44,7 +44,7 @@ pub const fn per_episode_qos() -> QosProfile {
 }
 
 /// Reliable, transient-local, depth 1: the latest state of learning (policy, context
-/// distribution, summary, contexts, weights), which a late joiner receives at once.
+/// distribution, summary, weights), which a late joiner receives at once.
 pub const fn latched_qos() -> QosProfile {
     QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
@@ -54,13 +54,28 @@ pub const fn latched_qos() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
-/// Which of the two QoS profiles a topic uses.
+/// History depth of the context batches: the pre-fill batches the curriculum publishes at once
+/// (9 for the gate) and then some, kept for a policy node that joins late.
+pub const BATCH_BACKLOG: usize = 64;
+
+/// Reliable, transient-local, the last [`BATCH_BACKLOG`] samples: the context batches, of
+/// which several are published at once at the start (the pre-fill) and none may be missed by a
+/// policy node that joins late.
+pub const fn backlog_qos() -> QosProfile {
+    latched_qos().history(History::KeepLast {
+        depth: BATCH_BACKLOG,
+    })
+}
+
+/// Which of the QoS profiles a topic uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Delivery {
     /// [`per_episode_qos`].
     PerEpisode,
     /// [`latched_qos`].
     Latched,
+    /// [`backlog_qos`].
+    Backlog,
 }
 
 impl Delivery {
@@ -69,6 +84,7 @@ impl Delivery {
         match self {
             Delivery::PerEpisode => per_episode_qos(),
             Delivery::Latched => latched_qos(),
+            Delivery::Backlog => backlog_qos(),
         }
     }
 }
@@ -94,7 +110,7 @@ impl<T> TopicSpec<T> {
 }
 
 /// The contexts of an iteration, curriculum to policy.
-pub const CONTEXTS: TopicSpec<ContextBatch> = TopicSpec::new("contexts", Delivery::Latched);
+pub const CONTEXTS: TopicSpec<ContextBatch> = TopicSpec::new("contexts", Delivery::Backlog);
 /// Episodes to execute, policy to environments (and to update, which keeps them with the results).
 pub const EPISODE_REQUESTS: TopicSpec<EpisodeRequest> =
     TopicSpec::new("episode_requests", Delivery::PerEpisode);
@@ -357,7 +373,8 @@ impl Transport {
             if start.elapsed() > timeout {
                 return false;
             }
-            std::thread::sleep(Duration::from_millis(10));
+            // ros2-client logs an error for each look-up before the first match: poll slowly.
+            std::thread::sleep(Duration::from_millis(100));
         }
         true
     }

@@ -1,0 +1,6 @@
+//! The `curriculum` node of the sprl graph (see `sprl_nodes::graph`), with the ROS 2 command line:
+//! `curriculum --ros-args --params-file FILE -p name:=value -r __ns:=/sprl -r __node:=curriculum`.
+
+fn main() -> std::process::ExitCode {
+    sprl_nodes::graph::main_for(sprl_nodes::shell::Role::Curriculum)
+}

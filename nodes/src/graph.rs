@@ -1,0 +1,648 @@
+//! The four nodes: each wraps one role of `sprl_core::roles` between DDS subscriptions and
+//! publishers. The protocol, for iteration `i` (pre-fill iterations are negative):
+//!
+//! 1. the curriculum publishes the contexts of `i` on `contexts` once it has the context
+//!    distribution of `i` (the initial one for `i <= 0`, else from `context_distribution`);
+//! 2. the policy node, holding the policy of `i` (initial for `i <= 0`, else from `policy`),
+//!    publishes one `EpisodeRequest` per episode on `episode_requests`;
+//! 3. environment node `k` of `K` executes the episodes `e % K == k` (and every repeated
+//!    request) and publishes `EpisodeResult`s on `episode_results`;
+//! 4. the update node collects the `N` requests and results of `i`, keyed by episode (duplicates
+//!    ignored, malformed messages rejected), asks for missing episodes on `episode_retries`
+//!    after `episode_timeout` seconds, runs the update (from `i = 0` on) and publishes
+//!    `weights`, `policy` and `context_distribution` for `i + 1`, then `summary` for `i`.
+//!
+//! Every node stops once `summary` reports the last iteration.
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde_yaml_ng::Value;
+use sprl_core::config::Setting;
+use sprl_core::roles::{self, Curriculum, EnvironmentRole, Evaluator, PolicyRole, UpdateRole};
+use sprl_core::rundir::{FinalState, RunDir, RunSummary};
+use sprl_msgs::SprlMessage;
+use sprl_msgs::msg;
+
+use crate::convert::{self, Shapes, SummaryContext};
+use crate::shell::Startup;
+use crate::transport::{self, Pub, Sub, Transport, TransportError};
+use crate::validate::{Checker, Rejection};
+
+/// Why a node stopped before the run ended.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// A node parameter is invalid.
+    #[error(transparent)]
+    Startup(#[from] crate::shell::StartupError),
+    /// DDS.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The setting and the environment do not fit, or a distribution is degenerate.
+    #[error(transparent)]
+    Math(#[from] sprl_core::error::MathError),
+    /// The environment could not be built.
+    #[error(transparent)]
+    Config(#[from] sprl_core::config::ConfigError),
+    /// An episode could not be executed.
+    #[error("iteration {iteration} episode {episode}: {source}")]
+    Env {
+        /// Iteration.
+        iteration: i64,
+        /// Episode.
+        episode: u32,
+        /// The environment's error.
+        source: sprl_core::env::EnvError,
+    },
+    /// The update failed.
+    #[error(transparent)]
+    Update(#[from] roles::UpdateError),
+    /// The run directory could not be written.
+    #[error(transparent)]
+    RunDir(#[from] sprl_core::rundir::RunDirError),
+    /// An iteration stayed incomplete after every retry.
+    #[error(
+        "iteration {iteration}: {missing} episodes still missing after {retries} retries of {timeout:?}"
+    )]
+    Stalled {
+        /// Iteration.
+        iteration: i64,
+        /// Episodes without request or result.
+        missing: usize,
+        /// Retries made.
+        retries: u64,
+        /// Wait per retry.
+        timeout: Duration,
+    },
+    /// The node waited longer than `max_seconds` in total.
+    #[error("gave up after {0:?} without seeing the run's last summary")]
+    Timeout(Duration),
+}
+
+/// The parameters of the node shells beyond `seed`, `run_id` and `setting`, with defaults.
+pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
+    use crate::shell::Role;
+    let mut p = vec![("max_seconds", Value::from(0.0))];
+    match role {
+        Role::Curriculum => {}
+        Role::Policy => {
+            p.push(("wait_for_subscribers", Value::from(2u64)));
+            p.push(("discovery_timeout", Value::from(10.0)));
+        }
+        Role::Environment => {
+            p.push(("worker_index", Value::from(0u64)));
+            p.push(("workers", Value::from(1u64)));
+        }
+        Role::Update => {
+            p.push(("episode_timeout", Value::from(2.0)));
+            p.push(("max_retries", Value::from(30u64)));
+            p.push(("out", Value::from("")));
+            p.push(("eval_workers", Value::from(1u64)));
+            p.push(("linger", Value::from(1.0)));
+        }
+    }
+    p
+}
+
+/// What every node keeps: its transport, the run's shapes and id, and the stop signal.
+struct Common {
+    transport: Transport,
+    shapes: Shapes,
+    run_id: String,
+    summaries: Sub<msg::IterationSummary>,
+    started: Instant,
+    max: Option<Duration>,
+    finished: bool,
+}
+
+impl Common {
+    fn new(startup: &Startup) -> Result<Common, NodeError> {
+        let mut transport = Transport::new(startup.node.clone())?;
+        let summaries = transport.subscription(&transport::SUMMARY)?;
+        let max = startup
+            .shell
+            .f64("max_seconds")
+            .ok()
+            .filter(|s| *s > 0.0)
+            .map(Duration::from_secs_f64);
+        Ok(Common {
+            transport,
+            shapes: Shapes::of(&startup.setting),
+            run_id: startup.run_id.clone(),
+            summaries,
+            started: Instant::now(),
+            max,
+            finished: false,
+        })
+    }
+
+    fn checker<'a, T: SprlMessage>(&'a self, sub: &'a Sub<T>) -> Checker<'a> {
+        Checker {
+            topic: sub.topic(),
+            run_id: &self.run_id,
+        }
+    }
+
+    /// Takes the summaries received; true once the run's last one has been seen.
+    fn poll_finished(&mut self) -> Result<bool, NodeError> {
+        for s in self.summaries.drain() {
+            let check = Checker {
+                topic: self.summaries.topic(),
+                run_id: &self.run_id,
+            };
+            match check.common(&s, self.shapes.iterations.clone()) {
+                Ok(()) if s.iteration + 1 >= self.shapes.iterations.end => self.finished = true,
+                Ok(()) => {}
+                Err(r) => r.log(),
+            }
+        }
+        if let Some(max) = self.max
+            && self.started.elapsed() > max
+        {
+            return Err(NodeError::Timeout(max));
+        }
+        Ok(self.finished)
+    }
+}
+
+fn log_rejection<T>(r: Result<T, Rejection>) -> Option<T> {
+    r.map_err(|e| e.log()).ok()
+}
+
+/// The curriculum node: samples the contexts of each iteration from the distribution it last
+/// adopted.
+pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
+    let mut c = Common::new(&startup)?;
+    let mut role = Curriculum::new(&startup.setting, startup.seed);
+    let contexts: Pub<msg::ContextBatch> = c.transport.publisher(&transport::CONTEXTS)?;
+    let distributions = c.transport.subscription(&transport::CONTEXT_DISTRIBUTION)?;
+    let mut next = c.shapes.iterations.start;
+    let mut pending: BTreeMap<i64, sprl_core::gaussian::Gaussian> = BTreeMap::new();
+    while !c.poll_finished()? {
+        let mut busy = false;
+        for m in distributions.drain() {
+            busy = true;
+            let check = c.checker(&distributions);
+            if let Some(g) = log_rejection(convert::distribution_from_msg(&check, &c.shapes, &m)) {
+                pending.insert(m.iteration, g);
+            }
+        }
+        while next < c.shapes.iterations.end {
+            if next > 0 {
+                let Some(g) = pending.remove(&next) else {
+                    break;
+                };
+                role.adopt(g);
+            }
+            let batch = role.sample(next);
+            contexts.publish(convert::contexts_to_msg(
+                &c.run_id,
+                &batch,
+                c.shapes.context_dim,
+            ))?;
+            tracing::debug!(iteration = next, "published contexts");
+            next += 1;
+            busy = true;
+        }
+        pending.retain(|i, _| *i >= next);
+        if !busy {
+            transport::idle();
+        }
+    }
+    tracing::info!("run finished");
+    Ok(())
+}
+
+/// The policy node: one theta per episode from the policy of the batch's iteration; repeats
+/// requests the update node asks for.
+pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
+    let mut c = Common::new(&startup)?;
+    let mut role = PolicyRole::new(&startup.setting, startup.seed)?;
+    let requests: Pub<msg::EpisodeRequest> = c.transport.publisher(&transport::EPISODE_REQUESTS)?;
+    let batches = c.transport.subscription(&transport::CONTEXTS)?;
+    let policies = c.transport.subscription(&transport::POLICY)?;
+    let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
+    let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
+    let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
+    if !c
+        .transport
+        .wait_for_subscriptions(&requests, wanted, discovery)
+    {
+        tracing::warn!(
+            topic = requests.topic(),
+            "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway (retries fill gaps)"
+        );
+    }
+    let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
+    let mut pending_policies = BTreeMap::new();
+    let mut sent: BTreeMap<i64, Vec<msg::EpisodeRequest>> = BTreeMap::new();
+    let mut attempts: HashMap<(i64, u32), u32> = HashMap::new();
+    let mut policy_iteration = 0i64;
+    let mut next = c.shapes.iterations.start;
+    while !c.poll_finished()? {
+        let mut busy = false;
+        for m in batches.drain() {
+            busy = true;
+            let check = c.checker(&batches);
+            if let Some(b) = log_rejection(convert::contexts_from_msg(&check, &c.shapes, &m))
+                && b.iteration >= next
+            {
+                pending_batches.insert(b.iteration, b);
+            }
+        }
+        for m in policies.drain() {
+            busy = true;
+            let check = c.checker(&policies);
+            if let Some(p) = log_rejection(convert::policy_from_msg(&check, &c.shapes, &m))
+                && m.iteration > policy_iteration
+            {
+                pending_policies.insert(m.iteration, p);
+            }
+        }
+        while let Some(batch) = pending_batches.remove(&next) {
+            if next > policy_iteration {
+                match pending_policies.remove(&next) {
+                    Some(p) => {
+                        role.adopt(p);
+                        policy_iteration = next;
+                    }
+                    None => {
+                        pending_batches.insert(next, batch);
+                        break;
+                    }
+                }
+            }
+            let out: Vec<msg::EpisodeRequest> = role
+                .requests(&batch)
+                .iter()
+                .map(|r| convert::request_to_msg(&c.run_id, r, 0))
+                .collect();
+            for m in &out {
+                requests.publish(m.clone())?;
+            }
+            tracing::debug!(iteration = next, "published {} requests", out.len());
+            sent.insert(next, out);
+            while sent.len() > transport::BATCH_BACKLOG {
+                sent.pop_first();
+            }
+            next += 1;
+            busy = true;
+        }
+        pending_policies.retain(|i, _| *i >= next);
+        for m in retries.drain() {
+            busy = true;
+            let check = c.checker(&retries);
+            let Some(episodes) = log_rejection(convert::retry_from_msg(&check, &c.shapes, &m))
+            else {
+                continue;
+            };
+            let Some(batch) = sent.get(&m.iteration) else {
+                tracing::warn!(
+                    topic = retries.topic(),
+                    iteration = m.iteration,
+                    "retry for an iteration whose requests are not (or no longer) here"
+                );
+                continue;
+            };
+            for e in episodes {
+                let attempt = attempts.entry((m.iteration, e)).or_insert(0);
+                *attempt += 1;
+                let mut again = batch[e as usize].clone();
+                again.attempt = *attempt;
+                requests.publish(again)?;
+            }
+            tracing::info!(
+                iteration = m.iteration,
+                "repeated {} requests",
+                m.episodes.len()
+            );
+        }
+        if !busy {
+            transport::idle();
+        }
+    }
+    tracing::info!("run finished");
+    Ok(())
+}
+
+/// An environment node: executes its share of the episodes, and every repeated request.
+pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
+    let mut c = Common::new(&startup)?;
+    let env = sprl_envs::build_environment(&startup.setting)?;
+    let role = EnvironmentRole::new(env, startup.seed);
+    let index = startup.shell.u64("worker_index")?;
+    let workers = startup.shell.u64("workers")?.max(1);
+    let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
+    let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
+    let worker = c.transport.fully_qualified_name();
+    let mut served = 0u64;
+    while !c.poll_finished()? {
+        let batch = requests.drain();
+        if batch.is_empty() {
+            transport::idle();
+            continue;
+        }
+        for m in batch {
+            if m.attempt == 0 && u64::from(m.episode) % workers != index {
+                continue;
+            }
+            let check = c.checker(&requests);
+            let Some(r) = log_rejection(convert::request_from_msg(&check, &c.shapes, &m)) else {
+                continue;
+            };
+            match role.execute(&r) {
+                Ok(out) => {
+                    results.publish(convert::result_to_msg(&c.run_id, &out, &worker))?;
+                    served += 1;
+                }
+                Err(source) => {
+                    return Err(NodeError::Env {
+                        iteration: r.iteration,
+                        episode: r.episode,
+                        source,
+                    });
+                }
+            }
+        }
+    }
+    tracing::info!(served, "run finished");
+    Ok(())
+}
+
+/// The requests and results of one iteration, keyed by episode.
+#[derive(Debug, Default)]
+struct Collect {
+    requests: BTreeMap<u32, roles::EpisodeRequest>,
+    results: BTreeMap<u32, roles::EpisodeResult>,
+}
+
+impl Collect {
+    fn missing(&self, episodes: usize) -> Vec<u32> {
+        (0..episodes as u32)
+            .filter(|e| !self.requests.contains_key(e) || !self.results.contains_key(e))
+            .collect()
+    }
+}
+
+/// Adds `value` under `key` unless there is one already; a differing duplicate is logged.
+fn insert_once<V: PartialEq + std::fmt::Debug>(
+    map: &mut BTreeMap<u32, V>,
+    key: u32,
+    value: V,
+    topic: &str,
+    iteration: i64,
+) {
+    match map.get(&key) {
+        None => {
+            map.insert(key, value);
+        }
+        Some(old) if *old == value => {}
+        Some(old) => tracing::warn!(
+            topic,
+            iteration,
+            episode = key,
+            "ignored a duplicate that differs from the first ({old:?} vs {value:?})"
+        ),
+    }
+}
+
+/// Reads runtime changes of `epsilon` and `alpha.*` from the node's parameters (set through
+/// the parameter services) into `setting`; returns whether anything changed.
+fn apply_runtime_parameters(
+    transport: &Transport,
+    setting: &mut Setting,
+) -> Result<bool, sprl_core::config::ConfigError> {
+    let mut changed = false;
+    let section = setting
+        .raw
+        .get("update")
+        .and_then(|s| s.get(crate::params::ROS_PARAMETERS))
+        .and_then(Value::as_mapping)
+        .cloned()
+        .unwrap_or_default();
+    for (name, current) in crate::params::flatten(&section) {
+        if name != "epsilon" && !name.starts_with("alpha.") {
+            continue;
+        }
+        let Some(value) = transport.parameter(&name) else {
+            continue;
+        };
+        let value = crate::params::from_parameter_value(&value);
+        let same = match (&value, &current) {
+            (Value::Number(a), Value::Number(b)) => a.as_f64() == b.as_f64(),
+            (a, b) => a == b,
+        };
+        if !same {
+            let text = serde_yaml_ng::to_string(&value).unwrap_or_default();
+            setting.set(&format!("update.{name}"), text.trim())?;
+            tracing::info!(parameter = %name, "changed at run time to {}", text.trim());
+            changed = true;
+        }
+    }
+    Ok(changed)
+}
+
+/// The update node: collects each iteration, updates, evaluates and publishes.
+pub fn run_update(startup: Startup) -> Result<(), NodeError> {
+    let mut c = Common::new(&startup)?;
+    let mut setting = startup.setting.clone();
+    let env = sprl_envs::build_environment(&setting)?;
+    let mut role = UpdateRole::new(&setting, startup.seed)?;
+    let evaluator = Evaluator::new(&setting, Arc::clone(&env));
+    let timeout = Duration::from_secs_f64(startup.shell.f64("episode_timeout")?);
+    let max_retries = startup.shell.u64("max_retries")?;
+    let eval_workers = startup.shell.u64("eval_workers")? as usize;
+    let linger = Duration::from_secs_f64(startup.shell.f64("linger")?);
+    let out = startup.shell.string("out")?;
+    let mut dir = if out.is_empty() {
+        None
+    } else {
+        Some(RunDir::create(std::path::Path::new(&out), &setting)?)
+    };
+
+    let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
+    let results = c.transport.subscription(&transport::EPISODE_RESULTS)?;
+    let retries: Pub<msg::EpisodeRetry> = c.transport.publisher(&transport::EPISODE_RETRIES)?;
+    let policy_pub: Pub<msg::Policy> = c.transport.publisher(&transport::POLICY)?;
+    let distribution_pub: Pub<msg::ContextDistribution> =
+        c.transport.publisher(&transport::CONTEXT_DISTRIBUTION)?;
+    let summary_pub: Pub<msg::IterationSummary> = c.transport.publisher(&transport::SUMMARY)?;
+    let weights_pub: Pub<msg::Weights> = c.transport.publisher(&transport::WEIGHTS)?;
+
+    let episodes = c.shapes.episodes;
+    let iterations = c.shapes.iterations.end;
+    let every = setting.update.evaluation.every.max(1);
+    let mut collect: BTreeMap<i64, Collect> = BTreeMap::new();
+    let mut current = c.shapes.iterations.start;
+    let mut deadline = Instant::now() + timeout;
+    let mut retried = 0u64;
+    let mut last: Option<roles::UpdateResult> = None;
+    let started = Instant::now();
+    while current < iterations {
+        let mut busy = false;
+        for m in requests.drain() {
+            busy = true;
+            let check = c.checker(&requests);
+            if let Some(r) = log_rejection(convert::request_from_msg(&check, &c.shapes, &m))
+                && r.iteration >= current
+            {
+                let slot = &mut collect.entry(r.iteration).or_default().requests;
+                insert_once(slot, r.episode, r.clone(), requests.topic(), r.iteration);
+            }
+        }
+        for m in results.drain() {
+            busy = true;
+            let check = c.checker(&results);
+            if let Some(r) = log_rejection(convert::result_from_msg(&check, &c.shapes, &m))
+                && r.iteration >= current
+            {
+                let slot = &mut collect.entry(r.iteration).or_default().results;
+                insert_once(slot, r.episode, r, results.topic(), r.iteration);
+            }
+        }
+        let missing = collect
+            .get(&current)
+            .map_or_else(|| (0..episodes as u32).collect(), |k| k.missing(episodes));
+        if missing.is_empty() {
+            let k = collect.remove(&current).unwrap_or_default();
+            let reqs: Vec<_> = k.requests.into_values().collect();
+            let ress: Vec<_> = k.results.into_values().collect();
+            if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting)? {
+                role.set_epsilon(setting.update.epsilon);
+                role.set_alpha_schedule(setting.update.alpha.clone());
+            }
+            if let Some(mut u) = role.ingest(current, &reqs, &ress)? {
+                let i = u.iteration;
+                if (i as usize + 1) % every == 0 || i + 1 == iterations {
+                    u.summary.eval = Some(evaluator.evaluate(&u.policy, i, eval_workers).map_err(
+                        |source| NodeError::Env {
+                            iteration: i,
+                            episode: 0,
+                            source,
+                        },
+                    )?);
+                }
+                if let Some(d) = dir.as_mut() {
+                    d.record(&u.summary)?;
+                }
+                weights_pub.publish(convert::weights_to_msg(&c.run_id, &u))?;
+                policy_pub.publish(convert::policy_to_msg(&c.run_id, i + 1, &u.policy))?;
+                distribution_pub.publish(convert::distribution_to_msg(
+                    &c.run_id,
+                    i + 1,
+                    &u.context,
+                ))?;
+                let algorithm = setting.update.algorithm.to_string();
+                summary_pub.publish(convert::summary_to_msg(
+                    SummaryContext {
+                        run_id: &c.run_id,
+                        iterations: iterations as u32,
+                        algorithm: &algorithm,
+                        epsilon: setting.update.epsilon,
+                    },
+                    &u.summary,
+                ))?;
+                tracing::info!(
+                    iteration = i,
+                    mean_reward = u.summary.mean_reward,
+                    success = u.summary.success_rate,
+                    alpha = u.summary.alpha,
+                    "updated"
+                );
+                last = Some(u);
+            }
+            current += 1;
+            retried = 0;
+            deadline = Instant::now() + timeout;
+            continue;
+        }
+        if Instant::now() > deadline {
+            if retried >= max_retries {
+                return Err(NodeError::Stalled {
+                    iteration: current,
+                    missing: missing.len(),
+                    retries: retried,
+                    timeout,
+                });
+            }
+            tracing::warn!(
+                iteration = current,
+                missing = missing.len(),
+                "episodes missing after {timeout:?}; asking again"
+            );
+            retries.publish(msg::EpisodeRetry {
+                run_id: c.run_id.clone(),
+                iteration: current,
+                episodes: missing,
+            })?;
+            retried += 1;
+            deadline = Instant::now() + timeout;
+        }
+        c.poll_finished()?;
+        if !busy {
+            transport::idle();
+        }
+    }
+    if let (Some(d), Some(last)) = (dir, last.as_ref()) {
+        d.finish(
+            &FinalState {
+                setting: setting.name.clone(),
+                seed: startup.seed,
+                iteration: last.iteration,
+                policy: last.policy.clone(),
+                context: last.context.clone(),
+            },
+            &RunSummary {
+                setting: setting.name.clone(),
+                algorithm: setting.update.algorithm.to_string(),
+                seed: startup.seed,
+                iterations: setting.update.iterations,
+                wall_seconds: started.elapsed().as_secs_f64(),
+                last: last.summary.clone(),
+            },
+        )?;
+    }
+    // Let reliable delivery of the last samples finish before the writers go away.
+    std::thread::sleep(linger);
+    tracing::info!("run finished");
+    Ok(())
+}
+
+/// The whole of a node binary: reads the command line, starts logging, runs the role's node
+/// until the run ends, and reports failure through the exit code.
+pub fn main_for(role: crate::shell::Role) -> std::process::ExitCode {
+    use crate::shell::Role;
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let levels = crate::args::RosArgs::parse(args.clone())
+        .map(|a| a.log_levels)
+        .unwrap_or_default();
+    crate::shell::init_logging(&levels);
+    let own = own_parameters(role);
+    let startup = match crate::shell::start(role, args, &own) {
+        Ok(s) => s,
+        Err(e) => {
+            tracing::error!("{}: {e}", role.section());
+            return std::process::ExitCode::from(2);
+        }
+    };
+    tracing::info!(
+        node = %format!("{}/{}", startup.node.namespace, startup.node.name),
+        run_id = %startup.run_id,
+        setting = %startup.setting.source,
+        "starting"
+    );
+    let outcome = match role {
+        Role::Curriculum => run_curriculum(startup),
+        Role::Policy => run_policy(startup),
+        Role::Environment => run_environment(startup),
+        Role::Update => run_update(startup),
+    };
+    match outcome {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{}: {e}", role.section());
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

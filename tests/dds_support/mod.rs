@@ -1,0 +1,260 @@
+//! Shared by the `tests/dds_*.rs` integration tests: builds the node binaries, starts a graph
+//! of separate processes on loopback in a domain of its own, and runs the same setting in
+//! process for comparison. Every wait is bounded; every process a test starts is killed when
+//! its [`Graph`] is dropped.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use sprl_core::config::Setting;
+use sprl_core::rundir::RunDir;
+use sprl_core::runner::{self, BusMessage, RunOptions};
+
+/// `target/<profile>` of this test binary (`target/debug/deps/dds_x-hash` -> `target/debug`).
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps")
+        .to_path_buf()
+}
+
+/// The node binaries, built once per test process (`cargo build -p sprl-nodes --bins`, a no-op
+/// when they are up to date).
+pub fn node_bin(name: &str) -> PathBuf {
+    static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    let dir = BUILT.get_or_init(|| {
+        let dir = match std::env::var_os("SPRL_NODE_BIN_DIR") {
+            Some(dir) => return Ok(PathBuf::from(dir)),
+            None => profile_dir(),
+        };
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "-q", "-p", "sprl-nodes", "--bins"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .map_err(|e| format!("running cargo: {e}"))?;
+        if status.success() {
+            Ok(dir)
+        } else {
+            Err(format!("cargo build -p sprl-nodes --bins failed: {status}"))
+        }
+    });
+    let path = dir.as_ref().expect("node binaries").join(name);
+    assert!(path.exists(), "{} is missing", path.display());
+    path
+}
+
+/// A scratch directory under the target directory, emptied first.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = profile_dir().join("dds-tests").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// The ROS arguments of a small run every node of a test gets: `-p` rules with a section
+/// prefix, so that every node applies them to the same section.
+pub fn run_args(run_id: &str, overrides: &[(&str, &str)]) -> Vec<String> {
+    let mut a = vec!["--ros-args".to_string()];
+    for (k, v) in overrides {
+        a.push("-p".into());
+        a.push(format!("{k}:={v}"));
+    }
+    a.push("-p".into());
+    a.push(format!("run_id:={run_id}"));
+    a
+}
+
+/// The setting the nodes build from `-p setting:=NAME` and the section-prefixed overrides.
+pub fn setting_of(overrides: &[(&str, &str)]) -> Setting {
+    let name = overrides
+        .iter()
+        .find(|(k, _)| *k == "setting")
+        .map_or("gate-precision", |(_, v)| *v);
+    let mut s = Setting::builtin(name).expect("builtin setting");
+    for (k, v) in overrides {
+        if k.contains('.') {
+            s.set(k, v).expect("override");
+        }
+    }
+    s
+}
+
+/// Runs the setting in this process (the reference of the determinism tests) and returns the
+/// text of its metrics.csv.
+pub fn in_process(overrides: &[(&str, &str)], seed: u64, dir: &Path) -> String {
+    let setting = setting_of(overrides);
+    let env = sprl_envs::build_environment(&setting).expect("environment");
+    let mut rundir = RunDir::create(dir, &setting).expect("run dir");
+    runner::train(&setting, env, RunOptions { seed, workers: 1 }, &mut |m| {
+        if let BusMessage::Update(u) = m {
+            rundir.record(&u.summary).map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    })
+    .expect("in-process run");
+    drop(rundir);
+    std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv")
+}
+
+/// A started process with its log file.
+#[derive(Debug)]
+pub struct Proc {
+    pub name: String,
+    pub child: Child,
+    pub log: PathBuf,
+}
+
+/// Processes of one graph in one domain; killed on drop.
+#[derive(Debug)]
+pub struct Graph {
+    pub domain: u16,
+    pub dir: PathBuf,
+    pub procs: Vec<Proc>,
+}
+
+impl Graph {
+    pub fn new(domain: u16, dir: &Path) -> Graph {
+        Graph {
+            domain,
+            dir: dir.to_path_buf(),
+            procs: Vec::new(),
+        }
+    }
+
+    /// Starts `program args` with this graph's domain; output goes to `<dir>/<name>.log`.
+    pub fn spawn(&mut self, name: &str, program: &Path, args: &[String]) -> usize {
+        let log = self.dir.join(format!("{name}.log"));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .expect("log file");
+        let child = Command::new(program)
+            .args(args)
+            .env("ROS_DOMAIN_ID", self.domain.to_string())
+            .env("RUST_LOG", "warn,sprl_nodes=info")
+            .env("NO_COLOR", "1")
+            .stdin(Stdio::null())
+            .stdout(file.try_clone().expect("log file"))
+            .stderr(file)
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {}: {e}", program.display()));
+        self.procs.push(Proc {
+            name: name.to_string(),
+            child,
+            log,
+        });
+        self.procs.len() - 1
+    }
+
+    /// Starts a node binary (`curriculum`, `policy`, `environment`, `update`) as `name`.
+    pub fn node(&mut self, binary: &str, name: &str, args: &[String], extra: &[&str]) -> usize {
+        let mut all = args.to_vec();
+        all.extend(["-r".to_string(), format!("__node:={name}")]);
+        all.extend(extra.iter().map(|s| s.to_string()));
+        self.spawn(name, &node_bin(binary), &all)
+    }
+
+    /// Starts the four roles, `envs` environment nodes sharing the episodes.
+    pub fn standard(&mut self, args: &[String], envs: usize, update_extra: &[&str]) {
+        self.node("update", "update", args, update_extra);
+        for k in 0..envs {
+            let index = format!("worker_index:={k}");
+            let workers = format!("workers:={envs}");
+            self.node(
+                "environment",
+                &format!("environment_{k}"),
+                args,
+                &["-p", &index, "-p", &workers],
+            );
+        }
+        self.node(
+            "policy",
+            "policy",
+            args,
+            &["-p", &format!("wait_for_subscribers:={}", envs + 1)],
+        );
+        self.node("curriculum", "curriculum", args, &[]);
+    }
+
+    /// Waits for process `index` to exit, at most `timeout`; panics with its log otherwise.
+    pub fn wait(&mut self, index: usize, timeout: Duration) -> std::process::ExitStatus {
+        let start = Instant::now();
+        loop {
+            let p = &mut self.procs[index];
+            if let Some(status) = p.child.try_wait().expect("try_wait") {
+                return status;
+            }
+            if start.elapsed() > timeout {
+                let logs = self.logs_tail(40);
+                panic!(
+                    "{} still running after {timeout:?}\n{logs}",
+                    self.procs[index].name
+                );
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Waits for every process to exit successfully.
+    pub fn wait_all_ok(&mut self, timeout: Duration) {
+        let start = Instant::now();
+        for i in 0..self.procs.len() {
+            let left = timeout.saturating_sub(start.elapsed());
+            let status = self.wait(i, left);
+            if !status.success() {
+                let logs = self.logs_tail(40);
+                panic!("{} exited with {status}\n{logs}", self.procs[i].name);
+            }
+        }
+    }
+
+    /// Kills process `index` (a process this graph started).
+    pub fn kill(&mut self, index: usize) {
+        let _ = self.procs[index].child.kill();
+        let _ = self.procs[index].child.wait();
+    }
+
+    /// The whole log of process `index`.
+    pub fn log(&self, index: usize) -> String {
+        std::fs::read_to_string(&self.procs[index].log).unwrap_or_default()
+    }
+
+    /// The last lines of every log, for failure messages.
+    pub fn logs_tail(&self, lines: usize) -> String {
+        let mut out = String::new();
+        for p in &self.procs {
+            let text = std::fs::read_to_string(&p.log).unwrap_or_default();
+            let all: Vec<&str> = text.lines().collect();
+            out.push_str(&format!("===== {} ({})\n", p.name, p.log.display()));
+            for l in &all[all.len().saturating_sub(lines)..] {
+                out.push_str(l);
+                out.push('\n');
+            }
+        }
+        out
+    }
+}
+
+impl Drop for Graph {
+    fn drop(&mut self) {
+        for p in &mut self.procs {
+            if let Ok(None) = p.child.try_wait() {
+                let _ = p.child.kill();
+                let _ = p.child.wait();
+            }
+        }
+    }
+}
+
+/// The setting the DDS tests run: small enough for a few seconds per run.
+pub const SMALL: &[(&str, &str)] = &[
+    ("setting", "gate-global"),
+    ("update.algorithm", "creps"),
+    ("update.iterations", "3"),
+];
