@@ -24,14 +24,26 @@ fn newton_finds_known_roots_quadratically() {
     // x^3 - 2x - 5 has the real root 2.0945514815423265 (Wallis' example).
     let f = |x: &DVector<f64>| DVector::from_element(1, x[0].powi(3) - 2.0 * x[0] - 5.0);
     let j = |x: &DVector<f64>| DMatrix::from_element(1, 1, 3.0 * x[0] * x[0] - 2.0);
-    let out = newton(f, j, &DVector::from_element(1, 2.0), &NewtonOptions::default()).unwrap();
+    let out = newton(
+        f,
+        j,
+        &DVector::from_element(1, 2.0),
+        &NewtonOptions::default(),
+    )
+    .unwrap();
     assert_relative_eq!(out.x[0], 2.094_551_481_542_326_5, epsilon = 1e-12);
     assert!(out.iterations <= 6, "{} iterations", out.iterations);
 
     // A 2-d system with the root (1, 2): x0 + x1 = 3, x0 x1 = 2 (other root (2, 1)).
     let f = |x: &DVector<f64>| DVector::from_column_slice(&[x[0] + x[1] - 3.0, x[0] * x[1] - 2.0]);
     let j = |x: &DVector<f64>| DMatrix::from_row_slice(2, 2, &[1.0, 1.0, x[1], x[0]]);
-    let out = newton(f, j, &DVector::from_column_slice(&[0.5, 2.5]), &Default::default()).unwrap();
+    let out = newton(
+        f,
+        j,
+        &DVector::from_column_slice(&[0.5, 2.5]),
+        &Default::default(),
+    )
+    .unwrap();
     assert_relative_eq!(out.x[0], 1.0, epsilon = 1e-10);
     assert_relative_eq!(out.x[1], 2.0, epsilon = 1e-10);
 }
@@ -56,7 +68,8 @@ fn underdetermined_newton_lands_on_the_curve_by_the_minimum_norm_step() {
 fn newton_reports_a_singular_jacobian_with_its_numbers() {
     let h = ThesisHomotopy;
     // Far from the bump of h = H(., 0) the gradient is exactly zero.
-    let err = newton_in_x(&h, &DVector::from_element(1, 1.0), 0.0, &Default::default()).unwrap_err();
+    let err =
+        newton_in_x(&h, &DVector::from_element(1, 1.0), 0.0, &Default::default()).unwrap_err();
     match err {
         ContinuationError::SingularJacobian {
             iteration,
@@ -134,10 +147,18 @@ fn algorithm_1_reaches_the_root_of_h_that_plain_newton_misses() {
     let polished = newton_in_x(&h, &x, 0.0, &Default::default()).unwrap();
     assert_relative_eq!(polished.x[0], target, epsilon = 1e-12);
     assert!(newton_in_x(&h, &DVector::from_element(1, 3.9), 0.0, &Default::default()).is_err());
-    assert!(newton_in_x(&h, &DVector::from_element(1, 4.001), 0.0, &Default::default()).is_err());
+    assert!(
+        newton_in_x(
+            &h,
+            &DVector::from_element(1, 4.001),
+            0.0,
+            &Default::default()
+        )
+        .is_err()
+    );
     // The right root is traced too.
-    let trace = sprl_analysis::continuation::trace(&h, &DVector::from_element(1, right), &options)
-        .unwrap();
+    let trace =
+        sprl_analysis::continuation::trace(&h, &DVector::from_element(1, right), &options).unwrap();
     let TraceEnd::Root { x, .. } = trace.end else {
         panic!("trace ended with {:?}", trace.end)
     };
@@ -185,14 +206,21 @@ fn predator_prey_branch_from_one_zero_crosses_the_others_where_the_analysis_says
         ..Default::default()
     };
     let t = trace(&h, &DVector::from_column_slice(&[1.0, 0.0]), &options).unwrap();
-    let found: Vec<f64> = t.bifurcations.iter().map(|b| 1.0 - b.estimate()[2]).collect();
+    let found: Vec<f64> = t
+        .bifurcations
+        .iter()
+        .map(|b| 1.0 - b.estimate()[2])
+        .collect();
     assert_eq!(found.len(), 2, "{found:?}");
     let expected = [
         PredatorPrey::crossing_with_third_branch(),
         PredatorPrey::crossing_with_trivial_branch(),
     ];
     for (f, e) in found.iter().zip(expected) {
-        assert!((f - e).abs() < 0.03, "crossing at model lambda {f}, expected {e}");
+        assert!(
+            (f - e).abs() < 0.03,
+            "crossing at model lambda {f}, expected {e}"
+        );
     }
     // In the thesis' parameter (1 - model lambda) these are the reported 0.18 and 0.4.
     assert!((1.0 - expected[0] - 0.18).abs() < 0.01 && (1.0 - expected[1] - 0.4).abs() < 1e-12);

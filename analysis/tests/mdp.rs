@@ -16,11 +16,18 @@ fn kantorovich_of_point_masses_is_the_ground_distance() {
     let d = |i: usize, j: usize| [[0.0, 2.5, 4.0], [2.5, 0.0, 1.0], [4.0, 1.0, 0.0]][i][j];
     for i in 0..3 {
         for j in 0..3 {
-            assert_eq!(kantorovich(&vec![(i, 1.0)], &vec![(j, 1.0)], d).unwrap(), d(i, j));
+            assert_eq!(
+                kantorovich(&vec![(i, 1.0)], &vec![(j, 1.0)], d).unwrap(),
+                d(i, j)
+            );
         }
     }
     // The same through the transport LP itself, with zero-mass entries present.
-    let cost = vec![vec![0.0, 2.5, 4.0], vec![2.5, 0.0, 1.0], vec![4.0, 1.0, 0.0]];
+    let cost = vec![
+        vec![0.0, 2.5, 4.0],
+        vec![2.5, 0.0, 1.0],
+        vec![4.0, 1.0, 0.0],
+    ];
     let c = transport_cost(&[0.0, 1.0, 0.0], &[0.0, 0.0, 1.0], &cost).unwrap();
     assert_relative_eq!(c, 1.0, epsilon = 1e-15);
     let c = transport_cost(&[1.0, 0.0, 0.0], &[0.0, 0.0, 1.0], &cost).unwrap();
@@ -42,7 +49,11 @@ fn kantorovich_hand_checked_stochastic_cases() {
     // demands at x, y; cost a->x 1, a->y 2, b->x 1, b->y 10. Greedy a->x leaves b->y (5.5);
     // optimal a->y, b->x costs 0.5 * 2 + 0.5 * 1 = 1.5.
     let cost = vec![vec![1.0, 2.0], vec![1.0, 10.0]];
-    assert_relative_eq!(transport_cost(&[0.5, 0.5], &[0.5, 0.5], &cost).unwrap(), 1.5, epsilon = 1e-12);
+    assert_relative_eq!(
+        transport_cost(&[0.5, 0.5], &[0.5, 0.5], &cost).unwrap(),
+        1.5,
+        epsilon = 1e-12
+    );
     // Unequal masses are refused.
     assert!(matches!(
         transport_cost(&[0.5], &[0.6], &[vec![1.0]]),
@@ -69,7 +80,11 @@ fn kantorovich_on_a_line_equals_the_cdf_formula() {
         }
         let pd: Distribution = p.iter().copied().enumerate().collect();
         let qd: Distribution = q.iter().copied().enumerate().collect();
-        assert_relative_eq!(kantorovich(&pd, &qd, line).unwrap(), cdf_gap, epsilon = 1e-12);
+        assert_relative_eq!(
+            kantorovich(&pd, &qd, line).unwrap(),
+            cdf_gap,
+            epsilon = 1e-12
+        );
     }
 }
 
@@ -104,8 +119,15 @@ fn value_bound_3_10_holds_on_random_mdps_when_c_t_is_at_least_gamma() {
         for s1 in 0..4 {
             for s2 in 0..4 {
                 let lower = o.c_r * (v[s1] - v[s2]).abs();
-                assert!(lower <= d_lb[(s1, s2)] + 1e-8, "trial {trial}: {lower} > d_LB {}", d_lb[(s1, s2)]);
-                assert!(d_lb[(s1, s2)] <= d_b[(s1, s2)] + 1e-8, "trial {trial}: d_LB > d_B");
+                assert!(
+                    lower <= d_lb[(s1, s2)] + 1e-8,
+                    "trial {trial}: {lower} > d_LB {}",
+                    d_lb[(s1, s2)]
+                );
+                assert!(
+                    d_lb[(s1, s2)] <= d_b[(s1, s2)] + 1e-8,
+                    "trial {trial}: d_LB > d_B"
+                );
             }
             assert!(d_b[(s1, s1)].abs() < 1e-9 && d_lb[(s1, s1)].abs() < 1e-9);
         }
@@ -118,7 +140,12 @@ fn value_bound_3_10_fails_with_the_thesis_weights_for_large_gamma() {
     // c_T = 1 - gamma < gamma: d(s2, s3) = c_R / (1 - c_T) = 1 but
     // c_R |V(s2) - V(s3)| = gamma / (1 - gamma) = 9 at gamma = 0.9.
     let mdp = FiniteMdp::new(
-        vec![vec![vec![(2, 1.0)]], vec![vec![(3, 1.0)]], vec![vec![(2, 1.0)]], vec![vec![(3, 1.0)]]],
+        vec![
+            vec![vec![(2, 1.0)]],
+            vec![vec![(3, 1.0)]],
+            vec![vec![(2, 1.0)]],
+            vec![vec![(3, 1.0)]],
+        ],
         vec![vec![0.0], vec![0.0], vec![1.0], vec![0.0]],
     )
     .unwrap();
@@ -218,6 +245,9 @@ fn hill_world_moves_respect_heights() {
             }
         }
     }
-    assert_eq!(w.successor(GridWorld::state(0, 3), Action::Left), GridWorld::state(0, 3));
+    assert_eq!(
+        w.successor(GridWorld::state(0, 3), Action::Left),
+        GridWorld::state(0, 3)
+    );
     assert_relative_eq!(w.reward(top, [2, 2]), 1.0);
 }

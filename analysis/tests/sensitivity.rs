@@ -50,7 +50,11 @@ impl ParametricProgram for Box1 {
         DVector::from_iterator(self.ks.len(), self.ks.iter().map(|k| k * t[0] - k))
     }
     fn ineq_jacobian(&self, _: &DVector<f64>, _: &DVector<f64>) -> DMatrix<f64> {
-        DMatrix::from_fn(self.ks.len(), 2, |i, j| if j == 0 { self.ks[i] } else { 0.0 })
+        DMatrix::from_fn(
+            self.ks.len(),
+            2,
+            |i, j| if j == 0 { self.ks[i] } else { 0.0 },
+        )
     }
     fn ineq_jacobian_c(&self, _: &DVector<f64>, _: &DVector<f64>) -> DMatrix<f64> {
         DMatrix::zeros(self.ks.len(), 1)
@@ -99,10 +103,21 @@ fn licq_failure_is_reported_with_the_rank() {
         ks: vec![1.0, 2.0],
         curvature: 1.0,
     };
-    let err = sensitivity(&p, &box_point(2.0, &[1.0, 2.0]), &DVector::from_element(1, 2.0))
-        .unwrap_err();
+    let err = sensitivity(
+        &p,
+        &box_point(2.0, &[1.0, 2.0]),
+        &DVector::from_element(1, 2.0),
+    )
+    .unwrap_err();
     assert!(
-        matches!(err, SensitivityError::Licq { active: 2, rank: 1, .. }),
+        matches!(
+            err,
+            SensitivityError::Licq {
+                active: 2,
+                rank: 1,
+                ..
+            }
+        ),
         "{err}"
     );
 }
@@ -114,17 +129,18 @@ fn second_order_failure_is_reported() {
         ks: vec![1.0],
         curvature: 0.0,
     };
-    let err = sensitivity(&p, &box_point(2.0, &[1.0]), &DVector::from_element(1, 2.0))
-        .unwrap_err();
+    let err = sensitivity(&p, &box_point(2.0, &[1.0]), &DVector::from_element(1, 2.0)).unwrap_err();
     assert!(matches!(err, SensitivityError::SecondOrder { .. }), "{err}");
     // A degenerate active constraint (zero multiplier at c = 1) is refused too.
     let p = Box1 {
         ks: vec![1.0],
         curvature: 1.0,
     };
-    let err = sensitivity(&p, &box_point(1.0, &[1.0]), &DVector::from_element(1, 1.0))
-        .unwrap_err();
-    assert!(matches!(err, SensitivityError::Complementarity { .. }), "{err}");
+    let err = sensitivity(&p, &box_point(1.0, &[1.0]), &DVector::from_element(1, 1.0)).unwrap_err();
+    assert!(
+        matches!(err, SensitivityError::Complementarity { .. }),
+        "{err}"
+    );
 }
 
 #[test]
@@ -156,7 +172,11 @@ fn quartic_sensitivity_trace_follows_the_closed_form_to_one_half() {
             &DVector::from_element(1, c),
         )
         .unwrap();
-        assert_relative_eq!(s.theta[(0, 0)], Quartic::optimum_slope(c), max_relative = 1e-9);
+        assert_relative_eq!(
+            s.theta[(0, 0)],
+            Quartic::optimum_slope(c),
+            max_relative = 1e-9
+        );
     }
 }
 
@@ -167,7 +187,9 @@ fn quartic_naive_trace_fails_at_0_61() {
     let (c, start, err) = trace.failure.expect("naive warm start fails");
     assert_relative_eq!(c, 0.61, epsilon = 1e-12);
     assert_relative_eq!(start, Quartic::optimum(0.62), epsilon = 1e-9);
-    assert!(matches!(err, SensitivityError::MinimizationFailed { gradient_norm, .. } if gradient_norm == 0.0));
+    assert!(
+        matches!(err, SensitivityError::MinimizationFailed { gradient_norm, .. } if gradient_norm == 0.0)
+    );
 }
 
 fn context(s0: [f64; 2], g: [f64; 2]) -> DVector<f64> {
@@ -181,9 +203,15 @@ fn lqr_solution_satisfies_dynamics_and_rollout() {
     let sol = lqr.solve(&c).unwrap();
     let h = ParametricProgram::eq(&lqr, &sol.point.theta, &c);
     assert!(h.norm() < 1e-9);
-    let states = lqr.rollout(&Vector2::new(-4.0, 3.0), sol.actions(lqr.horizon).as_slice());
+    let states = lqr.rollout(
+        &Vector2::new(-4.0, 3.0),
+        sol.actions(lqr.horizon).as_slice(),
+    );
     let end = states.last().unwrap();
-    assert!((end - Vector2::new(-1.0, 0.0)).norm() < 0.2, "ends at {end}");
+    assert!(
+        (end - Vector2::new(-1.0, 0.0)).norm() < 0.2,
+        "ends at {end}"
+    );
 }
 
 #[test]
@@ -199,9 +227,14 @@ fn lqr_sensitivities_match_finite_differences_and_are_exact() {
         cp[j] += e;
         let mut cm = c0.clone();
         cm[j] -= e;
-        let fd = (lqr.solve(&cp).unwrap().actions(n) - lqr.solve(&cm).unwrap().actions(n)) / (2.0 * e);
+        let fd =
+            (lqr.solve(&cp).unwrap().actions(n) - lqr.solve(&cm).unwrap().actions(n)) / (2.0 * e);
         let an = sens.theta.view((0, j), (n, 1)).into_owned();
-        assert!((&fd - &an).norm() <= 1e-6 * (1.0 + an.norm()), "column {j}: {}", (fd - an).norm());
+        assert!(
+            (&fd - &an).norm() <= 1e-6 * (1.0 + an.norm()),
+            "column {j}: {}",
+            (fd - an).norm()
+        );
     }
     // Linear-quadratic: the first-order prediction is exact for a far-away context.
     let c1 = context([1.0, -2.0], [3.0, 1.0]);
@@ -216,7 +249,15 @@ fn mpc_beats_the_open_loop_plan_under_noise() {
     let goal = Vector2::new(-1.0, 0.0);
     let mut mpc_better = 0;
     for seed in 0..10 {
-        let run = simulate_mpc(&lqr, &Vector2::new(-4.0, 3.0), &goal, 0.05, lqr.horizon, seed).unwrap();
+        let run = simulate_mpc(
+            &lqr,
+            &Vector2::new(-4.0, 3.0),
+            &goal,
+            0.05,
+            lqr.horizon,
+            seed,
+        )
+        .unwrap();
         let err = |s: &[Vector2<f64>]| (s.last().unwrap() - goal).norm();
         if err(&run.mpc) < err(&run.open_loop) {
             mpc_better += 1;

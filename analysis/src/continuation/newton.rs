@@ -65,13 +65,13 @@ pub fn newton_step(
             singular_values: svd.singular_values.as_slice().to_vec(),
         });
     }
-    let pinv = svd
-        .pseudo_inverse(singular_tolerance)
-        .map_err(|_| ContinuationError::SingularJacobian {
+    let pinv = svd.pseudo_inverse(singular_tolerance).map_err(|_| {
+        ContinuationError::SingularJacobian {
             iteration,
             point: point.as_slice().to_vec(),
             singular_values: jacobian.singular_values().as_slice().to_vec(),
-        })?;
+        }
+    })?;
     Ok(-(pinv * value))
 }
 

@@ -16,7 +16,9 @@ pub fn tangent(jacobian: &DMatrix<f64>) -> Result<DVector<f64>, ContinuationErro
         return Err(ContinuationError::JacobianShape { rows: n, cols });
     }
     let mut square = DMatrix::zeros(n + 1, n + 1);
-    square.view_mut((0, 0), (n + 1, n)).copy_from(&jacobian.transpose());
+    square
+        .view_mut((0, 0), (n + 1, n))
+        .copy_from(&jacobian.transpose());
     let qr = square.qr();
     let q = qr.q();
     let r = qr.r();

@@ -112,9 +112,9 @@ fn lambda_of(u: &DVector<f64>) -> f64 {
 }
 
 fn outside(u: &DVector<f64>, bounds: &Option<(Vec<f64>, Vec<f64>)>) -> bool {
-    bounds.as_ref().is_some_and(|(lo, hi)| {
-        (0..u.len() - 1).any(|i| u[i] < lo[i] || u[i] > hi[i])
-    })
+    bounds
+        .as_ref()
+        .is_some_and(|(lo, hi)| (0..u.len() - 1).any(|i| u[i] < lo[i] || u[i] > hi[i]))
 }
 
 /// Algorithm 1 of the thesis: from `u = [x0 lambda_start]`, alternate a Newton corrector
@@ -246,7 +246,12 @@ pub fn newton_in_x<H: Homotopy>(
     };
     newton(
         |x| homotopy.value(&with_lambda(x)),
-        |x| homotopy.jacobian(&with_lambda(x)).columns(0, n).into_owned(),
+        |x| {
+            homotopy
+                .jacobian(&with_lambda(x))
+                .columns(0, n)
+                .into_owned()
+        },
         x0,
         options,
     )

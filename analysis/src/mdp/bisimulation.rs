@@ -60,7 +60,9 @@ fn delta(
     (s1, a1): (usize, usize),
     (s2, a2): (usize, usize),
 ) -> Result<f64, MdpError> {
-    let tk = kantorovich(m1.transition(s1, a1), m2.transition(s2, a2), |x, y| d[(x, y)])?;
+    let tk = kantorovich(m1.transition(s1, a1), m2.transition(s2, a2), |x, y| {
+        d[(x, y)]
+    })?;
     Ok(o.c_r * (m1.reward(s1, a1) - m2.reward(s2, a2)).abs() + o.c_t * tk)
 }
 
@@ -136,7 +138,12 @@ pub fn lax_bisimulation_metric(
             .map(|row| row.iter().copied().fold(f64::INFINITY, f64::min))
             .fold(0.0, f64::max);
         let backward = (0..na2)
-            .map(|a2| table.iter().map(|row| row[a2]).fold(f64::INFINITY, f64::min))
+            .map(|a2| {
+                table
+                    .iter()
+                    .map(|row| row[a2])
+                    .fold(f64::INFINITY, f64::min)
+            })
             .fold(0.0, f64::max);
         Ok(forward.max(backward))
     })

@@ -29,7 +29,9 @@ impl FiniteMdp {
         let na = transitions[0].len();
         for (s, (row, rrow)) in transitions.iter().zip(&rewards).enumerate() {
             if row.len() != na || rrow.len() != na {
-                return Err(MdpError::Shape(format!("state {s} does not have {na} actions")));
+                return Err(MdpError::Shape(format!(
+                    "state {s} does not have {na} actions"
+                )));
             }
             for (a, dist) in row.iter().enumerate() {
                 let sum: f64 = dist.iter().map(|&(_, p)| p).sum();
@@ -41,7 +43,9 @@ impl FiniteMdp {
                     });
                 }
                 if let Some(&(t, _)) = dist.iter().find(|&&(t, _)| t >= n) {
-                    return Err(MdpError::Shape(format!("successor {t} of state {s} out of range")));
+                    return Err(MdpError::Shape(format!(
+                        "successor {t} of state {s} out of range"
+                    )));
                 }
             }
         }

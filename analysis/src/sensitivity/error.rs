@@ -19,14 +19,18 @@ pub enum SensitivityError {
     },
     /// The Hessian of the Lagrangian is not positive definite on the kernel of the active
     /// constraint gradients (strict second-order conditions of appendix A.1 fail).
-    #[error("strict second-order conditions fail: smallest reduced-Hessian eigenvalue {min_eigenvalue:e}")]
+    #[error(
+        "strict second-order conditions fail: smallest reduced-Hessian eigenvalue {min_eigenvalue:e}"
+    )]
     SecondOrder {
         /// The smallest eigenvalue of `Z^T Hess_L Z`.
         min_eigenvalue: f64,
     },
     /// An active inequality has a zero multiplier, or a multiplier is negative: (3.2)
     /// needs strict complementarity.
-    #[error("inequality {index}: g = {value:e} with multiplier {multiplier:e} is not strictly complementary")]
+    #[error(
+        "inequality {index}: g = {value:e} with multiplier {multiplier:e} is not strictly complementary"
+    )]
     Complementarity {
         /// The inequality.
         index: usize,
@@ -48,7 +52,9 @@ pub enum SensitivityError {
         size: usize,
     },
     /// The minimiser stopped at a point that is not a strict local minimum.
-    #[error("minimisation at c = {c:?} failed at theta = {theta:?} (|grad| = {gradient_norm:e}): {reason}")]
+    #[error(
+        "minimisation at c = {c:?} failed at theta = {theta:?} (|grad| = {gradient_norm:e}): {reason}"
+    )]
     MinimizationFailed {
         /// The parameter.
         c: Vec<f64>,

@@ -70,7 +70,10 @@ pub fn sensitivity<P: ParametricProgram + ?Sized>(
     for i in 0..ng {
         let (value, multiplier) = (g[i], point.lambda[i]);
         let is_active = value >= -ACTIVE_TOL;
-        if multiplier < 0.0 || (is_active && multiplier <= ACTIVE_TOL) || (!is_active && multiplier > ACTIVE_TOL) {
+        if multiplier < 0.0
+            || (is_active && multiplier <= ACTIVE_TOL)
+            || (!is_active && multiplier > ACTIVE_TOL)
+        {
             return Err(SensitivityError::Complementarity {
                 index: i,
                 multiplier,
@@ -82,7 +85,8 @@ pub fn sensitivity<P: ParametricProgram + ?Sized>(
         }
     }
     // Stationarity of the Lagrangian.
-    let grad_l = program.objective_gradient(theta, c) + dg.transpose() * &point.lambda
+    let grad_l = program.objective_gradient(theta, c)
+        + dg.transpose() * &point.lambda
         + dh.transpose() * &point.mu;
     if grad_l.norm() > STATIONARITY_TOL * (1.0 + program.objective_gradient(theta, c).norm()) {
         return Err(SensitivityError::NotStationary {
@@ -139,7 +143,8 @@ pub fn sensitivity<P: ParametricProgram + ?Sized>(
     let mut m = DMatrix::zeros(size, size);
     m.view_mut((0, 0), (nt, nt)).copy_from(&hess);
     m.view_mut((0, nt), (nt, ng)).copy_from(&dg.transpose());
-    m.view_mut((0, nt + ng), (nt, nh)).copy_from(&dh.transpose());
+    m.view_mut((0, nt + ng), (nt, nh))
+        .copy_from(&dh.transpose());
     for i in 0..ng {
         for j in 0..nt {
             m[(nt + i, j)] = point.lambda[i] * dg[(i, j)];
