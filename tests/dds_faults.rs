@@ -1,0 +1,175 @@
+//! Faults on the graph leave the run unchanged: an environment node killed mid-run and
+//! restarted, and a stranger publishing malformed, wrong-sized, non-finite and foreign-run
+//! messages on the graph's topics. The final metrics are those of the in-process run, and each
+//! rejected message is logged with its topic and field.
+
+#[path = "dds_support/mod.rs"]
+mod support;
+
+use std::time::{Duration, Instant};
+
+use sprl_msgs::msg;
+use sprl_nodes::transport::{self, NodeSpec, Transport};
+use support::{Graph, in_process, run_args, scratch};
+
+const TIMEOUT: Duration = Duration::from_secs(300);
+
+/// Longer than the determinism runs, so that there is a "mid-run" to kill in.
+const LONGER: &[(&str, &str)] = &[
+    ("setting", "gate-global"),
+    ("update.algorithm", "creps"),
+    ("update.iterations", "6"),
+];
+
+fn wait_for_line(graph: &Graph, index: usize, needle: &str, timeout: Duration) {
+    let start = Instant::now();
+    while !graph.log(index).contains(needle) {
+        assert!(
+            start.elapsed() < timeout,
+            "no `{needle}` after {timeout:?}\n{}",
+            graph.logs_tail(30)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn killing_and_restarting_an_environment_node_keeps_the_final_metrics() {
+    let expected = in_process(LONGER, 1, &scratch("faults-kill-inproc").join("run"));
+    let dir = scratch("faults-kill");
+    let out = dir.join("run");
+    let args = run_args("faults-kill", LONGER);
+    let mut graph = Graph::new(75, &dir);
+    graph.standard(
+        &args,
+        3,
+        &[
+            "-p",
+            &format!("out:={}", out.display()),
+            "-p",
+            "episode_timeout:=1.0",
+        ],
+    );
+    // Processes: update, environment_0..2, policy, curriculum.
+    let (update, victim) = (0, 2);
+    wait_for_line(&graph, update, "updated iteration=0", TIMEOUT);
+    graph.kill(victim);
+    std::thread::sleep(Duration::from_millis(1500));
+    let restarted = graph.node(
+        "environment",
+        "environment_1",
+        &args,
+        &["-p", "worker_index:=1", "-p", "workers:=3"],
+    );
+    graph.wait(update, TIMEOUT);
+    for i in [0, 1, 3, 4, 5, restarted] {
+        let status = graph.wait(i, TIMEOUT);
+        assert!(
+            status.success(),
+            "{} exited with {status}\n{}",
+            graph.procs[i].name,
+            graph.logs_tail(30)
+        );
+    }
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    assert_eq!(metrics, expected);
+    let log = graph.log(update);
+    assert!(
+        log.contains("asking again"),
+        "the update node never re-requested:\n{log}"
+    );
+}
+
+fn stranger(domain: u16) -> Transport {
+    Transport::new(NodeSpec {
+        name: "stranger".into(),
+        namespace: "/sprl".into(),
+        remaps: Vec::new(),
+        domain_id: domain,
+        parameters: Vec::new(),
+    })
+    .expect("stranger node")
+}
+
+#[test]
+fn malformed_messages_are_rejected_with_topic_and_field_and_change_nothing() {
+    const SMALL: &[(&str, &str)] = support::SMALL;
+    let expected = in_process(SMALL, 1, &scratch("faults-bad-inproc").join("run"));
+    let dir = scratch("faults-bad");
+    let out = dir.join("run");
+    let run_id = "faults-bad";
+    let args = run_args(run_id, SMALL);
+    let domain = 76;
+    let mut bad = stranger(domain);
+    let results = bad.publisher(&transport::EPISODE_RESULTS).unwrap();
+    let requests = bad.publisher(&transport::EPISODE_REQUESTS).unwrap();
+    let policies = bad.publisher(&transport::POLICY).unwrap();
+    let result = |iteration, episode, reward, run: &str| msg::EpisodeResult {
+        run_id: run.into(),
+        iteration,
+        episode,
+        reward,
+        success: false,
+        worker: "/sprl/stranger".into(),
+    };
+
+    let mut graph = Graph::new(domain, &dir);
+    graph.standard(&args, 1, &["-p", &format!("out:={}", out.display())]);
+    let update = 0;
+    // Malformed traffic while the run goes on, until the update node is done.
+    while graph.procs[update].child.try_wait().unwrap().is_none() {
+        for i in -9..3 {
+            results.publish(result(i, 3, f64::NAN, run_id)).unwrap();
+            results.publish(result(i, 4, 1e6, "another-run")).unwrap();
+            results.publish(result(i, 100, 1.0, run_id)).unwrap();
+            requests
+                .publish(msg::EpisodeRequest {
+                    run_id: run_id.into(),
+                    iteration: i,
+                    episode: 5,
+                    context: vec![-4.0, 0.2],
+                    theta: vec![0.0; 13],
+                    attempt: 1,
+                })
+                .unwrap();
+        }
+        policies
+            .publish(msg::Policy {
+                run_id: run_id.into(),
+                iteration: 1,
+                features: r#"{"kind":"linear"}"#.into(),
+                theta_dim: 14,
+                feature_dim: 3,
+                mean_weights: vec![0.0; 42],
+                covariance: vec![1.0; 10],
+            })
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    graph.wait_all_ok(TIMEOUT);
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    assert_eq!(metrics, expected);
+
+    let update_log = graph.log(update);
+    for field in [
+        "field=reward",
+        "field=run_id",
+        "field=episode",
+        "field=theta",
+    ] {
+        assert!(
+            update_log.contains("topic=/sprl/episode_") && update_log.contains(field),
+            "update log lacks a rejection with {field}:\n{update_log}"
+        );
+    }
+    let env_log = graph.log(1);
+    assert!(
+        env_log.contains("topic=/sprl/episode_requests") && env_log.contains("field=theta"),
+        "environment log lacks the theta rejection:\n{env_log}"
+    );
+    let policy_log = graph.log(2);
+    assert!(
+        policy_log.contains("topic=/sprl/policy") && policy_log.contains("field=covariance"),
+        "policy log lacks the covariance rejection:\n{policy_log}"
+    );
+}
