@@ -243,6 +243,14 @@ pub enum BagError {
         /// The first error's message.
         first: String,
     },
+    /// The bag is still being recorded by a live process.
+    #[error("{path} is being recorded by process {pid}; stop it first")]
+    RecordingInProgress {
+        /// The bag directory.
+        path: PathBuf,
+        /// The recorder's pid.
+        pid: u32,
+    },
     /// A damaged MCAP file.
     #[error("{path}: {damage}")]
     Damaged {
@@ -258,6 +266,23 @@ pub enum BagError {
         path: PathBuf,
         /// Why.
         reason: String,
+    },
+    /// A topic was recorded with another version of its message definition.
+    #[error(
+        "topic {topic}: recorded {type_name} differs from the current definition at line \
+         {line}: recorded {recorded:?}, current {current:?}"
+    )]
+    DefinitionMismatch {
+        /// The topic.
+        topic: String,
+        /// Its type.
+        type_name: String,
+        /// 1-based line of the first difference.
+        line: usize,
+        /// That line in the bag.
+        recorded: String,
+        /// That line now.
+        current: String,
     },
     /// metadata.yaml could not be parsed.
     #[error("{path}: unreadable metadata: {reason}")]

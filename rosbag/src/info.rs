@@ -233,6 +233,15 @@ impl BagInfo {
 
     pub(crate) fn from_scans(path: &Path, located: BagFiles, scans: &[FileScan]) -> Self {
         let mut problems = located.problems;
+        match crate::lock::state(path) {
+            crate::lock::LockState::Free => {}
+            crate::lock::LockState::Held(pid) => problems.push(format!(
+                "being recorded by process {pid} (counts still growing)"
+            )),
+            crate::lock::LockState::Stale(pid) => problems.push(format!(
+                "the recorder (process {pid}) died without finishing: run `sprl bag recover`"
+            )),
+        }
         let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
         let mut total = Span::default();
         for s in scans {
@@ -335,10 +344,53 @@ impl BagInfo {
         self.problems.is_empty() && self.files.iter().all(|f| f.damage.is_empty())
     }
 
+    /// Checks that every recorded topic of a type in `known` (type name, full definition)
+    /// was recorded with exactly that definition: a bag of another message version is an
+    /// error naming the topic, the type and the first line that differs. Types not in `known`
+    /// are not checked.
+    pub fn check_definitions(&self, known: &[(&str, &str)]) -> Result<(), BagError> {
+        for t in &self.topics {
+            let Some((_, want)) = known.iter().find(|(name, _)| *name == t.type_name) else {
+                continue;
+            };
+            if t.definition.trim_end() == want.trim_end() {
+                continue;
+            }
+            let (line, recorded, current) = first_difference(&t.definition, want);
+            return Err(BagError::DefinitionMismatch {
+                topic: t.name.clone(),
+                type_name: t.type_name.clone(),
+                line,
+                recorded,
+                current,
+            });
+        }
+        Ok(())
+    }
+
     /// The topic of this name.
     pub fn topic(&self, name: &str) -> Option<&TopicInfo> {
         self.topics.iter().find(|t| t.name == name)
     }
+}
+
+/// 1-based number and text of the first differing line (empty text past the end).
+fn first_difference(a: &str, b: &str) -> (usize, String, String) {
+    let (mut la, mut lb) = (a.lines(), b.lines());
+    for n in 1.. {
+        match (la.next(), lb.next()) {
+            (Some(x), Some(y)) if x == y => continue,
+            (None, None) => return (n, String::new(), String::new()),
+            (x, y) => {
+                return (
+                    n,
+                    x.unwrap_or_default().to_string(),
+                    y.unwrap_or_default().to_string(),
+                );
+            }
+        }
+    }
+    unreachable!("the loop returns")
 }
 
 fn human_size(bytes: u64) -> String {

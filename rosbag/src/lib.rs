@@ -39,6 +39,7 @@
 
 mod error;
 mod info;
+pub mod lock;
 pub mod metadata;
 pub mod qos;
 mod recover;

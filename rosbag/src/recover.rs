@@ -93,6 +93,12 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
             reason: "recover works on a bag directory, not a single file".to_string(),
         });
     }
+    if let crate::lock::LockState::Held(pid) = crate::lock::state(bag) {
+        return Err(BagError::RecordingInProgress {
+            path: bag.to_path_buf(),
+            pid,
+        });
+    }
     let mut scans = Vec::new();
     for f in &located.files {
         scans.push(scan_path(f, |_, _| Ok(()))?);
@@ -166,6 +172,7 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
         });
     }
     metadata.write(bag)?;
+    crate::lock::release(bag)?;
     Ok(RecoverReport {
         bag: bag.to_path_buf(),
         files: report_files,

@@ -110,6 +110,9 @@ struct OpenFile {
 ///
 /// Call [`finish`](Self::finish) and handle its error: dropping the writer closes the MCAP file
 /// but leaves metadata.yaml stale (from the last split), which [`crate::recover`] repairs.
+///
+/// While it writes, the directory holds a lock file naming this process, so `recover` refuses
+/// to touch a bag that is still being recorded.
 pub struct BagWriter {
     dir: PathBuf,
     run_name: String,
@@ -164,6 +167,7 @@ impl BagWriter {
             closed: Vec::new(),
             failed: None,
         };
+        crate::lock::acquire(&writer.dir)?;
         writer.open_file()?;
         writer.metadata().write(&writer.dir)?;
         Ok(writer)
@@ -277,6 +281,7 @@ impl BagWriter {
         self.guard(result)?;
         let metadata = self.metadata();
         metadata.write(&self.dir)?;
+        crate::lock::release(&self.dir)?;
         Ok(metadata)
     }
 
@@ -442,6 +447,15 @@ impl BagWriter {
         out.sync_all().map_err(BagError::io(&file.path))?;
         self.closed.push((file.relative, file.span));
         Ok(())
+    }
+}
+
+impl Drop for BagWriter {
+    /// The MCAP writer closes its file when dropped; nobody writes this bag any more, so the
+    /// recording lock goes too (metadata.yaml stays stale until `recover`). A killed process
+    /// runs no destructor and leaves the lock naming a dead process.
+    fn drop(&mut self) {
+        let _ = crate::lock::release(&self.dir);
     }
 }
 

@@ -247,3 +247,51 @@ fn empty_bag_is_valid() {
     assert!(info.is_sound(), "{info}");
     assert_eq!(info.topic("/sprl/iteration").unwrap().message_count, 0);
 }
+
+#[test]
+fn another_message_version_is_named() {
+    let dir = write_demo("version", 1, small_chunks());
+    let info = BagInfo::read(&dir).unwrap();
+    let iteration_def = iteration_spec().definition;
+    info.check_definitions(&[
+        (EPISODE_TYPE, EPISODE_MSG),
+        (ITERATION_TYPE, &iteration_def),
+    ])
+    .unwrap();
+    let newer = EPISODE_MSG.replace("float64 reward", "float32 reward");
+    let err = info
+        .check_definitions(&[(EPISODE_TYPE, &newer)])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("/sprl/episode_result")
+            && err.contains("line 4")
+            && err.contains("\"float64 reward\"")
+            && err.contains("\"float32 reward\""),
+        "{err}"
+    );
+}
+
+#[test]
+fn recover_refuses_a_bag_being_recorded() {
+    let dir = scratch("live");
+    let mut bag = BagWriter::create(&dir, small_chunks()).unwrap();
+    let demo = Demo::add(&mut bag);
+    demo.record_iteration(&mut bag, 0);
+    bag.flush().unwrap();
+    match sprl_rosbag::recover(&dir) {
+        Err(BagError::RecordingInProgress { pid, .. }) => assert_eq!(pid, std::process::id()),
+        other => panic!("recover of a live bag: {other:?}"),
+    }
+    let info = BagInfo::read(&dir).unwrap();
+    assert!(
+        info.problems.iter().any(|p| p.contains("being recorded")),
+        "{info}"
+    );
+    bag.finish().unwrap();
+    assert_eq!(
+        sprl_rosbag::lock::state(&dir),
+        sprl_rosbag::lock::LockState::Free
+    );
+    assert!(BagInfo::read(&dir).unwrap().is_sound());
+}

@@ -51,6 +51,7 @@ fn sigkill_leaves_a_recoverable_bag() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
+    let child_pid = child.id();
     let stdout = child.stdout.take().unwrap();
     let mut flushed = None;
     for line in BufReader::new(stdout).lines() {
@@ -68,7 +69,15 @@ fn sigkill_leaves_a_recoverable_bag() {
     assert!(!status.success());
     let flushed = flushed.expect("the child reported no flush") + 1;
 
+    assert_eq!(
+        sprl_rosbag::lock::state(&dir),
+        sprl_rosbag::lock::LockState::Stale(child_pid)
+    );
     let before = BagInfo::read(&dir).unwrap();
+    assert!(
+        before.problems.iter().any(|p| p.contains("died")),
+        "{before}"
+    );
     assert!(!before.files[0].complete, "{before}");
     assert!(before.check().is_err());
 
@@ -86,5 +95,9 @@ fn sigkill_leaves_a_recoverable_bag() {
     }
     let m = BagMetadata::read(&dir).unwrap();
     assert_eq!(m.message_count, got.len() as u64);
+    assert_eq!(
+        sprl_rosbag::lock::state(&dir),
+        sprl_rosbag::lock::LockState::Free
+    );
     assert_eq!(m.custom_data.unwrap()["run"], "killed");
 }

@@ -260,6 +260,15 @@ pub fn write_demo_bags(out: &Path) -> Result<String, BagError> {
     let crashed = write_flushed(&out.join("demo_recovered"), 15, small)?;
     // What a SIGKILL leaves: everything flushed is in the file, nothing else runs.
     std::mem::forget(crashed);
+    // This process lives on; the killed recorder it stands for would not: drop its lock.
+    std::fs::remove_file(
+        out.join("demo_recovered")
+            .join(sprl_rosbag::lock::LOCK_FILE),
+    )
+    .map_err(|source| BagError::Io {
+        path: out.join("demo_recovered"),
+        source,
+    })?;
     let mut report = recover(out.join("demo_recovered"))?.to_string();
     let mut manifest = Vec::new();
     for (name, iterations) in [
