@@ -253,11 +253,7 @@ fn predator_prey(out: &Path) -> Result<StudyReport, AnalysisError> {
             "detected_crossings_model_lambda": t.bifurcations.iter().map(|b| 1.0 - b.estimate()[2]).collect::<Vec<_>>(),
             "min_homotopy_lambda": points.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min),
         }));
-        let stem = format!(
-            "trace_{}_{}",
-            root[0].to_string().replace('.', "p"),
-            root[1]
-        );
+        let stem = format!("trace_from_{:.2}_{:.0}", root[0], root[1]);
         files.push(write_file(
             out,
             &format!("{stem}.csv"),
