@@ -2,7 +2,8 @@
 //!
 //! Episodes use theta drawn from the settings' initial policies (N(0, 0.25 I) for the reacher,
 //! N(0, 4 I) for the obstacles) and contexts from their initial context distributions, so the
-//! mix of frozen (collided) and full obstacle episodes is that of a first iteration.
+//! mix of frozen (collided) and full obstacle episodes is that of a first iteration; a third
+//! line uses small movements, so that nearly every obstacle episode runs all its steps.
 //!
 //! Run: `cargo bench -p sprl-envs --bench reacher` (optionally `-- <episodes>`).
 
@@ -86,5 +87,14 @@ fn main() {
         &[0.05, 0.05],
         &[0.04, 0.04],
         2.0,
+    );
+    // Small movements rarely touch an obstacle: nearly every episode runs all 150 steps.
+    measure(
+        "reacher-obstacle (150 steps, theta std 0.1)",
+        &obstacle,
+        episodes / 2,
+        &[0.05, 0.05],
+        &[0.04, 0.04],
+        0.1,
     );
 }
