@@ -2,9 +2,7 @@
 //! straight push of the gripper collides exactly where the geometry says, the episode
 //! freezes there, and a path through free space never reports a contact.
 
-use rand::SeedableRng;
 use sprl_core::env::Environment;
-use sprl_core::seed::StreamRng;
 use sprl_envs::reacher::arm::FINGER_HALF_EXTENTS;
 use sprl_envs::reacher::obstacles::{Rect, grip_region, obstacle_rects};
 use sprl_envs::reacher::{ObstacleConfig, ReacherObstacle};
