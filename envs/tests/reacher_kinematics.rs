@@ -102,7 +102,7 @@ fn ik_follows_straight_cartesian_paths() {
     for (q0, dir, steps) in cases {
         let worst = follow_line(q0, dir, steps);
         assert!(
-            worst < 2.0e-3,
+            worst < 1.0e-3,
             "path {dir:?}: worst deviation {worst} m from the straight line"
         );
     }
