@@ -300,8 +300,9 @@ fn write_manifest(prepared: &Prepared, trainer: &dyn Trainer) -> Result<()> {
 
 /// Runs the prepared jobs on `plan.jobs` threads, reporting to `progress`.
 ///
-/// A failing (or panicking) run does not stop the others already running, but no new run
-/// starts after a failure; all failures are returned together.
+/// A failing (or panicking) run does not stop the others: every job is attempted, the
+/// failed ones stay unfinished (a later call trains them again), and all failures are
+/// returned together.
 pub fn run(
     prepared: &Prepared,
     trainer: &dyn Trainer,
@@ -317,9 +318,6 @@ pub fn run(
         for _ in 0..workers {
             scope.spawn(|| {
                 loop {
-                    if !lock(&failures).is_empty() {
-                        break;
-                    }
                     let Some(job) = lock(&queue).pop_front() else {
                         break;
                     };

@@ -111,7 +111,7 @@ fn bad_input_is_refused_before_any_work() {
 }
 
 #[test]
-fn a_failing_run_is_reported_and_not_marked_finished() {
+fn a_failing_run_is_reported_not_marked_finished_and_does_not_stop_the_others() {
     struct Failing(FakeTrainer);
     impl Trainer for Failing {
         fn setting_name(&self) -> &str {
@@ -147,5 +147,8 @@ fn a_failing_run_is_reported_and_not_marked_finished() {
     assert!(e.to_string().contains("diverged at seed 2"), "{e}");
     assert!(!layout::is_finished(&layout::run_dir(&out, "sprl", 2)));
     assert!(layout::is_finished(&layout::run_dir(&out, "sprl", 1)));
+    // The other runs were still attempted.
+    assert!(layout::is_finished(&layout::run_dir(&out, "creps", 1)));
+    assert!(!layout::is_finished(&layout::run_dir(&out, "creps", 2)));
     std::fs::remove_dir_all(out).ok();
 }

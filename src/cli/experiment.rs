@@ -131,7 +131,16 @@ pub fn run_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         Progress::Started { .. } => {}
     });
     bar.finish_and_clear();
-    let report = report?;
+    let report = match report {
+        Ok(report) => report,
+        Err(e) => {
+            // Summarise and draw what did finish, then report the failures.
+            if !args.no_plot {
+                print_plot(plot::plot_experiment(&args.out)?);
+            }
+            return Err(e.into());
+        }
+    };
     eprintln!(
         "trained {} runs in {:.1} s ({} kept)",
         report.trained.len(),

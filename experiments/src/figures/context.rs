@@ -255,10 +255,12 @@ impl Figure for ContextEvolution {
             legend.draw(&Text::new(label, (38, y), (FONT, 14)))?;
         }
         let y = 30 + row * self.snapshots.len() as i32 + 7;
-        legend.draw(&PathElement::new(
-            vec![(8, y), (30, y)],
-            BLACK.stroke_width(2),
-        ))?;
+        for x in [8, 17, 26] {
+            legend.draw(&PathElement::new(
+                vec![(x, y), (x + 4, y)],
+                BLACK.stroke_width(2),
+            ))?;
+        }
         legend.draw(&Text::new("target", (38, y - 7), (FONT, 14)))?;
         Ok(())
     }
