@@ -26,7 +26,7 @@ impl Rejection {
         tracing::warn!(
             topic = %self.topic,
             field = %self.field,
-            message = self.message,
+            msg_type = self.message,
             iteration = self.iteration,
             "rejected: {}",
             self.reason

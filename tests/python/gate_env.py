@@ -7,7 +7,7 @@ requests in place of the Rust environment node, over the PyPI `cyclonedds` packa
 Subscribes to <namespace>/episode_requests, publishes <namespace>/episode_results (and stops
 when <namespace>/summary reports the run's last iteration), reading the
 `environment` section of the parameter file (reward thesis|authors, noise_std, steps, dt). Its
-perturbations come from numpy's PCG64 seeded by (seed, iteration, episode), so its results do
+perturbations come from numpy's PCG64 seeded by (seed, iteration mod 2^64, episode), so its results do
 not depend on how many nodes serve the run, but they are not the Rust node's bits.
 """
 
@@ -131,7 +131,7 @@ def main() -> int:
                     file=sys.stderr,
                 )
                 continue
-            rng = np.random.Generator(np.random.PCG64([args.seed, req.iteration, req.episode]))
+            rng = np.random.Generator(np.random.PCG64([args.seed, req.iteration % 2**64, req.episode]))
             noise = std * rng.standard_normal((steps, 2)) if std > 0 else np.zeros((steps, 2))
             reward, success = rollout(list(req.context), list(req.theta), noise, steps, dt, reward_kind)
             results.write(
