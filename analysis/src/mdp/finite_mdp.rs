@@ -87,7 +87,8 @@ impl FiniteMdp {
         }
     }
 
-    /// `Q(s, a) = r(s, a) + gamma E_p[V(s')]`.
+    /// `Q(s, a) = r(s, a) + gamma E_p[V(s')]`, the bracket maximised by the value-iteration
+    /// operator `F_V` of section 3.2.3.
     pub fn q_value(&self, v: &[f64], gamma: f64, s: usize, a: usize) -> f64 {
         self.rewards[s][a]
             + gamma
@@ -135,7 +136,8 @@ impl FiniteMdp {
         unreachable!("the loop returns")
     }
 
-    /// The greedy (optimal, for `V = V*`) policy `argmax_a Q(s, a)`, ties broken towards the
+    /// The greedy policy `argmax_a Q(s, a)` (the optimal policy `pi*` of section 3.2.3 for
+    /// `V = V*`), ties broken towards the
     /// lowest action index among actions within `1e-9` of the maximum.
     pub fn greedy_policy(&self, v: &[f64], gamma: f64) -> Vec<usize> {
         (0..self.n_states())

@@ -15,12 +15,25 @@ const FLOW_EPS: f64 = 1e-15;
 /// finitely many steps; with `m` supplies and `k` demands one Bellman-Ford pass costs
 /// `O((m + k) m k)`.
 ///
-/// `cost[i][j]` must be non-negative; the masses must agree to 1e-9.
+/// `cost[i][j]` and the masses must be non-negative and finite, and the total masses must
+/// agree to 1e-9; otherwise an error is returned.
 pub fn transport_cost(supply: &[f64], demand: &[f64], cost: &[Vec<f64>]) -> Result<f64, MdpError> {
     let (m, k) = (supply.len(), demand.len());
     let (ms, md): (f64, f64) = (supply.iter().sum(), demand.iter().sum());
     if (ms - md).abs() > MASS_TOL {
         return Err(MdpError::MassMismatch(ms, md));
+    }
+    if supply
+        .iter()
+        .chain(demand)
+        .any(|&w| w < 0.0 || !w.is_finite())
+    {
+        return Err(MdpError::Shape("negative or non-finite mass".to_string()));
+    }
+    if cost.iter().flatten().any(|&c| c < 0.0 || !c.is_finite()) {
+        return Err(MdpError::Shape(
+            "negative or non-finite transport cost".to_string(),
+        ));
     }
     if cost.len() != m || cost.iter().any(|row| row.len() != k) {
         return Err(MdpError::Shape(format!("cost matrix is not {m} x {k}")));
@@ -44,10 +57,10 @@ pub fn transport_cost(supply: &[f64], demand: &[f64], cost: &[Vec<f64>]) -> Resu
         cst.push(-w);
     };
     for (i, &s) in supply.iter().enumerate() {
-        add(0, 1 + i, s.max(0.0), 0.0, &mut adj);
+        add(0, 1 + i, s, 0.0, &mut adj);
     }
     for (j, &d) in demand.iter().enumerate() {
-        add(1 + m + j, sink, d.max(0.0), 0.0, &mut adj);
+        add(1 + m + j, sink, d, 0.0, &mut adj);
     }
     for (i, row) in cost.iter().enumerate() {
         for (j, &w) in row.iter().enumerate() {
