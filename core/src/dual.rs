@@ -63,6 +63,17 @@ fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64
     }
 }
 
+fn dual_failed(f: optim::NewtonFailure, sprl: bool) -> MathError {
+    MathError::DualFailed {
+        iterations: f.last.iterations,
+        reason: f.reason,
+        value: f.last.value,
+        grad_norm: f.last.grad_norm,
+        eta_p: f.last.x[0],
+        eta_mu: (sprl && f.last.x.len() > 1).then(|| f.last.x[1]),
+    }
+}
+
 /// A solved dual.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DualSolution {
@@ -78,6 +89,10 @@ pub struct DualSolution {
     pub iterations: usize,
     /// Dual evaluations.
     pub evaluations: usize,
+    /// Normalised policy weights `w^pi` of the samples.
+    pub policy_weights: Vec<f64>,
+    /// Normalised context weights `w^mu` (SPRL; empty for C-REPS).
+    pub context_weights: Vec<f64>,
 }
 
 /// Ridge regression `omega = (Phi^T Phi + ridge I)^-1 Phi^T R`: the authors' start for the
@@ -194,22 +209,19 @@ impl<'a> CrepsDual<'a> {
         let mut lower = vec![f64::NEG_INFINITY; x0.len()];
         lower[0] = ETA_MIN;
         let r = optim::minimize(|x, h| self.evaluate(x, h), x0, &lower, NewtonOptions::default())
-            .map_err(|f| MathError::DualFailed {
-                iterations: f.last.iterations,
-                reason: f.reason,
-                value: f.last.value,
-                grad_norm: f.last.grad_norm,
-                eta_p: f.last.x[0],
-                eta_mu: None,
-            })?;
-        Ok(DualSolution {
+            .map_err(|f| dual_failed(f, false))?;
+        let mut sol = DualSolution {
             eta_p: r.x[0],
             eta_mu: None,
             omega: r.x.rows(1, r.x.len() - 1).into_owned(),
             value: r.value,
             iterations: r.iterations,
             evaluations: r.evaluations,
-        })
+            policy_weights: Vec::new(),
+            context_weights: Vec::new(),
+        };
+        sol.policy_weights = self.weights(&sol);
+        Ok(sol)
     }
 
     /// Normalised policy weights `w_i ∝ exp((R_i - V(c_i)) / eta)` (thesis 4.1, `D_pi`).
@@ -309,36 +321,147 @@ impl<'a> SprlDual<'a> {
         Evaluation { value, grad, hess }
     }
 
-    /// Minimises the dual from `omega` by ridge regression (ridge 0.1, as the authors) and
-    /// temperatures from the Gaussian approximation of the bounds.
+    /// Minimises the dual.
+    ///
+    /// For `alpha > 0`: nested minimisation (see the comments in the code): an outer root
+    /// search over `eta_mu`, an inner Newton over `(eta_p, omega)` started from a constant
+    /// value function (the authors start L-BFGS-B from a ridge regression instead, which is
+    /// far from the optimum when alpha is small).
+    ///
+    /// For `alpha = 0` the minimum of (4.15) lies on the boundary `eta_mu -> 0`, where the
+    /// dual is not smooth: writing `V = b + t y` with `t = eta_mu` and `y = Phi nu`, the bias
+    /// `b` cancels and `G = G_REPS(eta_p) + t (epsilon + log mean exp(y) - E_p[y]) + O(t^2)`,
+    /// whose bracket is `epsilon - KL(q || uniform) >= 0` at its minimiser (the policy weights
+    /// `p` are feasible for the KL ball). So `V` is constant at the optimum, the policy
+    /// weights are those of REPS on the joint (`w^pi ∝ exp(R / eta_p)`), and the context
+    /// weights are the limit `q = softmax(Phi nu*)` with `nu*` the minimiser of
+    /// `log mean exp(Phi nu) - p^T Phi nu`: the maximum-entropy reweighting of the contexts
+    /// whose feature means match the policy weights' (the stationarity condition in
+    /// `omega` of (4.15)). This limit is what any minimiser of (4.15) approaches as it
+    /// converges; it is computed directly here.
     pub fn solve(&self) -> Result<DualSolution, MathError> {
+        if self.alpha == 0.0 {
+            return self.solve_alpha_zero();
+        }
+        // L-BFGS over (ln eta_p, ln eta_mu, omega) from the authors' start (both etas 1000,
+        // omega by ridge regression): far from the optimum the context term is nearly
+        // piecewise linear on the scale of its temperature, where Newton's model is poor.
+        let f = self.phi.ncols();
         let w0 = ridge_regression(self.phi, self.rewards, 0.1)?;
-        let v0 = self.phi * &w0;
-        let delta: Vec<f64> = self.rewards.iter().zip(v0.iter()).map(|(r, v)| r - v).collect();
-        let beta: Vec<f64> = self.context_terms.iter().zip(v0.iter()).map(|(b, v)| b + v).collect();
-        let mut x0 = DVector::zeros(w0.len() + 2);
-        x0[0] = temperature_start(&delta, self.epsilon);
-        x0[1] = (temperature_start(&beta, self.epsilon) - self.alpha).max(1e-6);
-        x0.rows_mut(2, w0.len()).copy_from(&w0);
-        let mut lower = vec![f64::NEG_INFINITY; x0.len()];
-        lower[0] = ETA_MIN;
-        lower[1] = ETA_MIN;
-        let r = optim::minimize(|x, h| self.evaluate(x, h), x0, &lower, NewtonOptions::default())
-            .map_err(|f| MathError::DualFailed {
-                iterations: f.last.iterations,
-                reason: f.reason,
-                value: f.last.value,
-                grad_norm: f.last.grad_norm,
-                eta_p: f.last.x[0],
-                eta_mu: Some(f.last.x[1]),
-            })?;
+        let mut x0 = DVector::zeros(f + 2);
+        x0[0] = 1000f64.ln();
+        x0[1] = 1000f64.ln();
+        x0.rows_mut(2, f).copy_from(&w0);
+        let ln_min = ETA_MIN.ln();
+        let to_eta = |x: &DVector<f64>| {
+            let mut e = x.clone();
+            e[0] = x[0].max(ln_min).exp();
+            e[1] = x[1].max(ln_min).exp();
+            e
+        };
+        let r = optim::lbfgs(
+            |x| {
+                let e = self.evaluate(&to_eta(x), false);
+                let mut g = e.grad;
+                // chain rule for eta = exp(rho); zero slope below the bound
+                for k in 0..2 {
+                    g[k] = if x[k] < ln_min { 0.0 } else { g[k] * x[k].exp() };
+                }
+                (e.value, g)
+            },
+            x0,
+            100_000,
+            1e-9,
+        )
+        .map_err(|e| dual_failed(e, true))?;
+        let x = to_eta(&r.x);
+        let (iterations, evaluations) = (r.iterations, r.evaluations);
+        let eta_mu = x[1];
+        let y = {
+            let mut y = DVector::zeros(f + 1);
+            y[0] = x[0];
+            y.rows_mut(1, f).copy_from(&(x.rows(2, f) / (self.alpha + eta_mu)));
+            y
+        };
+        let e = self.evaluate(&x, false);
+        let t = self.alpha + eta_mu;
+        let mut sol = DualSolution {
+            eta_p: y[0],
+            eta_mu: Some(eta_mu),
+            omega: y.rows(1, f).into_owned() * t,
+            value: e.value,
+            iterations,
+            evaluations,
+            policy_weights: Vec::new(),
+            context_weights: Vec::new(),
+        };
+        let (wp, wm) = self.weights(&sol);
+        sol.policy_weights = wp;
+        sol.context_weights = wm;
+        Ok(sol)
+    }
+
+    /// The `alpha = 0` limit of [`SprlDual::solve`].
+    fn solve_alpha_zero(&self) -> Result<DualSolution, MathError> {
+        let n = self.rewards.len();
+        let f = self.phi.ncols();
+        // REPS on the joint: min_eta eta eps + eta log mean exp(R / eta).
+        let ones = DMatrix::from_element(n, 1, 1.0);
+        let zero = DVector::zeros(n);
+        let eps = self.epsilon;
+        let reps = |x: &DVector<f64>, h: bool| {
+            let t = lse_term(self.rewards, -1.0, &zero, &ones, x[0], h);
+            Evaluation {
+                value: x[0] * eps + t.value,
+                grad: DVector::from_element(1, eps + t.d_t),
+                hess: t.hess.map(|m| DMatrix::from_element(1, 1, m[(0, 0)])),
+            }
+        };
+        let x0 = DVector::from_element(1, temperature_start(self.rewards, eps));
+        let r = optim::minimize(reps, x0, &[ETA_MIN], NewtonOptions::default())
+            .map_err(|e| dual_failed(e, true))?;
+        let eta_p = r.x[0];
+        let z: Vec<f64> = self.rewards.iter().map(|v| v / eta_p).collect();
+        let p = softmax(&z);
+        // Maximum-entropy context weights matching the policy weights' feature means.
+        let moments = self.phi.tr_mul(&DVector::from_column_slice(&p));
+        let zeros = vec![0.0; n];
+        let ridge = 1e-12;
+        let projection = |nu: &DVector<f64>, h: bool| {
+            let values = self.phi * nu;
+            let t = lse_term(&zeros, 1.0, &values, self.phi, 1.0, h);
+            Evaluation {
+                value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
+                grad: t.d_w - &moments + nu * ridge,
+                hess: t.hess.map(|m| {
+                    let mut hh = m.view((1, 1), (f, f)).into_owned();
+                    for j in 0..f {
+                        hh[(j, j)] += ridge;
+                    }
+                    hh
+                }),
+            }
+        };
+        let q_fit = optim::minimize(
+            projection,
+            DVector::zeros(f),
+            &vec![f64::NEG_INFINITY; f],
+            NewtonOptions {
+                grad_tolerance: 1e-9,
+                ..NewtonOptions::default()
+            },
+        )
+        .map_err(|e| dual_failed(e, true))?;
+        let q = softmax((self.phi * &q_fit.x).as_slice());
         Ok(DualSolution {
-            eta_p: r.x[0],
-            eta_mu: Some(r.x[1]),
-            omega: r.x.rows(2, r.x.len() - 2).into_owned(),
+            eta_p,
+            eta_mu: Some(0.0),
+            omega: DVector::zeros(f),
             value: r.value,
-            iterations: r.iterations,
-            evaluations: r.evaluations,
+            iterations: r.iterations + q_fit.iterations,
+            evaluations: r.evaluations + q_fit.evaluations,
+            policy_weights: p,
+            context_weights: q,
         })
     }
 
@@ -452,7 +575,7 @@ mod tests {
         for alpha in [0.0, 1e-6, 0.5, 10.0] {
             let d = SprlDual::new(&r, &phi, &ratio, alpha, 0.4, 1e-5).expect("dual");
             let sol = d.solve().expect("solves");
-            let (wp, wm) = d.weights(&sol);
+            let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
             assert_relative_eq!(wp.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             assert_relative_eq!(wm.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             assert!(weights_kl(&wp) <= 0.4 + 1e-7, "policy KL {}", weights_kl(&wp));

@@ -31,7 +31,7 @@ impl Default for NewtonOptions {
     fn default() -> Self {
         Self {
             max_iterations: 200,
-            grad_tolerance: 1e-9,
+            grad_tolerance: 1e-8,
         }
     }
 }
@@ -72,11 +72,27 @@ fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64
 ///
 /// `f(x, true)` must return the Hessian as well; `f(x, false)` may omit it (line search).
 pub fn minimize(
-    mut f: impl FnMut(&DVector<f64>, bool) -> Evaluation,
+    f: impl FnMut(&DVector<f64>, bool) -> Evaluation,
     x0: DVector<f64>,
     lower: &[f64],
     options: NewtonOptions,
 ) -> Result<NewtonResult, NewtonFailure> {
+    minimize_scaled(f, x0, lower, options, |_, _| 1.0)
+}
+
+/// [`minimize`] with a convergence test on the gradient scaled per variable:
+/// `scale(x, i) * grad_i` (for a reparametrised problem whose natural gradient is known).
+pub fn minimize_scaled(
+    mut f: impl FnMut(&DVector<f64>, bool) -> Evaluation,
+    x0: DVector<f64>,
+    lower: &[f64],
+    options: NewtonOptions,
+    scale: impl Fn(&DVector<f64>, usize) -> f64,
+) -> Result<NewtonResult, NewtonFailure> {
+    let projected_grad_norm = |x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]| {
+        let scaled = DVector::from_fn(g.len(), |i, _| g[i] * scale(x, i));
+        projected_grad_norm(x, &scaled, lower)
+    };
     let n = x0.len();
     let mut x = x0;
     for (xi, lo) in x.iter_mut().zip(lower) {
@@ -99,6 +115,9 @@ pub fn minimize(
             });
         }
         let pg = projected_grad_norm(&x, &current.grad, lower);
+        if std::env::var_os("SPRL_DEBUG_NEWTON").is_some() {
+            eprintln!("it {iteration} f {:.12e} pg {pg:.3e} x0 {:.4e} x1 {:.4e}", current.value, x[0], x.get(1).copied().unwrap_or(0.0));
+        }
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
         }
@@ -170,7 +189,14 @@ pub fn minimize(
             Some(trial) => {
                 x = trial;
                 evaluations += 1;
+                let previous = current.value;
                 current = f(&x, true);
+                // Stalled at machine precision on a nearly stationary point: converged.
+                if (previous - current.value).abs() <= 1e-13 * (1.0 + previous.abs())
+                    && projected_grad_norm(&x, &current.grad, lower) < 1e-6
+                {
+                    return Ok(result(&x, &current, iteration + 1, evaluations));
+                }
             }
             None => {
                 // No decrease within machine precision: accept a point that is already
@@ -232,4 +258,111 @@ mod tests {
         // with x1 fixed at 0.5: 2 (a - 2) + 0.05 a = 0 => a = 4 / 2.05
         assert_relative_eq!(r.x[0], 4.0 / 2.05, epsilon = 1e-9);
     }
+}
+
+/// Limited-memory BFGS (two-loop recursion, memory 10) with an Armijo backtracking line
+/// search, for unconstrained smooth problems where Newton's quadratic model is poor far
+/// from the optimum. Stops when the gradient's max-norm is below `grad_tolerance` or when
+/// an iteration lowers the value by less than `1e-13 (1 + |f|)` (scipy's L-BFGS-B `factr`
+/// criterion at a 10x tighter level).
+pub fn lbfgs(
+    mut f: impl FnMut(&DVector<f64>) -> (f64, DVector<f64>),
+    x0: DVector<f64>,
+    max_iterations: usize,
+    grad_tolerance: f64,
+) -> Result<NewtonResult, NewtonFailure> {
+    const MEMORY: usize = 10;
+    let mut x = x0;
+    let (mut fx, mut g) = f(&x);
+    let mut evaluations = 1;
+    let mut s_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
+    let mut y_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
+    let norm = |g: &DVector<f64>| g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let result = |x: &DVector<f64>, fx: f64, g: &DVector<f64>, it: usize, ev: usize| NewtonResult {
+        x: x.clone(),
+        value: fx,
+        iterations: it,
+        evaluations: ev,
+        grad_norm: norm(g),
+    };
+    for iteration in 0..max_iterations {
+        if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
+            return Err(NewtonFailure {
+                reason: "non-finite value or gradient".into(),
+                last: result(&x, fx, &g, iteration, evaluations),
+            });
+        }
+        if norm(&g) < grad_tolerance {
+            return Ok(result(&x, fx, &g, iteration, evaluations));
+        }
+        // Two-loop recursion for d = -H g.
+        let mut q = g.clone();
+        let mut alphas = Vec::with_capacity(s_hist.len());
+        for (s, y) in s_hist.iter().zip(&y_hist).rev() {
+            let rho = 1.0 / y.dot(s);
+            let a = rho * s.dot(&q);
+            q.axpy(-a, y, 1.0);
+            alphas.push((a, rho));
+        }
+        if let (Some(s), Some(y)) = (s_hist.back(), y_hist.back()) {
+            q *= s.dot(y) / y.dot(y);
+        } else {
+            q *= 1.0 / norm(&g).max(1.0);
+        }
+        for ((s, y), (a, rho)) in s_hist.iter().zip(&y_hist).zip(alphas.into_iter().rev()) {
+            let b = rho * y.dot(&q);
+            q.axpy(a - b, s, 1.0);
+        }
+        let mut d = -q;
+        let mut slope = g.dot(&d);
+        if slope >= 0.0 {
+            // Not a descent direction: restart from steepest descent.
+            s_hist.clear();
+            y_hist.clear();
+            d = -&g / norm(&g).max(1.0);
+            slope = g.dot(&d);
+        }
+        let mut step = 1.0;
+        let mut accepted = None;
+        for _ in 0..60 {
+            let trial = &x + &d * step;
+            evaluations += 1;
+            let (ft, gt) = f(&trial);
+            if ft.is_finite() && ft <= fx + 1e-4 * step * slope {
+                accepted = Some((trial, ft, gt));
+                break;
+            }
+            step *= 0.5;
+        }
+        let Some((xn, fnew, gn)) = accepted else {
+            if norm(&g) < 1e-5 {
+                return Ok(result(&x, fx, &g, iteration, evaluations));
+            }
+            return Err(NewtonFailure {
+                reason: "line search found no decrease".into(),
+                last: result(&x, fx, &g, iteration, evaluations),
+            });
+        };
+        let s = &xn - &x;
+        let y = &gn - &g;
+        if s.dot(&y) > 1e-12 * s.norm() * y.norm() {
+            s_hist.push_back(s);
+            y_hist.push_back(y);
+            if s_hist.len() > MEMORY {
+                s_hist.pop_front();
+                y_hist.pop_front();
+            }
+        }
+        let decrease = fx - fnew;
+        x = xn;
+        fx = fnew;
+        g = gn;
+        if decrease <= 1e-13 * (1.0 + fx.abs()) {
+            return Ok(result(&x, fx, &g, iteration + 1, evaluations));
+        }
+    }
+    Err(NewtonFailure {
+        reason: format!("no convergence within {max_iterations} iterations"),
+        last: result(&x, fx, &g, max_iterations, evaluations),
+    })
 }

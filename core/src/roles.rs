@@ -588,7 +588,7 @@ impl UpdateRole {
             Algorithm::Creps => {
                 let dual = CrepsDual::new(&rewards, &phi, self.feature_mean.clone(), self.epsilon, self.value_ridge)?;
                 let sol = dual.solve()?;
-                let wp = dual.weights(&sol);
+                let wp = sol.policy_weights.clone();
                 let (policy, refit) = refit_policy(&self.policy, &samples, &wp, self.refit, self.epsilon, self.policy_ridge)?;
                 (0.0, sol, policy, self.context.clone(), wp, Vec::new(), refit)
             }
@@ -601,7 +601,7 @@ impl UpdateRole {
                 let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
                 let dual = SprlDual::new(&rewards, &phi, &log_ratio, alpha, self.epsilon, self.value_ridge)?;
                 let sol = dual.solve()?;
-                let (wp, wm) = dual.weights(&sol);
+                let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
                 let ctx: Vec<DVector<f64>> = contexts.iter().map(|c| DVector::from_column_slice(c)).collect();
                 let (policy, context, refit) = refit_joint(
                     &self.policy,

@@ -49,3 +49,25 @@ impl EnvConfig {
         }
     }
 }
+
+/// Builds the environment of a setting from its `environment` section, with errors that
+/// name the setting's file.
+pub fn build_environment(
+    setting: &sprl_core::config::Setting,
+) -> Result<std::sync::Arc<dyn Environment>, sprl_core::config::ConfigError> {
+    let config: EnvConfig = serde_yaml_ng::from_value(setting.environment.clone()).map_err(|e| {
+        sprl_core::config::ConfigError::Parse {
+            source_name: setting.source.clone(),
+            message: format!("section `environment`: {e}"),
+        }
+    })?;
+    let env = config
+        .build()
+        .map_err(|e| sprl_core::config::ConfigError::Invalid {
+            source_name: setting.source.clone(),
+            parameter: format!("environment.{}", e.parameter),
+            value: e.value,
+            reason: e.reason,
+        })?;
+    Ok(std::sync::Arc::from(env))
+}
