@@ -50,7 +50,7 @@ impl Ord for Item {
     }
 }
 
-/// Dijkstra's shortest path (the thesis' [37]) from `from` to `to`.
+/// Dijkstra's shortest path (the thesis' reference 37) from `from` to `to`.
 pub fn shortest_context_path(
     graph: &ContextGraph,
     from: usize,
