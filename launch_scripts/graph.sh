@@ -1,0 +1,131 @@
+#!/usr/bin/env bash
+# Starts the sprl node graph (update, K environment nodes, policy, curriculum) as separate
+# processes over DDS with a parameter file, prints where the logs go, and stops everything
+# cleanly on Ctrl-C or when the run ends. Used by gate.sh, reacher.sh, reacher-obstacle.sh.
+#
+#   launch_scripts/graph.sh --setting gate-precision [--envs K] [--seed N] [--domain D]
+#                           [--out DIR] [--run-id ID] [-- ROS ARGS FOR EVERY NODE...]
+#
+#   --setting NAME  a file of launch_scripts/params/ (without .yaml), or a path to a .yaml
+#   --envs K        environment nodes sharing the episodes (default 1)
+#   --seed N        the run's seed (default 1)
+#   --domain D      ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)
+#   --out DIR       run directory of the update node (default runs/<setting>-seed<N>-dds)
+#   --run-id ID     the run id every message carries (default <setting>-seed<N>)
+#   after --         extra ROS arguments for every node, e.g. -p update.iterations:=20
+#
+# Binaries: $SPRL_BIN_DIR, else target/release, else target/debug (built with
+# `cargo build --release -p sprl-nodes --bins` if none is there).
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+
+setting="gate-precision"
+envs=1
+seed=1
+domain="${ROS_DOMAIN_ID:-0}"
+out=""
+run_id=""
+extra=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --setting) setting="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    --domain) domain="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --run-id) run_id="$2"; shift 2 ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "graph.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+if [[ -f "$setting" ]]; then
+  params="$(cd "$(dirname "$setting")" && pwd)/$(basename "$setting")"
+  name="$(basename "$setting" .yaml)"
+else
+  params="$here/params/$setting.yaml"
+  name="$setting"
+fi
+[[ -f "$params" ]] || { echo "graph.sh: no parameter file $params" >&2; exit 2; }
+[[ "$envs" =~ ^[1-9][0-9]*$ ]] || { echo "graph.sh: --envs must be a positive integer" >&2; exit 2; }
+run_id="${run_id:-$name-seed$seed}"
+out="${out:-$root/runs/$name-seed$seed-dds}"
+
+bin="${SPRL_BIN_DIR:-}"
+if [[ -z "$bin" ]]; then
+  for candidate in "$root/target/release" "$root/target/debug"; do
+    if [[ -x "$candidate/update" && -x "$candidate/curriculum" ]]; then bin="$candidate"; break; fi
+  done
+fi
+if [[ -z "$bin" ]]; then
+  echo "graph.sh: building the node binaries (cargo build --release -p sprl-nodes --bins)"
+  (cd "$root" && cargo build --release -q -p sprl-nodes --bins)
+  bin="$root/target/release"
+fi
+
+logs="$out/logs"
+mkdir -p "$logs"
+export ROS_DOMAIN_ID="$domain"
+common=(--ros-args --params-file "$params" -p "seed:=$seed" -p "run_id:=$run_id" "${extra[@]}")
+
+pids=()
+names=()
+start() { # name binary [args...]
+  local name="$1" binary="$2"; shift 2
+  "$bin/$binary" "${common[@]}" -r "__node:=$name" "$@" >"$logs/$name.log" 2>&1 &
+  pids+=("$!")
+  names+=("$name")
+}
+
+stopping=0
+stop_all() {
+  [[ $stopping -eq 1 ]] && return
+  stopping=1
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for _ in $(seq 1 50); do
+    local alive=0
+    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [[ $alive -eq 0 ]] && break
+    sleep 0.1
+  done
+  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+}
+on_signal() {
+  echo "graph.sh: stopping the graph"
+  stop_all
+  exit 130
+}
+trap on_signal INT TERM
+trap stop_all EXIT
+
+start update update -p "out:=$out"
+for ((k = 0; k < envs; k++)); do
+  start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs"
+done
+start policy policy -p "wait_for_subscribers:=$((envs + 1))"
+start curriculum curriculum
+
+echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
+for i in "${!pids[@]}"; do echo "graph.sh:   ${names[$i]} pid ${pids[$i]}"; done
+echo "graph.sh: logs in $logs; metrics in $out/metrics.csv"
+
+status=0
+wait "${pids[0]}" || status=$?
+if [[ $status -eq 0 ]]; then
+  # The other nodes stop by themselves once they see the last summary.
+  for _ in $(seq 1 100); do
+    alive=0
+    for pid in "${pids[@]:1}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [[ $alive -eq 0 ]] && break
+    sleep 0.1
+  done
+  echo "graph.sh: run finished; metrics in $out/metrics.csv"
+else
+  echo "graph.sh: the update node failed (exit $status); see $logs/update.log" >&2
+fi
+stop_all
+exit "$status"

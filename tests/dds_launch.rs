@@ -1,0 +1,118 @@
+//! `launch_scripts/gate.sh` starts the graph as separate processes with a parameter file,
+//! prints where the logs go, finishes a run with the in-process metrics, and stops every node
+//! on Ctrl-C (SIGINT to the script).
+
+#[path = "dds_support/mod.rs"]
+mod support;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use support::{SMALL, in_process, node_bin, scratch};
+
+fn script() -> String {
+    format!("{}/launch_scripts/gate.sh", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn bin_dir() -> String {
+    node_bin("update").parent().unwrap().display().to_string()
+}
+
+fn alive(pid: u32) -> bool {
+    std::path::Path::new(&format!("/proc/{pid}")).exists()
+}
+
+#[test]
+fn the_gate_script_runs_a_graph_to_the_end() {
+    let expected = in_process(SMALL, 1, &scratch("launch-end-inproc").join("run"));
+    let out = scratch("launch-end").join("run");
+    let output = Command::new("bash")
+        .arg(script())
+        .args(["--setting", "gate-global", "--envs", "2", "--domain", "78"])
+        .args(["--out", &out.display().to_string(), "--"])
+        .args([
+            "-p",
+            "update.algorithm:=creps",
+            "-p",
+            "update.iterations:=3",
+        ])
+        .env("SPRL_BIN_DIR", bin_dir())
+        .stdin(Stdio::null())
+        .output()
+        .expect("gate.sh");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains(&format!("logs in {}", out.join("logs").display())),
+        "{stdout}"
+    );
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
+    assert_eq!(metrics, expected);
+}
+
+#[test]
+fn ctrl_c_stops_every_node() {
+    let out = scratch("launch-ctrl-c").join("run");
+    let mut child = Command::new("bash")
+        .arg(script())
+        .args(["--setting", "gate-global", "--envs", "2", "--domain", "77"])
+        .args(["--out", &out.display().to_string()])
+        .env("SPRL_BIN_DIR", bin_dir())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("gate.sh");
+    let mut pids = Vec::new();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        if let Some(pid) = line.split(" pid ").nth(1) {
+            pids.push(pid.trim().parse::<u32>().unwrap());
+        }
+        if line.contains("logs in") {
+            break;
+        }
+    }
+    assert_eq!(pids.len(), 5, "update, 2 environments, policy, curriculum");
+    // Let the run get going (the full gate-global run takes minutes).
+    let metrics = out.join("metrics.csv");
+    let start = Instant::now();
+    while std::fs::read_to_string(&metrics).map_or(0, |m| m.lines().count()) < 2 {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(pids.iter().all(|p| alive(*p)));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let start = Instant::now();
+    let exit = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            panic!("gate.sh did not stop within 20 s of SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(exit.code(), Some(130));
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    assert!(
+        rest.iter().any(|l| l.contains("stopping the graph")),
+        "{rest:?}"
+    );
+    for pid in pids {
+        assert!(!alive(pid), "node pid {pid} survived Ctrl-C");
+    }
+}
