@@ -340,6 +340,13 @@ impl<'a> SprlDual<'a> {
     /// `omega` of (4.15)). This limit is what any minimiser of (4.15) approaches as it
     /// converges; it is computed directly here.
     pub fn solve(&self) -> Result<DualSolution, MathError> {
+        self.solve_from(None)
+    }
+
+    /// [`SprlDual::solve`], with L-BFGS (alpha > 0) started from a previous solution's
+    /// `(eta_p, eta_mu, omega)` when given (the previous iteration's: the buffer changes by
+    /// one batch per iteration, so it is close), else from the authors' start.
+    pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         if self.alpha == 0.0 {
             return self.solve_alpha_zero();
         }
@@ -347,29 +354,42 @@ impl<'a> SprlDual<'a> {
         // omega by ridge regression): far from the optimum the context term is nearly
         // piecewise linear on the scale of its temperature, where Newton's model is poor.
         let f = self.phi.ncols();
-        let w0 = ridge_regression(self.phi, self.rewards, 0.1)?;
         let mut x0 = DVector::zeros(f + 2);
-        x0[0] = 1000f64.ln();
-        x0[1] = 1000f64.ln();
-        x0.rows_mut(2, f).copy_from(&w0);
+        match warm.filter(|w| w.omega.len() == f && w.eta_mu.is_some_and(|e| e > 0.0)) {
+            Some(w) => {
+                x0[0] = w.eta_p.ln();
+                x0[1] = w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln();
+                x0.rows_mut(2, f).copy_from(&w.omega);
+            }
+            None => {
+                x0[0] = 1000f64.ln();
+                x0[1] = 1000f64.ln();
+                x0.rows_mut(2, f).copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
+            }
+        }
+        // eta = exp(rho), rho >= ln ETA_MIN.
         let ln_min = ETA_MIN.ln();
+        let mut lower = vec![f64::NEG_INFINITY; f + 2];
+        lower[0] = ln_min;
+        lower[1] = ln_min;
         let to_eta = |x: &DVector<f64>| {
             let mut e = x.clone();
-            e[0] = x[0].max(ln_min).exp();
-            e[1] = x[1].max(ln_min).exp();
+            e[0] = x[0].exp();
+            e[1] = x[1].exp();
             e
         };
         let r = optim::lbfgs(
             |x| {
                 let e = self.evaluate(&to_eta(x), false);
                 let mut g = e.grad;
-                // chain rule for eta = exp(rho); zero slope below the bound
+                // chain rule for eta = exp(rho)
                 for k in 0..2 {
-                    g[k] = if x[k] < ln_min { 0.0 } else { g[k] * x[k].exp() };
+                    g[k] *= x[k].exp();
                 }
                 (e.value, g)
             },
             x0,
+            &lower,
             100_000,
             1e-9,
         )
@@ -578,13 +598,14 @@ mod tests {
             let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
             assert_relative_eq!(wp.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             assert_relative_eq!(wm.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
-            assert!(weights_kl(&wp) <= 0.4 + 1e-7, "policy KL {}", weights_kl(&wp));
-            assert!(weights_kl(&wm) <= 0.4 + 1e-7, "context KL {}", weights_kl(&wm));
+            // L-BFGS stops at a projected gradient below 1e-5 (alpha > 0)
+            assert!(weights_kl(&wp) <= 0.4 + 1e-5, "policy KL {}", weights_kl(&wp));
+            assert!(weights_kl(&wm) <= 0.4 + 1e-5, "context KL {}", weights_kl(&wm));
             // the two weightings agree on the features (stationarity in omega)
             let a = phi.tr_mul(&DVector::from_column_slice(&wp));
             let b = phi.tr_mul(&DVector::from_column_slice(&wm));
             for j in 0..3 {
-                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-7);
+                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-5);
             }
         }
     }

@@ -265,25 +265,37 @@ mod tests {
 /// from the optimum. Stops when the gradient's max-norm is below `grad_tolerance` or when
 /// an iteration lowers the value by less than `1e-13 (1 + |f|)` (scipy's L-BFGS-B `factr`
 /// criterion at a 10x tighter level).
+///
+/// `lower` bounds are handled by projection: trial points are clipped onto the box, and
+/// the convergence tests use the projected gradient (zero for a variable on its bound whose
+/// gradient pushes outward).
 pub fn lbfgs(
     mut f: impl FnMut(&DVector<f64>) -> (f64, DVector<f64>),
     x0: DVector<f64>,
+    lower: &[f64],
     max_iterations: usize,
     grad_tolerance: f64,
 ) -> Result<NewtonResult, NewtonFailure> {
     const MEMORY: usize = 10;
+    let project = |x: &mut DVector<f64>| {
+        for (xi, lo) in x.iter_mut().zip(lower) {
+            *xi = xi.max(*lo);
+        }
+    };
     let mut x = x0;
+    project(&mut x);
     let (mut fx, mut g) = f(&x);
     let mut evaluations = 1;
     let mut s_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let mut y_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let norm = |g: &DVector<f64>| g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let pnorm = |x: &DVector<f64>, g: &DVector<f64>| projected_grad_norm(x, g, lower);
     let result = |x: &DVector<f64>, fx: f64, g: &DVector<f64>, it: usize, ev: usize| NewtonResult {
         x: x.clone(),
         value: fx,
         iterations: it,
         evaluations: ev,
-        grad_norm: norm(g),
+        grad_norm: projected_grad_norm(x, g, lower),
     };
     for iteration in 0..max_iterations {
         if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
@@ -292,11 +304,17 @@ pub fn lbfgs(
                 last: result(&x, fx, &g, iteration, evaluations),
             });
         }
-        if norm(&g) < grad_tolerance {
+        if pnorm(&x, &g) < grad_tolerance {
             return Ok(result(&x, fx, &g, iteration, evaluations));
         }
-        // Two-loop recursion for d = -H g.
-        let mut q = g.clone();
+        // Two-loop recursion for d = -H g, on the free variables.
+        let mut g_free = g.clone();
+        for i in 0..g.len() {
+            if x[i] <= lower[i] && g[i] > 0.0 {
+                g_free[i] = 0.0;
+            }
+        }
+        let mut q = g_free.clone();
         let mut alphas = Vec::with_capacity(s_hist.len());
         for (s, y) in s_hist.iter().zip(&y_hist).rev() {
             let rho = 1.0 / y.dot(s);
@@ -314,18 +332,24 @@ pub fn lbfgs(
             q.axpy(a - b, s, 1.0);
         }
         let mut d = -q;
+        for i in 0..g.len() {
+            if x[i] <= lower[i] && d[i] < 0.0 {
+                d[i] = 0.0;
+            }
+        }
         let mut slope = g.dot(&d);
         if slope >= 0.0 {
-            // Not a descent direction: restart from steepest descent.
+            // Not a descent direction: restart from projected steepest descent.
             s_hist.clear();
             y_hist.clear();
-            d = -&g / norm(&g).max(1.0);
+            d = -&g_free / norm(&g_free).max(1.0);
             slope = g.dot(&d);
         }
         let mut step = 1.0;
         let mut accepted = None;
         for _ in 0..60 {
-            let trial = &x + &d * step;
+            let mut trial = &x + &d * step;
+            project(&mut trial);
             evaluations += 1;
             let (ft, gt) = f(&trial);
             if ft.is_finite() && ft <= fx + 1e-4 * step * slope {
@@ -335,7 +359,7 @@ pub fn lbfgs(
             step *= 0.5;
         }
         let Some((xn, fnew, gn)) = accepted else {
-            if norm(&g) < 1e-5 {
+            if pnorm(&x, &g) < 1e-5 {
                 return Ok(result(&x, fx, &g, iteration, evaluations));
             }
             return Err(NewtonFailure {
@@ -357,7 +381,7 @@ pub fn lbfgs(
         x = xn;
         fx = fnew;
         g = gn;
-        if decrease <= 1e-13 * (1.0 + fx.abs()) {
+        if decrease <= 1e-13 * (1.0 + fx.abs()) && pnorm(&x, &g) < 1e-5 {
             return Ok(result(&x, fx, &g, iteration + 1, evaluations));
         }
     }

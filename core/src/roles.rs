@@ -444,6 +444,8 @@ pub struct UpdateRole {
     policy: LinearGaussianPolicy,
     context: Gaussian,
     buffer: VecDeque<Batch>,
+    /// The previous SPRL dual solution, the start of the next minimisation.
+    last_dual: Option<crate::dual::DualSolution>,
 }
 
 impl UpdateRole {
@@ -487,6 +489,7 @@ impl UpdateRole {
             policy: initial_policy(setting)?,
             context: initial_context(setting),
             buffer: VecDeque::new(),
+            last_dual: None,
         })
     }
 
@@ -600,7 +603,8 @@ impl UpdateRole {
                 let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
                 let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
                 let dual = SprlDual::new(&rewards, &phi, &log_ratio, alpha, self.epsilon, self.value_ridge)?;
-                let sol = dual.solve()?;
+                let sol = dual.solve_from(self.last_dual.as_ref())?;
+                self.last_dual = Some(sol.clone());
                 let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
                 let ctx: Vec<DVector<f64>> = contexts.iter().map(|c| DVector::from_column_slice(c)).collect();
                 let (policy, context, refit) = refit_joint(
