@@ -32,6 +32,18 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "gate-global-authors",
         include_str!("../../launch_scripts/params/gate-global-authors.yaml"),
     ),
+    (
+        "reacher",
+        include_str!("../../launch_scripts/params/reacher.yaml"),
+    ),
+    (
+        "reacher-obstacle",
+        include_str!("../../launch_scripts/params/reacher-obstacle.yaml"),
+    ),
+    (
+        "reacher-obstacle-authors",
+        include_str!("../../launch_scripts/params/reacher-obstacle-authors.yaml"),
+    ),
 ];
 
 /// The node sections a parameter file may hold.
@@ -513,7 +525,7 @@ mod tests {
     fn builtin_settings_load() {
         for (name, _) in BUILTIN {
             let s = Setting::builtin(name).unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert_eq!(s.context_dim(), 2);
+            assert!(s.context_dim() >= 2);
         }
         let err = Setting::builtin("nope").unwrap_err().to_string();
         assert!(err.contains("unknown setting `nope`") && err.contains("gate-precision"), "{err}");
