@@ -193,27 +193,55 @@ impl<'a> CrepsDual<'a> {
         Evaluation { value, grad, hess }
     }
 
-    /// Minimises the dual from the authors' start (`omega` by ridge regression with ridge
-    /// 0.1) and a temperature from the Gaussian approximation of the bound.
+    /// Minimises the dual from the authors' start (`eta = 1000`, `omega` by ridge
+    /// regression with ridge 0.1).
     pub fn solve(&self) -> Result<DualSolution, MathError> {
-        let w0 = ridge_regression(self.phi, self.rewards, 0.1)?;
-        let delta: Vec<f64> = self
-            .rewards
-            .iter()
-            .zip((self.phi * &w0).iter())
-            .map(|(r, v)| r - v)
-            .collect();
-        let mut x0 = DVector::zeros(w0.len() + 1);
-        x0[0] = temperature_start(&delta, self.epsilon);
-        x0.rows_mut(1, w0.len()).copy_from(&w0);
-        let mut lower = vec![f64::NEG_INFINITY; x0.len()];
-        lower[0] = ETA_MIN;
-        let r = optim::minimize(|x, h| self.evaluate(x, h), x0, &lower, NewtonOptions::default())
-            .map_err(|f| dual_failed(f, false))?;
+        self.solve_from(None)
+    }
+
+    /// Minimises the dual by L-BFGS over `(ln eta, omega)`, `eta >= ETA_MIN`, from a
+    /// previous solution when given (the previous iteration's), else the authors' start.
+    /// When the policy has converged the rewards are nearly equal and the optimum
+    /// approaches the bound, where the dual is nearly piecewise linear; L-BFGS, as in the
+    /// authors' code, copes with that where Newton stalls.
+    pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
+        let f = self.phi.ncols();
+        let mut x0 = DVector::zeros(f + 1);
+        match warm.filter(|w| w.omega.len() == f) {
+            Some(w) => {
+                x0[0] = w.eta_p.max(ETA_MIN).ln();
+                x0.rows_mut(1, f).copy_from(&w.omega);
+            }
+            None => {
+                x0[0] = 1000f64.ln();
+                x0.rows_mut(1, f).copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
+            }
+        }
+        let mut lower = vec![f64::NEG_INFINITY; f + 1];
+        lower[0] = ETA_MIN.ln();
+        let to_eta = |x: &DVector<f64>| {
+            let mut e = x.clone();
+            e[0] = x[0].exp();
+            e
+        };
+        let r = optim::lbfgs(
+            |x| {
+                let e = self.evaluate(&to_eta(x), false);
+                let mut g = e.grad;
+                g[0] *= x[0].exp();
+                (e.value, g)
+            },
+            x0,
+            &lower,
+            100_000,
+            1e-9,
+        )
+        .map_err(|e| dual_failed(e, false))?;
+        let x = to_eta(&r.x);
         let mut sol = DualSolution {
-            eta_p: r.x[0],
+            eta_p: x[0],
             eta_mu: None,
-            omega: r.x.rows(1, r.x.len() - 1).into_owned(),
+            omega: x.rows(1, f).into_owned(),
             value: r.value,
             iterations: r.iterations,
             evaluations: r.evaluations,

@@ -444,7 +444,7 @@ pub struct UpdateRole {
     policy: LinearGaussianPolicy,
     context: Gaussian,
     buffer: VecDeque<Batch>,
-    /// The previous SPRL dual solution, the start of the next minimisation.
+    /// The previous dual solution, the start of the next minimisation.
     last_dual: Option<crate::dual::DualSolution>,
 }
 
@@ -590,7 +590,8 @@ impl UpdateRole {
         let (alpha, sol, policy, context, wp, wm, refit) = match self.algorithm {
             Algorithm::Creps => {
                 let dual = CrepsDual::new(&rewards, &phi, self.feature_mean.clone(), self.epsilon, self.value_ridge)?;
-                let sol = dual.solve()?;
+                let sol = dual.solve_from(self.last_dual.as_ref())?;
+                self.last_dual = Some(sol.clone());
                 let wp = sol.policy_weights.clone();
                 let (policy, refit) = refit_policy(&self.policy, &samples, &wp, self.refit, self.epsilon, self.policy_ridge)?;
                 (0.0, sol, policy, self.context.clone(), wp, Vec::new(), refit)
