@@ -139,7 +139,8 @@ pub fn train(
         let Some(mut out) = update.ingest(iteration, &requests, &results)? else {
             continue;
         };
-        let evaluate = (iteration as usize + 1) % u.evaluation.every == 0 || iteration + 1 == iterations;
+        let evaluate =
+            (iteration as usize + 1).is_multiple_of(u.evaluation.every) || iteration + 1 == iterations;
         if evaluate {
             out.summary.eval = Some(
                 evaluator
