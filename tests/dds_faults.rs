@@ -87,6 +87,7 @@ fn stranger(domain: u16) -> Transport {
         remaps: Vec::new(),
         domain_id: domain,
         parameters: Vec::new(),
+        parameter_check: None,
     })
     .expect("stranger node")
 }

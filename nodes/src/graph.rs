@@ -407,12 +407,40 @@ fn insert_once<V: PartialEq + std::fmt::Debug>(
     }
 }
 
+/// Whether `name` may change while the update node runs: the KL bound and the alpha schedule.
+fn changeable_at_run_time(name: &str) -> bool {
+    name == "epsilon" || name.starts_with("alpha.")
+}
+
+/// The check behind the update node's `set_parameters` service: only [`changeable_at_run_time`]
+/// parameters, and only values the setting accepts; the others keep their declared values.
+fn runtime_parameter_check(
+    setting: &Setting,
+    declared: &[(String, ros2_client::ParameterValue)],
+) -> crate::transport::ParameterCheck {
+    let setting = setting.clone();
+    let declared: HashMap<String, ros2_client::ParameterValue> = declared.iter().cloned().collect();
+    crate::transport::ParameterCheck(Arc::new(move |name, value| {
+        if !changeable_at_run_time(name) {
+            if declared.get(name) == Some(value) {
+                return Ok(());
+            }
+            return Err(format!(
+                "`{name}` is fixed for the run; epsilon and alpha.* can change at run time"
+            ));
+        }
+        let text = serde_yaml_ng::to_string(&crate::params::from_parameter_value(value))
+            .unwrap_or_default();
+        let mut s = setting.clone();
+        s.set(&format!("update.{name}"), text.trim())
+            .map_err(|e| e.to_string())
+    }))
+}
+
 /// Reads runtime changes of `epsilon` and `alpha.*` from the node's parameters (set through
-/// the parameter services) into `setting`; returns whether anything changed.
-fn apply_runtime_parameters(
-    transport: &Transport,
-    setting: &mut Setting,
-) -> Result<bool, sprl_core::config::ConfigError> {
+/// the parameter services) into `setting`; returns whether anything changed. A value the
+/// setting refuses (possible only for combinations of alpha parameters) is logged and ignored.
+fn apply_runtime_parameters(transport: &Transport, setting: &mut Setting) -> bool {
     let mut changed = false;
     let section = setting
         .raw
@@ -422,7 +450,7 @@ fn apply_runtime_parameters(
         .cloned()
         .unwrap_or_default();
     for (name, current) in crate::params::flatten(&section) {
-        if name != "epsilon" && !name.starts_with("alpha.") {
+        if !changeable_at_run_time(&name) {
             continue;
         }
         let Some(value) = transport.parameter(&name) else {
@@ -435,16 +463,24 @@ fn apply_runtime_parameters(
         };
         if !same {
             let text = serde_yaml_ng::to_string(&value).unwrap_or_default();
-            setting.set(&format!("update.{name}"), text.trim())?;
-            tracing::info!(parameter = %name, "changed at run time to {}", text.trim());
-            changed = true;
+            match setting.set(&format!("update.{name}"), text.trim()) {
+                Ok(()) => {
+                    tracing::info!(parameter = %name, "changed at run time to {}", text.trim());
+                    changed = true;
+                }
+                Err(e) => tracing::warn!(parameter = %name, "run-time change refused: {e}"),
+            }
         }
     }
-    Ok(changed)
+    changed
 }
 
 /// The update node: collects each iteration, updates, evaluates and publishes.
-pub fn run_update(startup: Startup) -> Result<(), NodeError> {
+pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
+    startup.node.parameter_check = Some(runtime_parameter_check(
+        &startup.setting,
+        &startup.node.parameters,
+    ));
     let mut c = Common::new(&startup)?;
     let mut setting = startup.setting.clone();
     let env = sprl_envs::build_environment(&setting)?;
@@ -508,7 +544,7 @@ pub fn run_update(startup: Startup) -> Result<(), NodeError> {
             let k = collect.remove(&current).unwrap_or_default();
             let reqs: Vec<_> = k.requests.into_values().collect();
             let ress: Vec<_> = k.results.into_values().collect();
-            if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting)? {
+            if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting) {
                 role.set_epsilon(setting.update.epsilon);
                 role.set_alpha_schedule(setting.update.alpha.clone());
             }

@@ -257,6 +257,7 @@ where
         name,
         namespace,
         parameters: declared,
+        parameter_check: None,
     };
     Ok(Startup {
         role,

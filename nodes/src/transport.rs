@@ -6,6 +6,7 @@
 //! both, resolved by [`crate::args`] and [`domain_id_from_env`].
 
 use std::marker::PhantomData;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
@@ -177,6 +178,19 @@ pub fn parse_domain_id(text: &str) -> Result<u16, TransportError> {
     }
 }
 
+/// Decides whether a parameter may take a value set through the parameter services:
+/// `Err(reason)` refuses it (the caller of `set_parameters` sees the reason).
+#[derive(Clone)]
+pub struct ParameterCheck(
+    pub Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>,
+);
+
+impl std::fmt::Debug for ParameterCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ParameterCheck(..)")
+    }
+}
+
 /// Who a node is: its name, namespace, remapping rules, domain and declared parameters.
 #[derive(Debug, Clone)]
 pub struct NodeSpec {
@@ -190,6 +204,8 @@ pub struct NodeSpec {
     pub domain_id: u16,
     /// Parameters to declare, with their initial values (dotted names).
     pub parameters: Vec<(String, ParameterValue)>,
+    /// Checks values set through the parameter services; `None` accepts any value.
+    pub parameter_check: Option<ParameterCheck>,
 }
 
 /// One process's connection to the graph: its DDS context and its ROS 2 node, whose spinner
@@ -234,6 +250,10 @@ impl Transport {
             .start_parameter_services(true);
         for (name, value) in &spec.parameters {
             options = options.declare_parameter(name, value.clone());
+        }
+        if let Some(ParameterCheck(check)) = &spec.parameter_check {
+            let check = Arc::clone(check);
+            options = options.parameter_validator(Box::new(move |name, value| check(name, value)));
         }
         let node_name = NodeName::new(&spec.namespace, &spec.name).map_err(|e| {
             TransportError::Name(NameError {
@@ -347,6 +367,73 @@ impl Transport {
         Ok(Sub {
             inner,
             topic: resolved,
+        })
+    }
+
+    /// Sets parameters of another node through its standard `set_parameters` service
+    /// (`rcl_interfaces/srv/SetParameters`), as `ros2 param set` does; returns one result per
+    /// parameter (`Err(reason)` when the node refused the value). Requests are repeated until
+    /// the service answers or `timeout` passes.
+    pub fn set_remote_parameters(
+        &mut self,
+        node: &str,
+        parameters: Vec<(String, ParameterValue)>,
+        timeout: Duration,
+    ) -> Result<Vec<Result<(), String>>, TransportError> {
+        use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+        let service = format!("{}/set_parameters", node.trim_end_matches('/'));
+        let name = Name::parse(&service).map_err(|_| NameError {
+            name: service.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+        let client = self
+            .node
+            .create_client::<SetParametersRequest, SetParametersResponse>(
+                ros2_client::ServiceMapping::Enhanced,
+                &name,
+                &ros2_client::ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                qos.clone(),
+                qos,
+            )
+            .map_err(create_error(format!("a client of {service}")))?;
+        let request = SetParametersRequest {
+            parameter: parameters
+                .into_iter()
+                .map(|(name, value)| ros2_client::Parameter { name, value }.into())
+                .collect(),
+        };
+        // Requests are repeated until the service is matched; only answers to this call's
+        // requests count (another client's answers travel on the same reply topic).
+        let mut sent = Vec::new();
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            match client.send_request(request.clone()) {
+                Ok(id) => sent.push(id),
+                Err(_) => {
+                    std::thread::sleep(Duration::from_millis(100));
+                    continue;
+                }
+            }
+            let attempt = Instant::now();
+            while attempt.elapsed() < Duration::from_millis(500) {
+                match client.receive_response() {
+                    Ok(Some((id, response))) if sent.contains(&id) => {
+                        return Ok(response
+                            .results
+                            .into_iter()
+                            .map(|r| if r.successful { Ok(()) } else { Err(r.reason) })
+                            .collect());
+                    }
+                    Ok(Some(_)) => {}
+                    Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+                    Err(e) => tracing::warn!(service = %service, "bad response: {e}"),
+                }
+            }
+        }
+        Err(TransportError::Publish {
+            topic: service,
+            reason: format!("no response within {timeout:?}"),
         })
     }
 
