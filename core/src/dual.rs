@@ -34,9 +34,13 @@ fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64
         .zip(values.iter())
         .map(|(bi, vi)| (bi + s * vi) / t)
         .collect();
-    let p = softmax(&z);
+    // One pass of exponentials, shifted by the maximum (thesis 4.4).
     let z_max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let sum_shifted: f64 = z.iter().map(|zi| (zi - z_max).exp()).sum();
+    let mut p: Vec<f64> = z.iter().map(|zi| (zi - z_max).exp()).collect();
+    let sum_shifted: f64 = p.iter().sum();
+    for v in &mut p {
+        *v /= sum_shifted;
+    }
     let lse = sum_shifted.ln() + z_max - (n as f64).ln();
     let z_bar: f64 = p.iter().zip(&z).map(|(pi, zi)| pi * zi).sum();
     let p_vec = DVector::from_column_slice(&p);
