@@ -153,7 +153,8 @@ pub fn plot_experiment(dir: &Path) -> Result<PlotOutput> {
     // One representative run per algorithm: the seed whose final target success is
     // closest to the median (ties: the lowest seed).
     let mut panels = Vec::new();
-    for a in &summary.algorithms {
+    let mut columns = 1;
+    for (series, a) in summary.algorithms.iter().enumerate() {
         let Some(seed) = representative_seed(dir, a)? else {
             continue;
         };
@@ -168,20 +169,30 @@ pub fn plot_experiment(dir: &Path) -> Result<PlotOutput> {
                 &mut out,
             )?;
         }
-        match trace::panel(&run, &format!("{} (seed {seed})", a.algorithm)) {
-            Ok(Some(p)) => panels.push(p),
+        match trace::panels(&run, &format!("{} (seed {seed})", a.algorithm), series) {
+            Ok(Some(p)) => {
+                columns = p.len();
+                panels.extend(p);
+            }
             Ok(None) => {}
             Err(e) => out
                 .skipped
                 .push(format!("trajectories of {}: {e}", run.display())),
         }
     }
-    draw_trajectories(name, panels, figures.join("trajectories"), &mut out)?;
+    draw_trajectories(
+        name,
+        columns,
+        panels,
+        figures.join("trajectories"),
+        &mut out,
+    )?;
     Ok(out)
 }
 
 fn draw_trajectories(
     name: &str,
+    columns: usize,
     panels: Vec<TrajectoryPanel>,
     stem: PathBuf,
     out: &mut PlotOutput,
@@ -194,6 +205,7 @@ fn draw_trajectories(
     let fig = Trajectories {
         title: format!("{name}: final policies (mean) on target contexts"),
         panels,
+        columns,
     };
     save(&fig, stem, out)
 }
@@ -246,10 +258,11 @@ pub fn plot_run(run: &Path) -> Result<PlotOutput> {
             "context evolution: {algorithm} samples the target distribution throughout"
         ));
     }
-    match trace::panel(run, &algorithm) {
+    match trace::panels(run, &algorithm, 0) {
         Ok(Some(p)) => draw_trajectories(
             &setting.name,
-            vec![p],
+            p.len(),
+            p,
             figures.join("trajectories"),
             &mut out,
         )?,

@@ -100,6 +100,14 @@ pub fn run_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         )
         .context("progress bar template")?,
     );
+    // Without a terminal the bar is hidden; its messages then go to stderr as lines.
+    let say = |line: String| {
+        if bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            bar.println(line);
+        }
+    };
     let done = AtomicUsize::new(prepared.skipped.len());
     bar.set_message(format!(
         "seeds done {}/{total_runs}",
@@ -114,12 +122,12 @@ pub fn run_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         } => {
             let d = done.fetch_add(1, Ordering::Relaxed) + 1;
             bar.set_message(format!("seeds done {d}/{total_runs}"));
-            bar.println(format!(
-                "finished {algorithm} seed {seed} in {:.1} s",
+            say(format!(
+                "finished {algorithm} seed {seed} in {:.1} s ({d}/{total_runs} done)",
                 elapsed.as_secs_f64()
             ));
         }
-        Progress::Restarting { dir } => bar.println(format!(
+        Progress::Restarting { dir } => say(format!(
             "warning: {} holds an unfinished run (no summary.json): removing it and training again",
             dir.display()
         )),
@@ -127,7 +135,7 @@ pub fn run_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
             algorithm,
             seed,
             message,
-        } => bar.println(format!("error: {algorithm} seed {seed}: {message}")),
+        } => say(format!("error: {algorithm} seed {seed}: {message}")),
         Progress::Started { .. } => {}
     });
     bar.finish_and_clear();

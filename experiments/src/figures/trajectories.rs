@@ -1,6 +1,6 @@
-//! Trajectories of final policies drawn into the environment (thesis figs. 5.3, 5.7): one
-//! panel per algorithm, the scene of a representative context (the target mean) below,
-//! the trajectories of several target contexts in the algorithm's colour above.
+//! Trajectories of final policies drawn into the environment (thesis figs. 5.3, 5.7): panels
+//! in a grid (one row per algorithm), each the scene of a context below and trajectories in
+//! the algorithm's colour above.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -20,6 +20,8 @@ pub struct TrajectoryPanel {
     pub paths: Vec<Vec<Point>>,
     /// Whether each episode succeeded (failed ones are drawn thinner and fainter).
     pub success: Vec<bool>,
+    /// Colour index ([`series_color`]) of the trajectories: the algorithm's.
+    pub series: usize,
 }
 
 /// The figure: panels side by side.
@@ -27,13 +29,23 @@ pub struct TrajectoryPanel {
 pub struct Trajectories {
     /// Figure title.
     pub title: String,
-    /// Panel `i` is drawn in [`series_color`]`(i)`.
+    /// The panels, row by row.
     pub panels: Vec<TrajectoryPanel>,
+    /// Panels per row.
+    pub columns: usize,
+}
+
+impl Trajectories {
+    fn grid(&self) -> (usize, usize) {
+        let cols = self.columns.clamp(1, self.panels.len().max(1));
+        (self.panels.len().div_ceil(cols).max(1), cols)
+    }
 }
 
 impl Figure for Trajectories {
     fn size(&self) -> (u32, u32) {
-        (520 * self.panels.len().max(1) as u32, 500)
+        let (rows, cols) = self.grid();
+        (480 * cols as u32, 40 + 440 * rows as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
@@ -41,9 +53,9 @@ impl Figure for Trajectories {
         DB::ErrorType: 'static,
     {
         let root = root.titled(&self.title, (FONT, 20))?;
-        let areas = root.split_evenly((1, self.panels.len().max(1)));
-        for (i, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
-            draw_panel(panel, series_color(i), area)?;
+        let areas = root.split_evenly(self.grid());
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            draw_panel(panel, series_color(panel.series), area)?;
         }
         Ok(())
     }
@@ -167,17 +179,20 @@ mod tests {
                 scene: drawer.scene(&[-4.0, 0.2]),
                 paths: vec![path(-4.0), path(-3.9), path(-4.1)],
                 success: vec![true, true, false],
+                series: 0,
             },
             TrajectoryPanel {
                 title: "creps".into(),
                 scene: drawer.scene(&[-4.0, 0.2]),
                 paths: vec![path(0.0), path(0.5)],
                 success: vec![false, false],
+                series: 1,
             },
         ];
         let fig = Trajectories {
             title: "trajectories".into(),
             panels,
+            columns: 2,
         };
         let dir = std::env::temp_dir().join(format!("sprl-exp-traj-{}", std::process::id()));
         let [png, svg] = sprl_viz::save(&fig, &dir.join("traj")).expect("saved");
