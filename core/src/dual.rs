@@ -21,8 +21,33 @@ pub const ETA_MIN: f64 = 1e-10;
 struct Term {
     value: f64,
     d_t: f64,
-    d_w: DVector<f64>,
+    /// `dT/domega`, only computed with the Hessian (otherwise the caller combines the
+    /// weights of several terms into one product with `Phi^T`).
+    d_w: Option<DVector<f64>>,
+    /// The softmax weights `p`.
+    weights: DVector<f64>,
     hess: Option<DMatrix<f64>>,
+}
+
+/// `Phi^T v` for a column-major `N x F` matrix: one contiguous dot product per column, with
+/// four partial sums so that the compiler can vectorise the reduction.
+fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
+    let v = v.as_slice();
+    DVector::from_iterator(
+        phi.ncols(),
+        phi.column_iter().map(|col| {
+            let c = col.as_slice();
+            let mut acc = [0.0f64; 4];
+            let chunks = c.len() / 4 * 4;
+            for (a, b) in c[..chunks].chunks_exact(4).zip(v[..chunks].chunks_exact(4)) {
+                for k in 0..4 {
+                    acc[k] += a[k] * b[k];
+                }
+            }
+            let tail: f64 = c[chunks..].iter().zip(&v[chunks..]).map(|(a, b)| a * b).sum();
+            acc[0] + acc[1] + acc[2] + acc[3] + tail
+        }),
+    )
 }
 
 /// `T(t, omega)` of the module docs, with gradient and optionally Hessian (thesis 4.4 for
@@ -43,9 +68,10 @@ fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64
     }
     let lse = sum_shifted.ln() + z_max - (n as f64).ln();
     let z_bar: f64 = p.iter().zip(&z).map(|(pi, zi)| pi * zi).sum();
-    let p_vec = DVector::from_column_slice(&p);
-    let phi_bar = phi.tr_mul(&p_vec);
-    let hess = hess.then(|| {
+    let p_vec = DVector::from_vec(p);
+    let p = p_vec.as_slice();
+    let phi_bar = hess.then(|| tr_dot(phi, &p_vec));
+    let hess = phi_bar.as_ref().map(|phi_bar| {
         // Rows with negligible weight contribute nothing measurable; skip them.
         let rows: Vec<usize> = (0..n).filter(|&i| p[i] > 1e-18).collect();
         let f = phi.ncols();
@@ -62,7 +88,8 @@ fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64
     Term {
         value: t * lse,
         d_t: lse - z_bar,
-        d_w: phi_bar * s,
+        d_w: phi_bar.map(|b| b * s),
+        weights: p_vec,
         hess,
     }
 }
@@ -186,8 +213,9 @@ impl<'a> CrepsDual<'a> {
         let value = eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + t.d_t;
+        let d_w = t.d_w.clone().unwrap_or_else(|| -tr_dot(self.phi, &t.weights));
         grad.rows_mut(1, w.len())
-            .copy_from(&(&self.phi_bar + t.d_w + &w * (2.0 * self.regularizer)));
+            .copy_from(&(&self.phi_bar + d_w + &w * (2.0 * self.regularizer)));
         let hess = t.hess.map(|mut h| {
             for j in 1..x.len() {
                 h[(j, j)] += 2.0 * self.regularizer;
@@ -328,8 +356,13 @@ impl<'a> SprlDual<'a> {
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + tp.d_t;
         grad[1] = self.epsilon + tm.d_t;
+        // d/domega: -Phi^T p + Phi^T q, as one product when no Hessian is wanted.
+        let d_w = match (&tp.d_w, &tm.d_w) {
+            (Some(a), Some(b)) => a + b,
+            _ => tr_dot(self.phi, &(&tm.weights - &tp.weights)),
+        };
         grad.rows_mut(2, f)
-            .copy_from(&(tp.d_w + tm.d_w + &w * (2.0 * self.regularizer)));
+            .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
         let hess = match (tp.hess, tm.hess) {
             (Some(hp), Some(hm)) => {
                 let mut h = DMatrix::zeros(x.len(), x.len());
@@ -484,7 +517,7 @@ impl<'a> SprlDual<'a> {
             let t = lse_term(&zeros, 1.0, &values, self.phi, 1.0, h);
             Evaluation {
                 value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
-                grad: t.d_w - &moments + nu * ridge,
+                grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
                 hess: t.hess.map(|m| {
                     let mut hh = m.view((1, 1), (f, f)).into_owned();
                     for j in 0..f {

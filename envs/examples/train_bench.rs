@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p sprl-envs --example train_bench -- gate-precision sprl 1 3`
 //! runs seeds 1..=3 of gate-precision with SPRL and prints, per run, the wall time, the
-//! final target success and the dual's Newton steps; then the median time.
+//! final target success and the dual minimiser's iterations; then the median time.
 
 use std::time::Instant;
 
@@ -20,7 +20,7 @@ fn main() -> anyhow::Result<()> {
     let env = sprl_envs::build_environment(&setting)?;
     let mut times = Vec::new();
     for seed in first..first + count {
-        let mut newton = 0usize;
+        let mut newton = 0usize; // dual minimiser iterations
         let start = Instant::now();
         let out = runner::train(
             &setting,
@@ -37,7 +37,7 @@ fn main() -> anyhow::Result<()> {
         times.push(secs);
         let eval = out.last.summary.eval.expect("final evaluation");
         println!(
-            "{setting_name} {algorithm} seed {seed}: {secs:.3} s, {} iterations, {newton} Newton steps, final target success {:.2} (greedy {:.2})",
+            "{setting_name} {algorithm} seed {seed}: {secs:.3} s, {} iterations, {newton} dual iterations, final target success {:.2} (greedy {:.2})",
             setting.update.iterations, eval.success, eval.greedy_success
         );
     }
