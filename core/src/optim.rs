@@ -115,9 +115,6 @@ pub fn minimize_scaled(
             });
         }
         let pg = projected_grad_norm(&x, &current.grad, lower);
-        if std::env::var_os("SPRL_DEBUG_NEWTON").is_some() {
-            eprintln!("it {iteration} f {:.12e} pg {pg:.3e} x0 {:.4e} x1 {:.4e}", current.value, x[0], x.get(1).copied().unwrap_or(0.0));
-        }
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
         }
