@@ -19,7 +19,7 @@ RESULTS="${RESULTS:-results}"
 SETTINGS=(gate-precision gate-global gate-precision-authors gate-global-authors)
 
 cargo build --release --bin sprl
-SPRL=target/release/sprl
+SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
 
 start=$(date +%s)
 for setting in "${SETTINGS[@]}"; do
