@@ -180,6 +180,10 @@ pub fn plot_experiment(dir: &Path) -> Result<PlotOutput> {
                 .push(format!("trajectories of {}: {e}", run.display())),
         }
     }
+    // One panel per algorithm (a narrow target): side by side.
+    if columns == 1 {
+        columns = panels.len();
+    }
     draw_trajectories(
         name,
         columns,

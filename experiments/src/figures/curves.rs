@@ -140,6 +140,7 @@ where
         .configure_mesh()
         .light_line_style(WHITE.mix(0.0))
         .x_desc("iteration")
+        .x_labels((x_max as usize + 1).clamp(2, 10))
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(panel.y_label.as_str())
         .label_style((FONT, 14))
