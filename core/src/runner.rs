@@ -92,6 +92,33 @@ pub fn train(
     options: RunOptions,
     observe: &mut dyn FnMut(BusMessage<'_>) -> Result<(), String>,
 ) -> Result<TrainOutcome, TrainError> {
+    train_from(setting, env, options, None, observe)
+}
+
+/// Where a continued run picks up: the update role after the update of `last.iteration`
+/// (its buffer and the dual solution it warm-starts from) and that update's output, which
+/// the curriculum and policy roles adopt.
+#[derive(Debug, Clone)]
+pub struct ResumeState {
+    /// The update role as it was after `last` (made for the same setting and seed).
+    pub update: UpdateRole,
+    /// The last completed update.
+    pub last: UpdateResult,
+}
+
+/// Like [`train`], but with `resume` starts at iteration `resume.last.iteration + 1` from a
+/// restored state; the curriculum and policy roles adopt `resume.last`'s distributions (their
+/// randomness is keyed by seed and iteration, so they need nothing else). With the update role
+/// of the same setting and seed after the same updates, the iterations that follow are those
+/// of the uninterrupted run bit for bit. A `resume` at or past the last iteration runs nothing
+/// and returns its `last`.
+pub fn train_from(
+    setting: &Setting,
+    env: Arc<dyn Environment>,
+    options: RunOptions,
+    resume: Option<ResumeState>,
+    observe: &mut dyn FnMut(BusMessage<'_>) -> Result<(), String>,
+) -> Result<TrainOutcome, TrainError> {
     let mismatch = |reason: String| TrainError::Mismatch {
         setting: setting.name.clone(),
         reason,
@@ -116,14 +143,20 @@ pub fn train(
     let mut curriculum = Curriculum::new(setting, seed);
     let mut policy = PolicyRole::new(setting, seed)?;
     let environment = EnvironmentRole::new(env.clone(), seed);
-    let mut update = UpdateRole::new(setting, seed)?;
     let evaluator = Evaluator::new(setting, env);
     let u = &setting.update;
     let prefill = if u.prefill_buffer { u.buffer_iterations as i64 - 1 } else { 0 };
     let iterations = u.iterations as i64;
     let stop = TrainError::Observer;
-    let mut last = None;
-    for iteration in -prefill..iterations {
+    let (mut update, first, mut last) = match resume {
+        None => (UpdateRole::new(setting, seed)?, -prefill, None),
+        Some(ResumeState { update, last }) => {
+            curriculum.adopt(last.context.clone());
+            policy.adopt(last.policy.clone());
+            (update, last.iteration + 1, Some(last))
+        }
+    };
+    for iteration in first..iterations {
         let batch = curriculum.sample(iteration);
         observe(BusMessage::Contexts(&batch)).map_err(stop)?;
         let requests = policy.requests(&batch);

@@ -13,6 +13,7 @@
 //! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging);
 //! - [`validate`]: the checks every received message passes before it reaches a role;
 //! - [`convert`]: between the core's messages and the wire types;
+//! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`).
 
 pub mod args;
@@ -20,6 +21,8 @@ pub mod convert;
 pub mod graph;
 pub mod names;
 pub mod params;
+pub mod record;
+pub mod replay;
 pub mod shell;
 pub mod transport;
 pub mod validate;

@@ -21,6 +21,14 @@ pub enum BagCommand {
         /// Bag directory (or a single .mcap file).
         bag: PathBuf,
     },
+    /// Recompute every update of a bag recorded by `sprl train` from its recorded episode
+    /// requests and results (pre-fill batches included) through a fresh update role, and check
+    /// the recorded weights, policies, context distributions and summaries bit for bit. Names
+    /// the first iteration that differs; reports damage and unrecorded iterations.
+    Verify {
+        /// Bag directory.
+        bag: PathBuf,
+    },
     /// Rebuild damaged or unfinished files (e.g. after SIGKILL) from their intact chunks, and
     /// metadata.yaml from the files. Originals are kept as `<file>.damaged`.
     Recover {
@@ -44,6 +52,7 @@ pub fn run(args: BagArgs) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        BagCommand::Verify { bag } => verify(&bag),
         BagCommand::Recover { bag } => {
             let report = sprl_rosbag::recover(&bag)
                 .with_context(|| format!("recovering bag {}", bag.display()))?;
@@ -51,4 +60,45 @@ pub fn run(args: BagArgs) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `sprl bag verify`.
+fn verify(bag: &std::path::Path) -> anyhow::Result<()> {
+    let run = sprl_nodes::replay::RecordedRun::read(bag)
+        .with_context(|| format!("reading bag {}", bag.display()))?;
+    let damage = run.info.check().err();
+    for p in &run.info.problems {
+        println!("problem: {p}");
+    }
+    if let Some(e) = &damage {
+        println!("damaged: {e}; verifying what is intact");
+    }
+    let replay = run
+        .replay()
+        .with_context(|| format!("recomputing the run in {}", bag.display()))?;
+    let total = run.setting.update.iterations;
+    println!(
+        "{}: setting {}, seed {}, run id {}",
+        bag.display(),
+        run.setting.name,
+        run.seed,
+        run.run_id
+    );
+    println!(
+        "{} of {total} updates recomputed bit for bit (weights, policy, context distribution, summary)",
+        replay.checked
+    );
+    if let Some(m) = &replay.mismatch {
+        bail!("{}: first difference at {m}", bag.display());
+    }
+    if let Some(i) = replay.incomplete {
+        println!("iteration {i} and later are not (completely) recorded");
+    }
+    if !run.info.is_sound() {
+        bail!(
+            "{}: the bag is damaged or unfinished; the intact part verified (run `sprl bag recover`)",
+            bag.display()
+        );
+    }
+    Ok(())
 }

@@ -1,41 +1,70 @@
-//! `sprl train`: one training run of a setting, in process.
+//! `sprl train`: one training run of a setting, in process, recorded to a rosbag2 bag (all
+//! traffic of the bus, on the DDS graph's topics) unless `--no-record`; `--resume <bag>`
+//! continues a recorded run from its last complete iteration. SIGINT and SIGTERM stop the run
+//! at the next message and finish the bag cleanly.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sprl_core::config::{Algorithm, Setting};
 use sprl_core::rundir::{FinalState, RunDir, RunSummary};
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, BusMessage, ResumeState, RunOptions};
+use sprl_nodes::record::{Recorder, RunIdentity};
+use sprl_nodes::replay::RecordedRun;
 
 /// Arguments of `sprl train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
     /// A built-in setting (gate-precision, gate-global, gate-precision-authors, ...).
-    #[arg(long, default_value = "gate-precision", conflicts_with = "params_file")]
+    #[arg(
+        long,
+        default_value = "gate-precision",
+        conflicts_with_all = ["params_file", "resume"]
+    )]
     pub setting: String,
     /// A ROS 2 parameter file instead of a built-in setting.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub params_file: Option<PathBuf>,
     /// Override the setting's algorithm.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub algorithm: Option<Algorithm>,
     /// Seed of the run.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with = "resume")]
     pub seed: u64,
     /// Override the number of iterations.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub iterations: Option<usize>,
     /// Set a parameter, ROS 2 style: `-p update.epsilon:=0.3` (repeatable).
-    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE")]
+    #[arg(
+        short = 'p',
+        long = "param",
+        value_name = "NAME:=VALUE",
+        conflicts_with = "resume"
+    )]
     pub params: Vec<String>,
     /// Threads for episodes and evaluation (results do not depend on it).
     #[arg(long, default_value_t = 1)]
     pub workers: usize,
-    /// Output directory (default `runs/<setting>-<algorithm>-seed<seed>`).
+    /// Output directory (default `runs/<setting>-<algorithm>-seed<seed>`; with `--resume`,
+    /// `runs/<bag name>-resumed`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Bag directory to record all traffic to (default `bags/<run name>`, the run name being
+    /// the output directory's name).
+    #[arg(long, conflicts_with = "no_record")]
+    pub bag: Option<PathBuf>,
+    /// Do not record a bag.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Continue the run recorded in this bag from its last complete iteration, with the
+    /// bag's setting and seed. The updates in the bag are recomputed and checked first; the
+    /// new run directory gets the metrics of all iterations and the new bag all messages.
+    #[arg(long, value_name = "BAG")]
+    pub resume: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -62,15 +91,114 @@ pub fn resolve_setting(args: &TrainArgs) -> anyhow::Result<Setting> {
     Ok(setting)
 }
 
+/// The name of a directory path (its last component).
+fn dir_name(path: &Path) -> anyhow::Result<String> {
+    path.file_name()
+        .and_then(|n| n.to_str())
+        .map(str::to_string)
+        .with_context(|| format!("{} has no directory name", path.display()))
+}
+
+/// A resumed run's starting point: the replayed state and the rows so far.
+struct Resume {
+    bag: PathBuf,
+    run: RecordedRun,
+    state: ResumeState,
+    rows: Vec<sprl_core::roles::IterationSummary>,
+}
+
+/// Reads and recomputes the bag to resume from.
+fn load_resume(bag: &Path) -> anyhow::Result<Resume> {
+    let run = RecordedRun::read(bag).with_context(|| format!("reading bag {}", bag.display()))?;
+    for p in &run.info.problems {
+        tracing::warn!(bag = %bag.display(), "{p}");
+    }
+    if let Err(e) = run.info.check() {
+        tracing::warn!("{e}; resuming from the intact part");
+    }
+    let replay = run
+        .replay()
+        .with_context(|| format!("recomputing the run in {}", bag.display()))?;
+    if let Some(m) = &replay.mismatch {
+        bail!(
+            "{}: the recorded run does not recompute ({m}); not resuming from it",
+            bag.display()
+        );
+    }
+    let Some(state) = replay.state else {
+        bail!(
+            "{}: no complete iteration recorded; start a new run instead",
+            bag.display()
+        );
+    };
+    Ok(Resume {
+        bag: bag.to_path_buf(),
+        run,
+        state,
+        rows: replay.summaries,
+    })
+}
+
 /// Runs `sprl train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
-    let setting = resolve_setting(&args)?;
+    let resume = args.resume.as_deref().map(load_resume).transpose()?;
+    let (setting, seed, run_id) = match &resume {
+        Some(r) => (r.run.setting.clone(), r.run.seed, r.run.run_id.clone()),
+        None => {
+            let setting = resolve_setting(&args)?;
+            let id = sprl_nodes::shell::default_run_id(&setting, args.seed);
+            (setting, args.seed, id)
+        }
+    };
     let env = sprl_envs::build_environment(&setting)?;
     let algorithm = setting.update.algorithm;
-    let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from(format!("runs/{}-{algorithm}-seed{}", setting.name, args.seed))
-    });
+    let out = match (&args.out, &resume) {
+        (Some(o), _) => o.clone(),
+        (None, Some(r)) => PathBuf::from(format!("runs/{}-resumed", dir_name(&r.bag)?)),
+        (None, None) => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name)),
+    };
+    let bag_dir = match &args.bag {
+        Some(b) => b.clone(),
+        None => PathBuf::from("bags").join(dir_name(&out)?),
+    };
     let mut dir = RunDir::create(&out, &setting)?;
+    let mut recorder = if args.no_record {
+        None
+    } else {
+        let mut rec = Recorder::create(
+            &bag_dir,
+            RunIdentity {
+                setting: &setting,
+                seed,
+                run_id: &run_id,
+                resumed_from: resume.as_ref().map(|r| r.bag.as_path()),
+            },
+        )
+        .with_context(|| format!("creating bag {}", bag_dir.display()))?;
+        if let Some(r) = &resume {
+            for m in r.run.messages_through(r.state.last.iteration) {
+                rec.copy(&m.topic, m.times, &m.data)?;
+            }
+            rec.flush()?;
+        }
+        Some(rec)
+    };
+    let (state, done) = match resume {
+        Some(r) => {
+            for row in &r.rows {
+                dir.record(row)?;
+            }
+            let done = r.state.last.iteration as u64 + 1;
+            (Some(r.state), done)
+        }
+        None => (None, 0),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
+            .context("installing the SIGINT/SIGTERM handler")?;
+    }
     let total = setting.update.iterations as u64;
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -82,15 +210,24 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
+    bar.set_position(done);
     let start = Instant::now();
-    let result = runner::train(
+    let result = runner::train_from(
         &setting,
         env,
         RunOptions {
-            seed: args.seed,
+            seed,
             workers: args.workers,
         },
+        state,
         &mut |msg| {
+            if stop.load(Ordering::SeqCst) {
+                return Err("interrupted by a signal".to_string());
+            }
+            if let Some(rec) = recorder.as_mut() {
+                rec.record(msg)
+                    .map_err(|e| format!("recording to {}: {e}", bag_dir.display()))?;
+            }
             if let BusMessage::Update(u) = msg {
                 dir.record(&u.summary).map_err(|e| e.to_string())?;
                 let s = &u.summary;
@@ -104,13 +241,43 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         },
     );
     bar.finish_and_clear();
-    let outcome = result.with_context(|| format!("run stopped; metrics so far are in {}", out.display()))?;
+    let finished = recorder.map(|rec| {
+        let messages = rec.message_count();
+        rec.finish().map(|_| messages)
+    });
+    let bag_note = match &finished {
+        Some(Ok(n)) => format!("; {n} messages recorded in {}", bag_dir.display()),
+        Some(Err(e)) => format!("; the bag {} is unfinished: {e}", bag_dir.display()),
+        None => String::new(),
+    };
+    let outcome = match result {
+        Ok(o) => o,
+        Err(e) => {
+            let hint = if finished.is_some() {
+                format!(
+                    "; continue with `sprl train --resume {}`",
+                    bag_dir.display()
+                )
+            } else {
+                String::new()
+            };
+            return Err(e).with_context(|| {
+                format!(
+                    "run stopped; metrics so far are in {}{bag_note}{hint}",
+                    out.display()
+                )
+            });
+        }
+    };
+    if let Some(Err(e)) = finished {
+        return Err(e).with_context(|| format!("finishing bag {}", bag_dir.display()));
+    }
     let last = outcome.last;
     let wall = start.elapsed().as_secs_f64();
     dir.finish(
         &FinalState {
             setting: setting.name.clone(),
-            seed: args.seed,
+            seed,
             iteration: last.iteration,
             policy: last.policy.clone(),
             context: last.context.clone(),
@@ -118,17 +285,19 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         &RunSummary {
             setting: setting.name.clone(),
             algorithm: algorithm.to_string(),
-            seed: args.seed,
+            seed,
             iterations: setting.update.iterations,
             wall_seconds: wall,
             last: last.summary.clone(),
         },
     )?;
-    let eval = last.summary.eval.expect("the last iteration is always evaluated");
+    let eval = last
+        .summary
+        .eval
+        .expect("the last iteration is always evaluated");
     println!(
-        "{} {algorithm} seed {}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}",
+        "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
         setting.name,
-        args.seed,
         setting.update.iterations,
         eval.success,
         eval.greedy_success,

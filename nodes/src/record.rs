@@ -1,0 +1,319 @@
+//! Recording a run to a rosbag2 bag: every message of the in-process bus
+//! ([`sprl_core::runner::BusMessage`]) converted to its `sprl_msgs` type with [`crate::convert`],
+//! encoded as CDR and written on the topic the DDS graph carries it on (namespace `/sprl`),
+//! with the QoS of [`crate::transport`]. An update fans out to `weights`, `policy`,
+//! `context_distribution` and `summary`, in the order the update node publishes them, and the
+//! bag is flushed after it, so a completed iteration survives a kill of the recorder.
+//!
+//! The bag's `custom_data` carries what a reader needs to recompute the run
+//! ([`crate::replay`]): the resolved setting, its name, the seed and the run id.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use sprl_core::config::Setting;
+use sprl_core::runner::BusMessage;
+use sprl_msgs::{CdrError, SprlMessage, msg};
+use sprl_rosbag::qos::{Durability, QosProfile, Reliability, offered_qos_yaml};
+use sprl_rosbag::{BagError, BagMetadata, BagWriter, BagWriterOptions, MessageTimes, TopicId};
+
+use crate::convert::{self, SummaryContext};
+use crate::transport::{self, Delivery, TopicSpec};
+
+/// `custom_data` key of the resolved setting (a loadable parameter file).
+pub const CUSTOM_SETTING: &str = "sprl.setting";
+/// `custom_data` key of the setting's name.
+pub const CUSTOM_SETTING_NAME: &str = "sprl.setting_name";
+/// `custom_data` key of the run's seed.
+pub const CUSTOM_SEED: &str = "sprl.seed";
+/// `custom_data` key of the run id the messages carry.
+pub const CUSTOM_RUN_ID: &str = "sprl.run_id";
+/// `custom_data` key naming the bag a resumed run continued (absent otherwise).
+pub const CUSTOM_RESUMED_FROM: &str = "sprl.resumed_from";
+
+/// What the recorder could not do.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The bag could not be written.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A message could not be encoded.
+    #[error("encoding a message for {topic}: {source}")]
+    Encode {
+        /// The topic.
+        topic: String,
+        /// The cause.
+        source: CdrError,
+    },
+    /// A copied message names a topic this recorder does not write.
+    #[error("no topic {0} in this recording")]
+    UnknownTopic(String),
+}
+
+/// The absolute name of a graph topic in the default namespace, e.g. `/sprl/policy`.
+pub fn topic_name<T>(spec: &TopicSpec<T>) -> String {
+    format!("{}/{}", transport::DEFAULT_NAMESPACE, spec.name)
+}
+
+/// The QoS a topic's publishers offer, as rosbag2 YAML.
+pub fn offered_qos(delivery: Delivery) -> String {
+    let profile = match delivery {
+        Delivery::PerEpisode => QosProfile::keep_last(
+            transport::EPISODE_HISTORY as u32,
+            Reliability::Reliable,
+            Durability::Volatile,
+        ),
+        Delivery::Latched => {
+            QosProfile::keep_last(1, Reliability::Reliable, Durability::TransientLocal)
+        }
+        Delivery::Backlog => QosProfile::keep_last(
+            transport::BATCH_BACKLOG as u32,
+            Reliability::Reliable,
+            Durability::TransientLocal,
+        ),
+    };
+    offered_qos_yaml(&[profile])
+}
+
+/// The bag's description of a graph topic.
+pub fn bag_topic<T: SprlMessage>(spec: &TopicSpec<T>) -> sprl_rosbag::TopicSpec {
+    sprl_rosbag::TopicSpec {
+        name: topic_name(spec),
+        type_name: T::ros_type_name(),
+        definition: sprl_rosbag::full_definition(T::DEFINITION, &[]),
+        offered_qos_profiles: offered_qos(spec.delivery),
+        type_description_hash: String::new(),
+    }
+}
+
+/// (type name, full definition) of every message type, for
+/// [`sprl_rosbag::BagInfo::check_definitions`].
+pub fn known_definitions() -> Vec<(String, String)> {
+    fn one<T: SprlMessage>() -> (String, String) {
+        (
+            T::ros_type_name(),
+            sprl_rosbag::full_definition(T::DEFINITION, &[]),
+        )
+    }
+    vec![
+        one::<msg::ContextBatch>(),
+        one::<msg::EpisodeRequest>(),
+        one::<msg::EpisodeResult>(),
+        one::<msg::EpisodeRetry>(),
+        one::<msg::Weights>(),
+        one::<msg::Policy>(),
+        one::<msg::ContextDistribution>(),
+        one::<msg::IterationSummary>(),
+    ]
+}
+
+/// Nanoseconds since the Unix epoch.
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Who the recorded run is: what goes into the bag's `custom_data`.
+#[derive(Debug, Clone)]
+pub struct RunIdentity<'a> {
+    /// The resolved setting.
+    pub setting: &'a Setting,
+    /// The seed.
+    pub seed: u64,
+    /// The run id every message carries.
+    pub run_id: &'a str,
+    /// The bag this run continues, if it is resumed.
+    pub resumed_from: Option<&'a Path>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Topics {
+    contexts: TopicId,
+    requests: TopicId,
+    results: TopicId,
+    weights: TopicId,
+    policy: TopicId,
+    distribution: TopicId,
+    summary: TopicId,
+}
+
+/// Records the bus of one run to a bag directory.
+#[derive(Debug)]
+pub struct Recorder {
+    bag: BagWriter,
+    topics: Topics,
+    by_name: BTreeMap<String, TopicId>,
+    run_id: String,
+    iterations: u32,
+    algorithm: String,
+    epsilon: f64,
+    context_dim: usize,
+    messages: u64,
+}
+
+impl Recorder {
+    /// Creates the bag at `dir` (which must not exist or be empty) with the graph's topics.
+    pub fn create(dir: &Path, run: RunIdentity<'_>) -> Result<Self, RecordError> {
+        let mut custom = BTreeMap::new();
+        custom.insert(CUSTOM_SETTING.to_string(), run.setting.to_yaml());
+        custom.insert(CUSTOM_SETTING_NAME.to_string(), run.setting.name.clone());
+        custom.insert(CUSTOM_SEED.to_string(), run.seed.to_string());
+        custom.insert(CUSTOM_RUN_ID.to_string(), run.run_id.to_string());
+        if let Some(from) = run.resumed_from {
+            custom.insert(CUSTOM_RESUMED_FROM.to_string(), from.display().to_string());
+        }
+        let mut bag = BagWriter::create(
+            dir,
+            BagWriterOptions {
+                custom_data: custom,
+                ..BagWriterOptions::default()
+            },
+        )?;
+        let topics = Topics {
+            contexts: bag.add_topic(bag_topic(&transport::CONTEXTS))?,
+            requests: bag.add_topic(bag_topic(&transport::EPISODE_REQUESTS))?,
+            results: bag.add_topic(bag_topic(&transport::EPISODE_RESULTS))?,
+            weights: bag.add_topic(bag_topic(&transport::WEIGHTS))?,
+            policy: bag.add_topic(bag_topic(&transport::POLICY))?,
+            distribution: bag.add_topic(bag_topic(&transport::CONTEXT_DISTRIBUTION))?,
+            summary: bag.add_topic(bag_topic(&transport::SUMMARY))?,
+        };
+        let by_name = [
+            (topic_name(&transport::CONTEXTS), topics.contexts),
+            (topic_name(&transport::EPISODE_REQUESTS), topics.requests),
+            (topic_name(&transport::EPISODE_RESULTS), topics.results),
+            (topic_name(&transport::WEIGHTS), topics.weights),
+            (topic_name(&transport::POLICY), topics.policy),
+            (
+                topic_name(&transport::CONTEXT_DISTRIBUTION),
+                topics.distribution,
+            ),
+            (topic_name(&transport::SUMMARY), topics.summary),
+        ]
+        .into_iter()
+        .collect();
+        let u = &run.setting.update;
+        Ok(Self {
+            bag,
+            topics,
+            by_name,
+            run_id: run.run_id.to_string(),
+            iterations: u.iterations as u32,
+            algorithm: u.algorithm.to_string(),
+            epsilon: u.epsilon,
+            context_dim: run.setting.context_dim(),
+            messages: 0,
+        })
+    }
+
+    /// The bag directory.
+    pub fn dir(&self) -> &Path {
+        self.bag.dir()
+    }
+
+    /// Messages written so far.
+    pub fn message_count(&self) -> u64 {
+        self.messages
+    }
+
+    fn put<T: serde::Serialize>(
+        &mut self,
+        topic: TopicId,
+        name: &str,
+        m: &T,
+        time: u64,
+    ) -> Result<(), RecordError> {
+        let cdr = sprl_msgs::encode(m).map_err(|source| RecordError::Encode {
+            topic: name.to_string(),
+            source,
+        })?;
+        self.bag.write(
+            topic,
+            MessageTimes {
+                log_time: time,
+                publish_time: time,
+            },
+            &cdr,
+        )?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Records one bus message (the wall clock as receive and send time); after an update,
+    /// flushes the bag.
+    pub fn record(&mut self, message: BusMessage<'_>) -> Result<(), RecordError> {
+        let t = now_ns();
+        let run_id = self.run_id.clone();
+        let topics = self.topics;
+        match message {
+            BusMessage::Contexts(b) => {
+                let m = convert::contexts_to_msg(&run_id, b, self.context_dim);
+                self.put(topics.contexts, transport::CONTEXTS.name, &m, t)
+            }
+            BusMessage::Request(r) => {
+                let m = convert::request_to_msg(&run_id, r, 0);
+                self.put(topics.requests, transport::EPISODE_REQUESTS.name, &m, t)
+            }
+            BusMessage::Result(r) => {
+                let m = convert::result_to_msg(&run_id, r, "in-process");
+                self.put(topics.results, transport::EPISODE_RESULTS.name, &m, t)
+            }
+            BusMessage::Update(u) => {
+                let i = u.iteration;
+                let m = convert::weights_to_msg(&run_id, u);
+                self.put(topics.weights, transport::WEIGHTS.name, &m, t)?;
+                let m = convert::policy_to_msg(&run_id, i + 1, &u.policy);
+                self.put(topics.policy, transport::POLICY.name, &m, t)?;
+                let m = convert::distribution_to_msg(&run_id, i + 1, &u.context);
+                self.put(
+                    topics.distribution,
+                    transport::CONTEXT_DISTRIBUTION.name,
+                    &m,
+                    t,
+                )?;
+                let algorithm = self.algorithm.clone();
+                let m = convert::summary_to_msg(
+                    SummaryContext {
+                        run_id: &run_id,
+                        iterations: self.iterations,
+                        algorithm: &algorithm,
+                        epsilon: self.epsilon,
+                    },
+                    &u.summary,
+                );
+                self.put(topics.summary, transport::SUMMARY.name, &m, t)?;
+                self.bag.flush()?;
+                Ok(())
+            }
+        }
+    }
+
+    /// Writes an already encoded message on the topic named `topic` with its recorded times
+    /// (a resumed run copies the messages of the bag it continues).
+    pub fn copy(
+        &mut self,
+        topic: &str,
+        times: MessageTimes,
+        cdr: &[u8],
+    ) -> Result<(), RecordError> {
+        let id = *self
+            .by_name
+            .get(topic)
+            .ok_or_else(|| RecordError::UnknownTopic(topic.to_string()))?;
+        self.bag.write(id, times, cdr)?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Hands everything written so far to the operating system.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        Ok(self.bag.flush()?)
+    }
+
+    /// Finishes the bag (summary, footer, metadata.yaml, lock released).
+    pub fn finish(self) -> Result<BagMetadata, RecordError> {
+        Ok(self.bag.finish()?)
+    }
+}
