@@ -550,7 +550,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             }
             if let Some(mut u) = role.ingest(current, &reqs, &ress)? {
                 let i = u.iteration;
-                if (i as usize + 1) % every == 0 || i + 1 == iterations {
+                if (i as usize + 1).is_multiple_of(every) || i + 1 == iterations {
                     u.summary.eval = Some(evaluator.evaluate(&u.policy, i, eval_workers).map_err(
                         |source| NodeError::Env {
                             iteration: i,

@@ -178,12 +178,13 @@ pub fn parse_domain_id(text: &str) -> Result<u16, TransportError> {
     }
 }
 
+/// The function behind a [`ParameterCheck`].
+pub type ParameterCheckFn = dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync;
+
 /// Decides whether a parameter may take a value set through the parameter services:
 /// `Err(reason)` refuses it (the caller of `set_parameters` sees the reason).
 #[derive(Clone)]
-pub struct ParameterCheck(
-    pub Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>,
-);
+pub struct ParameterCheck(pub Arc<ParameterCheckFn>);
 
 impl std::fmt::Debug for ParameterCheck {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

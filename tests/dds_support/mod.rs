@@ -11,8 +11,6 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use sprl_core::config::Setting;
-use sprl_core::rundir::RunDir;
-use sprl_core::runner::{self, BusMessage, RunOptions};
 
 /// `target/<profile>` of this test binary (`target/debug/deps/dds_x-hash` -> `target/debug`).
 fn profile_dir() -> PathBuf {
@@ -23,8 +21,10 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The node binaries, built once per test process (`cargo build -p sprl-nodes --bins`, a no-op
-/// when they are up to date).
+/// The node binaries and `sprl`, built once per test process in one `cargo build` (the dev
+/// profile, a no-op when they are up to date), so that the in-process reference and the nodes
+/// run the same machine code: floats are bit-identical only between identical builds (the
+/// test profile's other opt-level moves SPRL's context refit in the last bits).
 pub fn node_bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     let dir = BUILT.get_or_init(|| {
@@ -33,14 +33,26 @@ pub fn node_bin(name: &str) -> PathBuf {
             None => profile_dir(),
         };
         let status = Command::new(env!("CARGO"))
-            .args(["build", "-q", "-p", "sprl-nodes", "--bins"])
+            .args([
+                "build",
+                "-q",
+                "-p",
+                "sprl-nodes",
+                "--bins",
+                "-p",
+                "sprl",
+                "--bin",
+                "sprl",
+            ])
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
             .map_err(|e| format!("running cargo: {e}"))?;
         if status.success() {
             Ok(dir)
         } else {
-            Err(format!("cargo build -p sprl-nodes --bins failed: {status}"))
+            Err(format!(
+                "cargo build -p sprl-nodes --bins -p sprl --bin sprl failed: {status}"
+            ))
         }
     });
     let path = dir.as_ref().expect("node binaries").join(name);
@@ -84,20 +96,34 @@ pub fn setting_of(overrides: &[(&str, &str)]) -> Setting {
     s
 }
 
-/// Runs the setting in this process (the reference of the determinism tests) and returns the
-/// text of its metrics.csv.
+/// Runs the setting in process with `sprl train` (the reference of the determinism tests) and
+/// returns the text of its metrics.csv.
 pub fn in_process(overrides: &[(&str, &str)], seed: u64, dir: &Path) -> String {
-    let setting = setting_of(overrides);
-    let env = sprl_envs::build_environment(&setting).expect("environment");
-    let mut rundir = RunDir::create(dir, &setting).expect("run dir");
-    runner::train(&setting, env, RunOptions { seed, workers: 1 }, &mut |m| {
-        if let BusMessage::Update(u) = m {
-            rundir.record(&u.summary).map_err(|e| e.to_string())?;
+    let mut cmd = Command::new(node_bin("sprl"));
+    cmd.arg("train");
+    for (k, v) in overrides {
+        if *k == "setting" {
+            cmd.args(["--setting", v]);
+        } else {
+            cmd.args(["-p", &format!("{k}:={v}")]);
         }
-        Ok(())
-    })
-    .expect("in-process run");
-    drop(rundir);
+    }
+    let output = cmd
+        .args([
+            "--seed",
+            &seed.to_string(),
+            "--quiet",
+            "--no-record",
+            "--out",
+        ])
+        .arg(dir)
+        .output()
+        .expect("sprl train");
+    assert!(
+        output.status.success(),
+        "sprl train failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics.csv")
 }
 
@@ -252,9 +278,10 @@ impl Drop for Graph {
     }
 }
 
-/// The setting the DDS tests run: small enough for a few seconds per run.
+/// The setting the DDS tests run: gate-precision with SPRL, cut to three iterations (after the
+/// nine pre-fill iterations), a few seconds per run.
 pub const SMALL: &[(&str, &str)] = &[
-    ("setting", "gate-global"),
-    ("update.algorithm", "creps"),
+    ("setting", "gate-precision"),
+    ("update.algorithm", "sprl"),
     ("update.iterations", "3"),
 ];
