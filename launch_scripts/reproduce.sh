@@ -7,7 +7,8 @@
 #   SEEDS  seeds per algorithm (default 20; the thesis used 50)
 #   JOBS   runs trained at the same time (default: all cores)
 # Environment: RESULTS (default results/) holds the run directories; an interrupted call
-# resumes where it stopped (finished seeds are kept).
+# resumes where it stopped (finished seeds are kept). SETTINGS (space-separated) narrows
+# the list.
 #
 # Measured on this machine (2 cores shared with other work): see docs/results.md.
 set -euo pipefail
@@ -16,7 +17,7 @@ cd "$(dirname "$0")/.."
 SEEDS="${1:-20}"
 JOBS="${2:-$(nproc)}"
 RESULTS="${RESULTS:-results}"
-SETTINGS=(gate-precision gate-global gate-precision-authors gate-global-authors)
+SETTINGS=(${SETTINGS:-gate-precision gate-global gate-precision-authors gate-global-authors})
 
 cargo build --release --bin sprl
 SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
@@ -24,8 +25,12 @@ SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
 start=$(date +%s)
 for setting in "${SETTINGS[@]}"; do
     t0=$(date +%s)
-    "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
-        --seeds "$SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null
+    # A failed run (reported on stderr) stays unfinished; the finished ones are still
+    # summarised and drawn, and the next setting goes on.
+    if ! "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
+        --seeds "$SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
+        echo "$setting: some runs failed (see above); the table counts the finished seeds"
+    fi
     echo "$setting: $(( $(date +%s) - t0 )) s"
     mkdir -p "docs/figures/$setting"
     cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"
@@ -36,3 +41,25 @@ for setting in "${SETTINGS[@]}"; do
     echo
 done
 echo "total: $(( $(date +%s) - start )) s for ${#SETTINGS[@]} settings x 2 algorithms x $SEEDS seeds on $JOBS jobs"
+
+# Reacher (thesis 5.2, 5.3): docs/results-reacher.md. REACHER_SEEDS seeds per algorithm
+# (default: SEEDS), on JOBS; figures, final.md and summary.csv to docs/figures/<setting>/;
+# then the episodes-per-second benchmark (one core and all cores).
+REACHER_SEEDS="${REACHER_SEEDS:-$SEEDS}"
+REACHER_SETTINGS=(reacher reacher-obstacle reacher-obstacle-authors)
+start=$(date +%s)
+for setting in "${REACHER_SETTINGS[@]}"; do
+    t0=$(date +%s)
+    "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
+        --seeds "$REACHER_SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null
+    echo "$setting: $(( $(date +%s) - t0 )) s"
+    mkdir -p "docs/figures/$setting"
+    cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"
+    cp "$RESULTS/$setting/final.md" "docs/figures/$setting/final.md"
+    cp "$RESULTS/$setting/summary.csv" "docs/figures/$setting/summary.csv"
+    echo
+    cat "$RESULTS/$setting/final.md"
+    echo
+done
+echo "total: $(( $(date +%s) - start )) s for ${#REACHER_SETTINGS[@]} reacher settings x 2 algorithms x $REACHER_SEEDS seeds on $JOBS jobs"
+cargo bench -p sprl-envs --bench reacher
