@@ -182,3 +182,32 @@ fn resume_refuses_a_bag_without_a_run() {
     assert!(!ok);
     assert!(err.contains("cannot be used with"), "{err}");
 }
+
+#[test]
+fn sigterm_finishes_the_bag_and_a_second_run_refuses_it() {
+    let cwd = scratch("sigterm");
+    let child = start_and_wait(&cwd);
+    signal(&child, "TERM");
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("interrupted by a signal"), "{stderr}");
+    assert!(!cwd.join("bags/cut/.sprl-recording").exists());
+    let (ok, verify, err) = sprl(&cwd, &["bag", "verify", "bags/cut"]);
+    assert!(ok, "{verify}{err}");
+    // The bag is not overwritten by another run, and nothing of that run is started.
+    let (ok, _, err) = sprl(
+        &cwd,
+        &[
+            "train",
+            "--quiet",
+            "--out",
+            "runs/other",
+            "--bag",
+            "bags/cut",
+        ],
+    );
+    assert!(!ok);
+    assert!(err.contains("bags/cut already holds files"), "{err}");
+    assert!(!cwd.join("runs/other").exists());
+}

@@ -161,6 +161,14 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         Some(b) => b.clone(),
         None => PathBuf::from("bags").join(dir_name(&out)?),
     };
+    if !args.no_record
+        && std::fs::read_dir(&bag_dir).is_ok_and(|mut entries| entries.next().is_some())
+    {
+        bail!(
+            "bag directory {} already holds files; choose another --bag or --out, or --no-record",
+            bag_dir.display()
+        );
+    }
     let mut dir = RunDir::create(&out, &setting)?;
     let mut recorder = if args.no_record {
         None
