@@ -29,11 +29,11 @@ fn the_gate_script_runs_a_graph_to_the_end() {
     let out = scratch("launch-end").join("run");
     let output = Command::new("bash")
         .arg(script())
-        .args(["--setting", "gate-global", "--envs", "2", "--domain", "78"])
+        .args(["--setting", "gate-precision", "--envs", "2", "--domain", "78"])
         .args(["--out", &out.display().to_string(), "--"])
         .args([
             "-p",
-            "update.algorithm:=creps",
+            "update.algorithm:=sprl",
             "-p",
             "update.iterations:=3",
         ])
