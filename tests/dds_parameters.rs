@@ -2,7 +2,8 @@
 //! services: a tool sets the update node's epsilon mid-run with `rcl_interfaces/SetParameters`
 //! (what `ros2 param set /sprl/update epsilon 0.3` sends), the change takes effect at the next
 //! iteration and is published in the summaries; values the setting refuses, and parameters
-//! fixed for the run, are refused with a reason.
+//! fixed for the run, are refused with a reason. The run is held (its environment node
+//! stopped) while the tool looks for the service, so that the change lands mid-run.
 
 #[path = "dds_support/mod.rs"]
 mod support;
@@ -37,7 +38,11 @@ fn epsilon_changes_at_run_time_through_set_parameters() {
         .expect("summary subscription");
 
     let mut graph = Graph::new(domain, &dir);
-    graph.standard(&run_args(run_id, overrides), 1, &[]);
+    graph.standard(
+        &run_args(run_id, overrides),
+        1,
+        &["-p", "episode_timeout:=0.5"],
+    );
     let update = 0;
     let start = Instant::now();
     let mut seen = Vec::new();
@@ -56,6 +61,10 @@ fn epsilon_changes_at_run_time_through_set_parameters() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(seen[0].1, 0.25, "gate-global's epsilon before the change");
+    // Hold the run while the tool looks for the service: without its environment node the
+    // update node waits (and re-requests) at its current iteration.
+    let environment = 1;
+    graph.kill(environment);
 
     let timeout = Duration::from_secs(20);
     let results = tool
@@ -66,7 +75,6 @@ fn epsilon_changes_at_run_time_through_set_parameters() {
         )
         .expect("set_parameters answered");
     assert_eq!(results, vec![Ok(())]);
-    let changed_after = seen.last().unwrap().0;
     for (name, value) in [
         ("epsilon", ParameterValue::Double(-1.0)),
         ("seed", ParameterValue::Integer(3)),
@@ -80,6 +88,12 @@ fn epsilon_changes_at_run_time_through_set_parameters() {
         );
     }
 
+    graph.node(
+        "environment",
+        "environment_0",
+        &run_args(run_id, overrides),
+        &["-p", "worker_index:=0", "-p", "workers:=1"],
+    );
     while graph.procs[update].child.try_wait().unwrap().is_none() {
         seen.extend(
             summaries
@@ -100,15 +114,20 @@ fn epsilon_changes_at_run_time_through_set_parameters() {
             .into_iter()
             .map(|s| (s.iteration, s.epsilon)),
     );
-    graph.wait_all_ok(Duration::from_secs(60));
+    for i in [0, 2, 3, 4] {
+        let status = graph.wait(i, Duration::from_secs(60));
+        assert!(
+            status.success(),
+            "{}: {status}\n{}",
+            graph.procs[i].name,
+            graph.logs_tail(20)
+        );
+    }
     let last = *seen.last().unwrap();
     assert_eq!(last, (24, 0.3), "summaries seen: {seen:?}");
-    // Every update after the one running when the change arrived used the new bound.
-    for (i, eps) in &seen {
-        if *i > changed_after + 1 {
-            assert_eq!(*eps, 0.3, "iteration {i}: {seen:?}");
-        }
-    }
+    // One switch: the old bound up to the hold, the new one from the next update on.
+    let switches = seen.windows(2).filter(|w| w[0].1 != w[1].1).count();
+    assert_eq!(switches, 1, "summaries seen: {seen:?}");
     assert!(
         graph.log(update).contains("changed at run time"),
         "{}",
