@@ -44,14 +44,16 @@ echo "total: $(( $(date +%s) - start )) s for ${#SETTINGS[@]} settings x 2 algor
 
 # Reacher (thesis 5.2, 5.3): docs/results-reacher.md. REACHER_SEEDS seeds per algorithm
 # (default: SEEDS), on JOBS; figures, final.md and summary.csv to docs/figures/<setting>/;
-# then the episodes-per-second benchmark (one core and all cores).
+# REACHER_SETTINGS narrows the list; then the episodes-per-second benchmark (one core, all cores).
 REACHER_SEEDS="${REACHER_SEEDS:-$SEEDS}"
-REACHER_SETTINGS=(reacher reacher-obstacle reacher-obstacle-authors)
+REACHER_SETTINGS=(${REACHER_SETTINGS:-reacher reacher-obstacle reacher-obstacle-authors})
 start=$(date +%s)
 for setting in "${REACHER_SETTINGS[@]}"; do
     t0=$(date +%s)
-    "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
-        --seeds "$REACHER_SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null
+    if ! "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
+        --seeds "$REACHER_SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
+        echo "$setting: some runs failed (see above); the table counts the finished seeds"
+    fi
     echo "$setting: $(( $(date +%s) - t0 )) s"
     mkdir -p "docs/figures/$setting"
     cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"

@@ -69,4 +69,5 @@ update:
     evaluation:
       contexts: 100
       seed: 20190401
-      every: 1
+      # evaluation (100 target contexts, stochastic and greedy: 200 episodes) every 20th iteration and at the last; every iteration would quintuple the cost of a run with 50 episodes per iteration (our choice)
+      every: 20

@@ -74,4 +74,5 @@ update:
     evaluation:
       contexts: 100
       seed: 20190401
-      every: 1
+      # evaluation (100 target contexts, stochastic and greedy: 200 episodes) every 20th iteration and at the last; every iteration would triple the cost of a run (our choice; the thesis plots every iteration)
+      every: 20
