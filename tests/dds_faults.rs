@@ -18,7 +18,7 @@ const TIMEOUT: Duration = Duration::from_secs(300);
 const LONGER: &[(&str, &str)] = &[
     ("setting", "gate-global"),
     ("update.algorithm", "creps"),
-    ("update.iterations", "6"),
+    ("update.iterations", "30"),
 ];
 
 fn wait_for_line(graph: &Graph, index: usize, needle: &str, timeout: Duration) {
