@@ -1,0 +1,284 @@
+//! Recording overhead of `sprl train`: the same in-process run (gate-precision by default) with
+//! and without the rosbag2 recorder, alternating, several times; the wall time of each
+//! iteration and the bag's size after it.
+//!
+//! ```text
+//! cargo run --release -p sprl-nodes --example record_overhead -- [--setting NAME]
+//!     [--iterations N] [--reps R] [--out DIR]
+//! ```
+//!
+//! Writes `<out>/record_overhead.csv` (rep, mode, iteration, elapsed_s, bag_bytes) and the
+//! figure `<out>/record_overhead.{png,svg}` (elapsed time and bag size against iteration), and
+//! prints the median wall times, the overhead and the bag size per iteration. Default out:
+//! `results/record_overhead`.
+
+use std::error::Error;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use sprl_core::config::Setting;
+use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_nodes::record::{Recorder, RunIdentity};
+use sprl_viz::{DrawResult, FONT, Figure, series_color};
+
+/// One run: per update, seconds since the start and the bag's bytes so far.
+struct Trace {
+    recorded: bool,
+    points: Vec<(i64, f64, u64)>,
+    wall: f64,
+    bag_bytes: u64,
+}
+
+fn dir_bytes(dir: &Path) -> u64 {
+    std::fs::read_dir(dir).map_or(0, |entries| {
+        entries
+            .filter_map(Result::ok)
+            .filter_map(|e| e.metadata().ok())
+            .map(|m| m.len())
+            .sum()
+    })
+}
+
+fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Error>> {
+    let env = sprl_envs::build_environment(setting)?;
+    let run_id = sprl_nodes::shell::default_run_id(setting, 1);
+    let start = Instant::now();
+    let mut recorder = match bag {
+        Some(dir) => Some(Recorder::create(
+            dir,
+            RunIdentity {
+                setting,
+                seed: 1,
+                run_id: &run_id,
+                resumed_from: None,
+            },
+        )?),
+        None => None,
+    };
+    let mut points = Vec::new();
+    runner::train(
+        setting,
+        env,
+        RunOptions {
+            seed: 1,
+            workers: 1,
+        },
+        &mut |msg| {
+            if let Some(rec) = recorder.as_mut() {
+                rec.record(msg).map_err(|e| e.to_string())?;
+            }
+            if let BusMessage::Update(u) = msg {
+                let bytes = bag.map_or(0, dir_bytes);
+                points.push((u.iteration, start.elapsed().as_secs_f64(), bytes));
+            }
+            Ok(())
+        },
+    )?;
+    if let Some(rec) = recorder {
+        rec.finish()?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(Trace {
+        recorded: bag.is_some(),
+        points,
+        wall,
+        bag_bytes: bag.map_or(0, dir_bytes),
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+struct OverheadFigure<'a> {
+    setting: &'a str,
+    traces: &'a [Trace],
+}
+
+impl Figure for OverheadFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1200, 500)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let (left, right) = root.split_horizontally(600);
+        let last = self
+            .traces
+            .iter()
+            .flat_map(|t| t.points.last())
+            .map(|p| p.0)
+            .max()
+            .unwrap_or(1) as f64;
+        let wall = self.traces.iter().map(|t| t.wall).fold(0.0, f64::max);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                format!("{}: wall time with and without recording", self.setting),
+                (FONT, 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..last + 1.0, 0.0..wall * 1.05)?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration")
+            .y_desc("elapsed (s)")
+            .label_style((FONT, 13))
+            .draw()?;
+        for recorded in [false, true] {
+            let color = series_color(usize::from(recorded));
+            let label = if recorded { "recorded" } else { "--no-record" };
+            for (k, t) in self
+                .traces
+                .iter()
+                .filter(|t| t.recorded == recorded)
+                .enumerate()
+            {
+                let series = chart.draw_series(LineSeries::new(
+                    t.points.iter().map(|p| (p.0 as f64, p.1)),
+                    color.stroke_width(2),
+                ))?;
+                if k == 0 {
+                    series.label(label).legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
+                }
+            }
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 14))
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+        let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
+        let top = self
+            .traces
+            .iter()
+            .map(|t| mib(t.bag_bytes))
+            .fold(0.0, f64::max);
+        let mut chart = ChartBuilder::on(&right)
+            .caption("bag size", (FONT, 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..last + 1.0, 0.0..top * 1.05 + 1e-9)?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration")
+            .y_desc("MiB after the iteration's update")
+            .label_style((FONT, 13))
+            .draw()?;
+        if let Some(t) = self.traces.iter().find(|t| t.recorded) {
+            chart.draw_series(LineSeries::new(
+                t.points.iter().map(|p| (p.0 as f64, mib(p.2))),
+                series_color(1).stroke_width(2),
+            ))?;
+        }
+        Ok(())
+    }
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let mut setting_name = "gate-precision".to_string();
+    let mut iterations: Option<usize> = None;
+    let mut reps = 3usize;
+    let mut out = PathBuf::from("results/record_overhead");
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().ok_or(format!("{a} needs a value"));
+        match a.as_str() {
+            "--setting" => setting_name = value()?,
+            "--iterations" => iterations = Some(value()?.parse()?),
+            "--reps" => reps = value()?.parse()?,
+            "--out" => out = PathBuf::from(value()?),
+            other => return Err(format!("unknown argument {other}").into()),
+        }
+    }
+    let mut setting = Setting::builtin(&setting_name)?;
+    if let Some(n) = iterations {
+        setting.set("update.iterations", &n.to_string())?;
+    }
+    std::fs::create_dir_all(&out)?;
+    let bags = out.join("bags");
+    if bags.exists() {
+        std::fs::remove_dir_all(&bags)?;
+    }
+    let mut traces = Vec::new();
+    for rep in 0..reps {
+        // Alternate which goes first, so drift in machine load hits both alike.
+        let order = if rep % 2 == 0 {
+            [true, false]
+        } else {
+            [false, true]
+        };
+        for recorded in order {
+            let bag = bags.join(format!("rep{rep}"));
+            let t = run_once(&setting, recorded.then_some(bag.as_path()))?;
+            eprintln!(
+                "rep {rep} {}: {:.2} s",
+                if recorded { "recorded" } else { "no-record" },
+                t.wall
+            );
+            traces.push(t);
+        }
+    }
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(out.join("record_overhead.csv"))?);
+    writeln!(csv, "rep,mode,iteration,elapsed_s,bag_bytes")?;
+    for (k, t) in traces.iter().enumerate() {
+        let mode = if t.recorded { "recorded" } else { "no-record" };
+        for (i, s, b) in &t.points {
+            writeln!(csv, "{},{mode},{i},{s:e},{b}", k / 2)?;
+        }
+    }
+    csv.flush()?;
+    let walls = |r: bool| -> Vec<f64> {
+        traces
+            .iter()
+            .filter(|t| t.recorded == r)
+            .map(|t| t.wall)
+            .collect()
+    };
+    let (with, without) = (median(walls(true)), median(walls(false)));
+    let u = &setting.update;
+    let batches = u.iterations
+        + if u.prefill_buffer {
+            u.buffer_iterations - 1
+        } else {
+            0
+        };
+    let bytes = traces
+        .iter()
+        .find(|t| t.recorded)
+        .map_or(0, |t| t.bag_bytes);
+    println!(
+        "{setting_name}, {} iterations (+{} pre-fill batches), {reps} reps: median wall {with:.2} s recorded, {without:.2} s without ({:+.1} %); bag {:.2} MiB, {:.1} KiB per iteration",
+        u.iterations,
+        batches - u.iterations,
+        100.0 * (with - without) / without,
+        bytes as f64 / (1024.0 * 1024.0),
+        bytes as f64 / 1024.0 / batches as f64
+    );
+    let [png, svg] = sprl_viz::save(
+        &OverheadFigure {
+            setting: &setting_name,
+            traces: &traces,
+        },
+        &out.join("record_overhead"),
+    )?;
+    println!("wrote {}, {}", png.display(), svg.display());
+    Ok(())
+}
