@@ -100,6 +100,24 @@ where
     Ok(())
 }
 
+/// The scene's ranges widened to hold the trajectories (with a small margin), but by at
+/// most the scene's own width on each side, so a diverging episode cannot shrink the scene
+/// to a dot; points beyond are clamped to the border.
+pub fn fit_ranges(panel: &TrajectoryPanel) -> ((f64, f64), (f64, f64)) {
+    let s = &panel.scene;
+    let fit = |r: (f64, f64), coord: &dyn Fn((f64, f64)) -> f64| {
+        let w = r.1 - r.0;
+        let pts = panel.paths.iter().flatten().map(|p| coord((s.project)(*p)));
+        let (lo, hi) = pts
+            .filter(|v| v.is_finite())
+            .fold((r.0, r.1), |(lo, hi), v| {
+                (lo.min(v - 0.03 * w), hi.max(v + 0.03 * w))
+            });
+        (lo.max(r.0 - w), hi.min(r.1 + w))
+    };
+    (fit(s.x_range, &|p| p.0), fit(s.y_range, &|p| p.1))
+}
+
 fn draw_panel<DB: DrawingBackend>(
     panel: &TrajectoryPanel,
     color: RGBColor,
@@ -109,12 +127,13 @@ where
     DB::ErrorType: 'static,
 {
     let s = &panel.scene;
+    let (xr, yr) = fit_ranges(panel);
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, (FONT, 16))
         .margin(10)
         .x_label_area_size(36)
         .y_label_area_size(48)
-        .build_cartesian_2d(s.x_range.0..s.x_range.1, s.y_range.0..s.y_range.1)?;
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
     chart
         .configure_mesh()
         .light_line_style(WHITE.mix(0.0))
@@ -126,7 +145,6 @@ where
     for shape in &s.background {
         draw_shape(&mut chart, shape)?;
     }
-    let (xr, yr) = (s.x_range, s.y_range);
     for (path, ok) in panel.paths.iter().zip(&panel.success) {
         // Points outside the plot are clamped to its border so lines do not spill over.
         let pts: Vec<(f64, f64)> = path
