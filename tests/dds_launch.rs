@@ -29,14 +29,16 @@ fn the_gate_script_runs_a_graph_to_the_end() {
     let out = scratch("launch-end").join("run");
     let output = Command::new("bash")
         .arg(script())
-        .args(["--setting", "gate-precision", "--envs", "2", "--domain", "78"])
-        .args(["--out", &out.display().to_string(), "--"])
         .args([
-            "-p",
-            "update.algorithm:=sprl",
-            "-p",
-            "update.iterations:=3",
+            "--setting",
+            "gate-precision",
+            "--envs",
+            "2",
+            "--domain",
+            "78",
         ])
+        .args(["--out", &out.display().to_string(), "--"])
+        .args(["-p", "update.algorithm:=sprl", "-p", "update.iterations:=3"])
         .env("SPRL_BIN_DIR", bin_dir())
         .stdin(Stdio::null())
         .output()

@@ -25,7 +25,8 @@ fn run(setting: &Setting, seed: u64, workers: usize) -> Vec<IterationSummary> {
 fn short(name: &str, algorithm: &str, iterations: usize) -> Setting {
     let mut s = Setting::builtin(name).expect("builtin setting");
     s.set("update.algorithm", algorithm).expect("algorithm");
-    s.set("update.iterations", &iterations.to_string()).expect("iterations");
+    s.set("update.iterations", &iterations.to_string())
+        .expect("iterations");
     s
 }
 
@@ -35,10 +36,22 @@ fn sprl_and_creps_improve_the_reward_on_the_gate() {
         let rows = run(&short("gate-precision", algorithm, 60), 3, 1);
         let first: f64 = rows[..5].iter().map(|r| r.mean_reward).sum::<f64>() / 5.0;
         let last: f64 = rows[55..].iter().map(|r| r.mean_reward).sum::<f64>() / 5.0;
-        assert!(last > first + 1.0, "{algorithm}: reward {first:.3} -> {last:.3}");
+        assert!(
+            last > first + 1.0,
+            "{algorithm}: reward {first:.3} -> {last:.3}"
+        );
         for r in &rows {
-            assert!(r.policy_weights_kl <= 0.4 + 1e-5, "{algorithm} iteration {}: {}", r.iteration, r.policy_weights_kl);
-            assert!(r.refit.kl <= 0.4 + 1e-9 || r.refit.capped, "{algorithm} refit KL {:?}", r.refit);
+            assert!(
+                r.policy_weights_kl <= 0.4 + 1e-5,
+                "{algorithm} iteration {}: {}",
+                r.iteration,
+                r.policy_weights_kl
+            );
+            assert!(
+                r.refit.kl <= 0.4 + 1e-9 || r.refit.capped,
+                "{algorithm} refit KL {:?}",
+                r.refit
+            );
         }
     }
 }
@@ -71,7 +84,10 @@ fn bad_parameters_are_named_with_their_file() {
         .expect("sprl runs");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("update.epsilon") && err.contains("-0.4") && err.contains("bad.yaml"), "{err}");
+    assert!(
+        err.contains("update.epsilon") && err.contains("-0.4") && err.contains("bad.yaml"),
+        "{err}"
+    );
     let out = Command::new(env!("CARGO_BIN_EXE_sprl"))
         .args(["train", "--quiet", "--setting", "no-such-setting"])
         .output()
@@ -93,7 +109,11 @@ fn a_run_directory_is_written_and_never_overwritten() {
             .expect("sprl runs")
     };
     let out = run(&[]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).expect("metrics");
     assert_eq!(metrics.lines().count(), 4, "header + 3 iterations");
     assert!(metrics.starts_with("iteration,alpha,eta_p,eta_mu,mean_reward,success_rate,eval_reward,eval_success,greedy_success,kl_to_target,context_entropy,context_mean_0"));

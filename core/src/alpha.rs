@@ -43,13 +43,22 @@ impl AlphaSchedule {
                     ));
                 }
                 if iterations.first() != Some(&0) {
-                    return Err(("alpha.iterations".into(), "must start at iteration 0".into()));
+                    return Err((
+                        "alpha.iterations".into(),
+                        "must start at iteration 0".into(),
+                    ));
                 }
                 if iterations.windows(2).any(|w| w[0] >= w[1]) {
-                    return Err(("alpha.iterations".into(), "must be strictly increasing".into()));
+                    return Err((
+                        "alpha.iterations".into(),
+                        "must be strictly increasing".into(),
+                    ));
                 }
                 if let Some(v) = values.iter().find(|v| !(**v >= 0.0 && v.is_finite())) {
-                    return Err(("alpha.values".into(), format!("{v} is not a finite alpha >= 0")));
+                    return Err((
+                        "alpha.values".into(),
+                        format!("{v} is not a finite alpha >= 0"),
+                    ));
                 }
                 Ok(())
             }

@@ -241,7 +241,11 @@ fn section<'a>(raw: &'a Value, name: &str, source: &str) -> Result<&'a Value, Co
         })
 }
 
-fn typed<T: serde::de::DeserializeOwned>(raw: &Value, name: &str, source: &str) -> Result<T, ConfigError> {
+fn typed<T: serde::de::DeserializeOwned>(
+    raw: &Value,
+    name: &str,
+    source: &str,
+) -> Result<T, ConfigError> {
     serde_yaml_ng::from_value(section(raw, name, source)?.clone()).map_err(|e| ConfigError::Parse {
         source_name: source.to_string(),
         message: format!("section `{name}`: {e}"),
@@ -257,7 +261,11 @@ impl Setting {
             .map(|(_, t)| *t)
             .ok_or_else(|| ConfigError::UnknownSetting {
                 name: name.to_string(),
-                known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+                known: BUILTIN
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
             })?;
         Self::from_yaml_str(text, name, &format!("builtin:{name}"))
     }
@@ -268,9 +276,10 @@ impl Setting {
             path: path.display().to_string(),
             source,
         })?;
-        let name = path
-            .file_stem()
-            .map_or_else(|| "setting".to_string(), |s| s.to_string_lossy().into_owned());
+        let name = path.file_stem().map_or_else(
+            || "setting".to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
         Self::from_yaml_str(&text, &name, &path.display().to_string())
     }
 
@@ -293,7 +302,10 @@ impl Setting {
             if !SECTIONS.contains(&k) {
                 return Err(ConfigError::Parse {
                     source_name: source.to_string(),
-                    message: format!("unknown node section `{k}` (known: {})", SECTIONS.join(", ")),
+                    message: format!(
+                        "unknown node section `{k}` (known: {})",
+                        SECTIONS.join(", ")
+                    ),
                 });
             }
         }
@@ -320,7 +332,10 @@ impl Setting {
                 source_name: self.source.clone(),
                 parameter: parameter.to_string(),
                 value: value.to_string(),
-                reason: format!("the first part must be a node section ({})", SECTIONS.join(", ")),
+                reason: format!(
+                    "the first part must be a node section ({})",
+                    SECTIONS.join(", ")
+                ),
             });
         }
         let parsed: Value = serde_yaml_ng::from_str(value).map_err(|e| ConfigError::Invalid {
@@ -339,12 +354,14 @@ impl Setting {
             })?;
         let keys: Vec<&str> = parts.collect();
         for (k, key) in keys.iter().enumerate() {
-            let map = cursor.as_mapping_mut().ok_or_else(|| ConfigError::Invalid {
-                source_name: self.source.clone(),
-                parameter: parameter.to_string(),
-                value: value.to_string(),
-                reason: format!("`{}` is not a group of parameters", keys[..k].join(".")),
-            })?;
+            let map = cursor
+                .as_mapping_mut()
+                .ok_or_else(|| ConfigError::Invalid {
+                    source_name: self.source.clone(),
+                    parameter: parameter.to_string(),
+                    value: value.to_string(),
+                    reason: format!("`{}` is not a group of parameters", keys[..k].join(".")),
+                })?;
             let key_value = Value::String((*key).to_string());
             if k + 1 == keys.len() {
                 map.insert(key_value, parsed.clone());
@@ -365,7 +382,12 @@ impl Setting {
         serde_yaml_ng::to_string(&self.raw).unwrap_or_default()
     }
 
-    fn invalid(&self, parameter: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> ConfigError {
+    fn invalid(
+        &self,
+        parameter: &str,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> ConfigError {
         ConfigError::Invalid {
             source_name: self.source.clone(),
             parameter: parameter.to_string(),
@@ -382,19 +404,28 @@ impl Setting {
     /// `theta` bounds expanded to `theta_dim` entries.
     pub fn theta_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let d = self.policy.theta_dim;
-        (expand(&self.policy.theta_lower, d), expand(&self.policy.theta_upper, d))
+        (
+            expand(&self.policy.theta_lower, d),
+            expand(&self.policy.theta_upper, d),
+        )
     }
 
     /// The initial context distribution `mu~_0`.
     pub fn initial_context(&self) -> Gaussian {
-        self.gaussian(&self.curriculum.context.initial_mean, &self.curriculum.context.initial_covariance)
-            .expect("validated")
+        self.gaussian(
+            &self.curriculum.context.initial_mean,
+            &self.curriculum.context.initial_covariance,
+        )
+        .expect("validated")
     }
 
     /// The target context distribution `mu`.
     pub fn target_context(&self) -> Gaussian {
-        self.gaussian(&self.curriculum.context.target_mean, &self.curriculum.context.target_covariance)
-            .expect("validated")
+        self.gaussian(
+            &self.curriculum.context.target_mean,
+            &self.curriculum.context.target_covariance,
+        )
+        .expect("validated")
     }
 
     fn gaussian(&self, mean: &[f64], cov: &[f64]) -> Result<Gaussian, crate::error::MathError> {
@@ -410,7 +441,11 @@ impl Setting {
         let ctx = &c.context;
         let d = ctx.lower.len();
         if d == 0 {
-            return Err(self.invalid("curriculum.context.lower", "[]", "the context needs a dimension"));
+            return Err(self.invalid(
+                "curriculum.context.lower",
+                "[]",
+                "the context needs a dimension",
+            ));
         }
         if c.episodes_per_iteration == 0 {
             return Err(self.invalid("curriculum.episodes_per_iteration", 0, "must be at least 1"));
@@ -444,7 +479,11 @@ impl Setting {
         ] {
             let param = format!("curriculum.context.{name}_covariance");
             if cov.len() != d * d {
-                return Err(self.invalid(&param, format!("{} entries", cov.len()), format!("needs {} (row-major {d}x{d})", d * d)));
+                return Err(self.invalid(
+                    &param,
+                    format!("{} entries", cov.len()),
+                    format!("needs {} (row-major {d}x{d})", d * d),
+                ));
             }
             if let Err(e) = self.gaussian(mean, cov) {
                 return Err(self.invalid(&param, format!("{cov:?}"), e.to_string()));
@@ -476,7 +515,11 @@ impl Setting {
             ));
         }
         if !(p.initial_variance > 0.0 && p.initial_variance.is_finite()) {
-            return Err(self.invalid("policy.initial_variance", p.initial_variance, "must be positive (the covariance is variance * I)"));
+            return Err(self.invalid(
+                "policy.initial_variance",
+                p.initial_variance,
+                "must be positive (the covariance is variance * I)",
+            ));
         }
         if let Err(e) = Features::new(&p.features, d) {
             return Err(self.invalid("policy.features", format!("{:?}", p.features), e));
@@ -491,13 +534,20 @@ impl Setting {
         if u.buffer_iterations == 0 {
             return Err(self.invalid("update.buffer_iterations", 0, "must be at least 1"));
         }
-        for (name, v) in [("policy_ridge", u.policy_ridge), ("value_ridge", u.value_ridge)] {
+        for (name, v) in [
+            ("policy_ridge", u.policy_ridge),
+            ("value_ridge", u.value_ridge),
+        ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(self.invalid(&format!("update.{name}"), v, "must be >= 0"));
             }
         }
         if let Err(e) = Features::new(&u.value_features, d) {
-            return Err(self.invalid("update.value_features", format!("{:?}", u.value_features), e));
+            return Err(self.invalid(
+                "update.value_features",
+                format!("{:?}", u.value_features),
+                e,
+            ));
         }
         if let Err((field, reason)) = u.alpha.validate() {
             return Err(self.invalid(&format!("update.{field}"), format!("{:?}", u.alpha), reason));
@@ -514,7 +564,11 @@ impl Setting {
 
 /// A one-value list broadcast to `n` entries; longer lists unchanged.
 pub fn expand(v: &[f64], n: usize) -> Vec<f64> {
-    if v.len() == 1 { vec![v[0]; n] } else { v.to_vec() }
+    if v.len() == 1 {
+        vec![v[0]; n]
+    } else {
+        v.to_vec()
+    }
 }
 
 #[cfg(test)]
@@ -528,7 +582,10 @@ mod tests {
             assert!(s.context_dim() >= 2);
         }
         let err = Setting::builtin("nope").unwrap_err().to_string();
-        assert!(err.contains("unknown setting `nope`") && err.contains("gate-precision"), "{err}");
+        assert!(
+            err.contains("unknown setting `nope`") && err.contains("gate-precision"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -537,27 +594,52 @@ mod tests {
         s.set("update.epsilon", "0.3").expect("valid override");
         assert_eq!(s.update.epsilon, 0.3);
         let err = s.set("update.epsilon", "-0.1").unwrap_err().to_string();
-        assert!(err.contains("`update.epsilon` = -0.1") && err.contains("builtin:gate-precision"), "{err}");
-        assert_eq!(s.update.epsilon, 0.3, "a failed override leaves the setting unchanged");
+        assert!(
+            err.contains("`update.epsilon` = -0.1") && err.contains("builtin:gate-precision"),
+            "{err}"
+        );
+        assert_eq!(
+            s.update.epsilon, 0.3,
+            "a failed override leaves the setting unchanged"
+        );
     }
 
     #[test]
     fn bad_values_name_parameter_and_file() {
         let base = BUILTIN[0].1;
         let cases = [
-            ("initial_covariance: [7.0, 0.0, 0.0, 0.003]", "initial_covariance: [7.0, 8.0, 8.0, 0.003]", "curriculum.context.initial_covariance"),
-            ("lower: [-5.0, 0.1]\n      upper", "lower: [6.0, 0.1]\n      upper", "curriculum.context.lower[0]"),
+            (
+                "initial_covariance: [7.0, 0.0, 0.0, 0.003]",
+                "initial_covariance: [7.0, 8.0, 8.0, 0.003]",
+                "curriculum.context.initial_covariance",
+            ),
+            (
+                "lower: [-5.0, 0.1]\n      upper",
+                "lower: [6.0, 0.1]\n      upper",
+                "curriculum.context.lower[0]",
+            ),
             ("iterations: 350", "iterations: 0", "update.iterations"),
-            ("theta_lower: [-10.0]", "theta_lower: [-10.0, 1.0]", "policy.theta_lower"),
+            (
+                "theta_lower: [-10.0]",
+                "theta_lower: [-10.0, 1.0]",
+                "policy.theta_lower",
+            ),
         ];
         for (from, to, param) in cases {
             assert!(base.contains(from), "{from}");
             let text = base.replacen(from, to, 1);
-            let err = Setting::from_yaml_str(&text, "x", "params/x.yaml").unwrap_err().to_string();
-            assert!(err.contains(param) && err.contains("params/x.yaml"), "{param}: {err}");
+            let err = Setting::from_yaml_str(&text, "x", "params/x.yaml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(param) && err.contains("params/x.yaml"),
+                "{param}: {err}"
+            );
         }
         let typo = base.replacen("epsilon: 0.4", "epsilom: 0.4", 1);
-        let err = Setting::from_yaml_str(&typo, "x", "params/x.yaml").unwrap_err().to_string();
+        let err = Setting::from_yaml_str(&typo, "x", "params/x.yaml")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("epsilom"), "{err}");
     }
 }

@@ -44,7 +44,11 @@ fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
                     acc[k] += a[k] * b[k];
                 }
             }
-            let tail: f64 = c[chunks..].iter().zip(&v[chunks..]).map(|(a, b)| a * b).sum();
+            let tail: f64 = c[chunks..]
+                .iter()
+                .zip(&v[chunks..])
+                .map(|(a, b)| a * b)
+                .sum();
             acc[0] + acc[1] + acc[2] + acc[3] + tail
         }),
     )
@@ -52,7 +56,14 @@ fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
 
 /// `T(t, omega)` of the module docs, with gradient and optionally Hessian (thesis 4.4 for
 /// the shift by the maximum).
-fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, phi: &DMatrix<f64>, t: f64, hess: bool) -> Term {
+fn lse_term(
+    b: &[f64],
+    s: f64,
+    values: &DVector<f64>,
+    phi: &DMatrix<f64>,
+    t: f64,
+    hess: bool,
+) -> Term {
     let n = b.len();
     let z: Vec<f64> = b
         .iter()
@@ -128,7 +139,11 @@ pub struct DualSolution {
 
 /// Ridge regression `omega = (Phi^T Phi + ridge I)^-1 Phi^T R`: the authors' start for the
 /// value weights.
-pub fn ridge_regression(phi: &DMatrix<f64>, rewards: &[f64], ridge: f64) -> Result<DVector<f64>, MathError> {
+pub fn ridge_regression(
+    phi: &DMatrix<f64>,
+    rewards: &[f64],
+    ridge: f64,
+) -> Result<DVector<f64>, MathError> {
     let mut gram = phi.tr_mul(phi);
     for j in 0..gram.nrows() {
         gram[(j, j)] += ridge;
@@ -163,7 +178,9 @@ fn check_inputs(rewards: &[f64], phi: &DMatrix<f64>, epsilon: f64) -> Result<(),
         return Err(MathError::InvalidData(format!("reward {i} is {r}")));
     }
     if !(epsilon > 0.0 && epsilon.is_finite()) {
-        return Err(MathError::InvalidData(format!("epsilon {epsilon} must be positive")));
+        return Err(MathError::InvalidData(format!(
+            "epsilon {epsilon} must be positive"
+        )));
     }
     Ok(())
 }
@@ -193,7 +210,9 @@ impl<'a> CrepsDual<'a> {
     ) -> Result<Self, MathError> {
         check_inputs(rewards, phi, epsilon)?;
         if phi_bar.len() != phi.ncols() {
-            return Err(MathError::Shape("mean features have the wrong length".into()));
+            return Err(MathError::Shape(
+                "mean features have the wrong length".into(),
+            ));
         }
         Ok(Self {
             rewards,
@@ -210,10 +229,14 @@ impl<'a> CrepsDual<'a> {
         let w = x.rows(1, x.len() - 1).into_owned();
         let values = self.phi * &w;
         let t = lse_term(self.rewards, -1.0, &values, self.phi, eta, hess);
-        let value = eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
+        let value =
+            eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + t.d_t;
-        let d_w = t.d_w.clone().unwrap_or_else(|| -tr_dot(self.phi, &t.weights));
+        let d_w = t
+            .d_w
+            .clone()
+            .unwrap_or_else(|| -tr_dot(self.phi, &t.weights));
         grad.rows_mut(1, w.len())
             .copy_from(&(&self.phi_bar + d_w + &w * (2.0 * self.regularizer)));
         let hess = t.hess.map(|mut h| {
@@ -246,7 +269,8 @@ impl<'a> CrepsDual<'a> {
             }
             None => {
                 x0[0] = 1000f64.ln();
-                x0.rows_mut(1, f).copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
+                x0.rows_mut(1, f)
+                    .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
         let mut lower = vec![f64::NEG_INFINITY; f + 1];
@@ -329,10 +353,14 @@ impl<'a> SprlDual<'a> {
             return Err(MathError::Shape("one log density ratio per sample".into()));
         }
         if !(alpha >= 0.0 && alpha.is_finite()) {
-            return Err(MathError::InvalidData(format!("alpha {alpha} must be >= 0")));
+            return Err(MathError::InvalidData(format!(
+                "alpha {alpha} must be >= 0"
+            )));
         }
         if let Some((i, r)) = log_ratio.iter().enumerate().find(|(_, r)| !r.is_finite()) {
-            return Err(MathError::InvalidData(format!("log density ratio {i} is {r}")));
+            return Err(MathError::InvalidData(format!(
+                "log density ratio {i} is {r}"
+            )));
         }
         Ok(Self {
             rewards,
@@ -351,8 +379,16 @@ impl<'a> SprlDual<'a> {
         let w = x.rows(2, f).into_owned();
         let values = self.phi * &w;
         let tp = lse_term(self.rewards, -1.0, &values, self.phi, eta_p, hess);
-        let tm = lse_term(&self.context_terms, 1.0, &values, self.phi, self.alpha + eta_mu, hess);
-        let value = (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
+        let tm = lse_term(
+            &self.context_terms,
+            1.0,
+            &values,
+            self.phi,
+            self.alpha + eta_mu,
+            hess,
+        );
+        let value =
+            (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + tp.d_t;
         grad[1] = self.epsilon + tm.d_t;
@@ -429,7 +465,8 @@ impl<'a> SprlDual<'a> {
             None => {
                 x0[0] = 1000f64.ln();
                 x0[1] = 1000f64.ln();
-                x0.rows_mut(2, f).copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
+                x0.rows_mut(2, f)
+                    .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
         // eta = exp(rho), rho >= ln ETA_MIN.
@@ -465,7 +502,8 @@ impl<'a> SprlDual<'a> {
         let y = {
             let mut y = DVector::zeros(f + 1);
             y[0] = x[0];
-            y.rows_mut(1, f).copy_from(&(x.rows(2, f) / (self.alpha + eta_mu)));
+            y.rows_mut(1, f)
+                .copy_from(&(x.rows(2, f) / (self.alpha + eta_mu)));
             y
         };
         let e = self.evaluate(&x, false);
@@ -555,7 +593,12 @@ impl<'a> SprlDual<'a> {
     pub fn weights(&self, sol: &DualSolution) -> (Vec<f64>, Vec<f64>) {
         let v = self.phi * &sol.omega;
         let t = self.alpha + sol.eta_mu.unwrap_or(ETA_MIN);
-        let zp: Vec<f64> = self.rewards.iter().zip(v.iter()).map(|(r, vi)| (r - vi) / sol.eta_p).collect();
+        let zp: Vec<f64> = self
+            .rewards
+            .iter()
+            .zip(v.iter())
+            .map(|(r, vi)| (r - vi) / sol.eta_p)
+            .collect();
         let zm: Vec<f64> = self
             .context_terms
             .iter()
@@ -577,7 +620,9 @@ mod tests {
     fn problem(n: usize, f: usize, seed: u64) -> (Vec<f64>, DMatrix<f64>, Vec<f64>) {
         let mut rng = stream(seed, Stream::Episode, 0, 0);
         let phi = DMatrix::from_fn(n, f, |_, j| if j == 0 { 1.0 } else { rng.random::<f64>() });
-        let rewards: Vec<f64> = (0..n).map(|i| 10.0 * rng.random::<f64>() + 5.0 * phi[(i, 1)]).collect();
+        let rewards: Vec<f64> = (0..n)
+            .map(|i| 10.0 * rng.random::<f64>() + 5.0 * phi[(i, 1)])
+            .collect();
         let ratio: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..1.0)).collect();
         (rewards, phi, ratio)
     }
@@ -607,12 +652,17 @@ mod tests {
         // G = 0.5 + 1 + log((e^-1 + e^1) / 2) = 1.5 + log(cosh 1)
         let rewards = [0.0, 2.0];
         let phi = DMatrix::from_element(2, 1, 1.0);
-        let d = CrepsDual::new(&rewards, &phi, DVector::from_element(1, 1.0), 0.5, 0.0).expect("dual");
+        let d =
+            CrepsDual::new(&rewards, &phi, DVector::from_element(1, 1.0), 0.5, 0.0).expect("dual");
         let e = d.evaluate(&DVector::from_vec(vec![1.0, 1.0]), false);
         assert_relative_eq!(e.value, 1.5 + 1f64.cosh().ln(), epsilon = 1e-14);
         // dG/domega = phi_bar - sum p_i phi_i = 1 - 1 = 0; dG/deta = eps + log cosh 1 - tanh 1
         assert_relative_eq!(e.grad[1], 0.0, epsilon = 1e-14);
-        assert_relative_eq!(e.grad[0], 0.5 + 1f64.cosh().ln() - 1f64.tanh(), epsilon = 1e-14);
+        assert_relative_eq!(
+            e.grad[0],
+            0.5 + 1f64.cosh().ln() - 1f64.tanh(),
+            epsilon = 1e-14
+        );
     }
 
     #[test]
@@ -620,7 +670,10 @@ mod tests {
         let (r, phi, _) = problem(50, 4, 1);
         let phi_bar = phi.row_mean().transpose();
         let d = CrepsDual::new(&r, &phi, phi_bar, 0.4, 1e-5).expect("dual");
-        finite_difference_check(|x, h| d.evaluate(x, h), DVector::from_vec(vec![2.0, 1.0, -0.5, 3.0, 0.2]));
+        finite_difference_check(
+            |x, h| d.evaluate(x, h),
+            DVector::from_vec(vec![2.0, 1.0, -0.5, 3.0, 0.2]),
+        );
     }
 
     #[test]
@@ -649,7 +702,11 @@ mod tests {
             // stationarity in omega: reweighted features match the target's mean features
             let reweighted = phi.tr_mul(&DVector::from_column_slice(&w));
             for j in 0..3 {
-                assert_relative_eq!(reweighted[j], phi_bar[j] + 2e-5 * sol.omega[j], epsilon = 1e-7);
+                assert_relative_eq!(
+                    reweighted[j],
+                    phi_bar[j] + 2e-5 * sol.omega[j],
+                    epsilon = 1e-7
+                );
             }
         }
     }
@@ -664,8 +721,16 @@ mod tests {
             assert_relative_eq!(wp.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             assert_relative_eq!(wm.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             // L-BFGS stops at a projected gradient below 1e-5 (alpha > 0)
-            assert!(weights_kl(&wp) <= 0.4 + 1e-5, "policy KL {}", weights_kl(&wp));
-            assert!(weights_kl(&wm) <= 0.4 + 1e-5, "context KL {}", weights_kl(&wm));
+            assert!(
+                weights_kl(&wp) <= 0.4 + 1e-5,
+                "policy KL {}",
+                weights_kl(&wp)
+            );
+            assert!(
+                weights_kl(&wm) <= 0.4 + 1e-5,
+                "context KL {}",
+                weights_kl(&wm)
+            );
             // the two weightings agree on the features (stationarity in omega)
             let a = phi.tr_mul(&DVector::from_column_slice(&wp));
             let b = phi.tr_mul(&DVector::from_column_slice(&wm));
@@ -678,8 +743,14 @@ mod tests {
     #[test]
     fn nan_reward_is_rejected_with_its_index() {
         let phi = DMatrix::from_element(2, 1, 1.0);
-        let err = CrepsDual::new(&[1.0, f64::NAN], &phi, DVector::from_element(1, 1.0), 0.4, 0.0)
-            .unwrap_err();
+        let err = CrepsDual::new(
+            &[1.0, f64::NAN],
+            &phi,
+            DVector::from_element(1, 1.0),
+            0.4,
+            0.0,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("reward 1 is NaN"), "{err}");
     }
 }

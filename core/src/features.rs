@@ -63,7 +63,11 @@ impl Features {
                 bandwidth,
                 ..
             } => {
-                for (name, len) in [("grid", grid.len()), ("lower", lower.len()), ("upper", upper.len())] {
+                for (name, len) in [
+                    ("grid", grid.len()),
+                    ("lower", lower.len()),
+                    ("upper", upper.len()),
+                ] {
                     if len != context_dim {
                         return Err(format!(
                             "`{name}` has {len} entries, the context has {context_dim} dimensions"

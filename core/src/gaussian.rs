@@ -77,7 +77,12 @@ pub(crate) fn cholesky(m: &DMatrix<f64>, what: &str) -> Result<Cholesky<f64, Dyn
 
 /// `log det` from a Cholesky factor.
 pub(crate) fn log_det(chol: &Cholesky<f64, Dyn>) -> f64 {
-    2.0 * chol.l_dirty().diagonal().iter().map(|d| d.ln()).sum::<f64>()
+    2.0 * chol
+        .l_dirty()
+        .diagonal()
+        .iter()
+        .map(|d| d.ln())
+        .sum::<f64>()
 }
 
 /// `D_KL(N(m1, S1) || N(m2, S2)) = 1/2 (tr(S2^-1 S1) + (m2-m1)^T S2^-1 (m2-m1) - d + ln det S2 - ln det S1)`,
@@ -165,7 +170,8 @@ impl Gaussian {
 
     /// Differential entropy `1/2 ln det(2 pi e S)`.
     pub fn entropy(&self) -> f64 {
-        0.5 * (self.log_det + self.dim() as f64 * (2.0 * std::f64::consts::PI * std::f64::consts::E).ln())
+        0.5 * (self.log_det
+            + self.dim() as f64 * (2.0 * std::f64::consts::PI * std::f64::consts::E).ln())
     }
 
     /// `D_KL(self || other)` in closed form (the divergence of the KL bounds, (4.3), (4.12)).
@@ -235,7 +241,11 @@ mod tests {
     fn log_pdf_and_entropy_match_hand_values() {
         let a = g(&[1.0, -1.0], &[2.0, 0.0, 0.0, 0.5]);
         // det = 1, so log N(mean) = -ln(2 pi).
-        assert_relative_eq!(a.log_pdf(&[1.0, -1.0]), -(2.0 * std::f64::consts::PI).ln(), epsilon = 1e-14);
+        assert_relative_eq!(
+            a.log_pdf(&[1.0, -1.0]),
+            -(2.0 * std::f64::consts::PI).ln(),
+            epsilon = 1e-14
+        );
         // at x = mean + (2, 0): maha = 4 / 2 = 2.
         assert_relative_eq!(
             a.log_pdf(&[3.0, -1.0]),

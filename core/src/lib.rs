@@ -9,9 +9,10 @@
 //! Nothing here does network or file I/O beyond reading a parameter file; the DDS nodes,
 //! the MCAP recorder and the Rapier environments are thin shells around these types.
 
-pub mod env;
-pub mod seed;
+pub mod alpha;
+pub mod config;
 pub mod dual;
+pub mod env;
 pub mod error;
 pub mod features;
 pub mod gaussian;
@@ -19,8 +20,7 @@ pub mod lse;
 pub mod optim;
 pub mod policy;
 pub mod refit;
-pub mod alpha;
-pub mod config;
 pub mod roles;
 pub mod rundir;
 pub mod runner;
+pub mod seed;

@@ -69,6 +69,10 @@ mod tests {
     #[test]
     fn weights_kl_is_zero_for_uniform_and_log_n_for_a_point_mass() {
         assert_relative_eq!(weights_kl(&[0.25; 4]), 0.0, epsilon = 1e-15);
-        assert_relative_eq!(weights_kl(&[1.0, 0.0, 0.0, 0.0]), 4f64.ln(), epsilon = 1e-15);
+        assert_relative_eq!(
+            weights_kl(&[1.0, 0.0, 0.0, 0.0]),
+            4f64.ln(),
+            epsilon = 1e-15
+        );
     }
 }

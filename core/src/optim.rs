@@ -64,7 +64,13 @@ fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64
     x.iter()
         .zip(g.iter())
         .zip(lower)
-        .map(|((xi, gi), lo)| if *xi <= *lo && *gi > 0.0 { 0.0 } else { gi.abs() })
+        .map(|((xi, gi), lo)| {
+            if *xi <= *lo && *gi > 0.0 {
+                0.0
+            } else {
+                gi.abs()
+            }
+        })
         .fold(0.0, f64::max)
 }
 
@@ -128,7 +134,11 @@ pub fn minimize_scaled(
         })?;
         let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
         let g = DVector::from_fn(free.len(), |a, _| current.grad[free[a]]);
-        let scale = h.diagonal().iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let scale = h
+            .diagonal()
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-300);
         let mut damping = 0.0;
         let step_free = loop {
             let mut hd = h.clone();
@@ -138,7 +148,11 @@ pub fn minimize_scaled(
             if let Some(chol) = hd.cholesky() {
                 break chol.solve(&(-&g));
             }
-            damping = if damping == 0.0 { 1e-12 * scale } else { damping * 10.0 };
+            damping = if damping == 0.0 {
+                1e-12 * scale
+            } else {
+                damping * 10.0
+            };
             if damping > 1e6 * scale {
                 return Err(NewtonFailure {
                     reason: "Hessian could not be regularised to positive definite".into(),
@@ -163,7 +177,11 @@ pub fn minimize_scaled(
         for i in 0..n {
             if lower[i].is_finite() && step[i] < 0.0 {
                 let room = (x[i] - lower[i]).max(0.0);
-                let limit = if x[i] > 0.0 { room.min(0.9 * x[i]) } else { room };
+                let limit = if x[i] > 0.0 {
+                    room.min(0.9 * x[i])
+                } else {
+                    room
+                };
                 t_max = t_max.min(limit / -step[i]);
             }
         }
@@ -212,49 +230,6 @@ pub fn minimize_scaled(
         reason: format!("no convergence within {} steps", options.max_iterations),
         last: result(&x, &current, options.max_iterations, evaluations),
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use approx::assert_relative_eq;
-
-    #[test]
-    fn minimises_a_bounded_convex_function() {
-        // f = (x0 - 2)^2 + exp(x1) - x1 + (x0 x1)^2 / 10 with x1 >= 0.5: the bound is active.
-        let f = |x: &DVector<f64>, h: bool| {
-            let (a, b) = (x[0], x[1]);
-            Evaluation {
-                value: (a - 2.0).powi(2) + b.exp() - b + 0.1 * (a * b).powi(2),
-                grad: DVector::from_vec(vec![
-                    2.0 * (a - 2.0) + 0.2 * a * b * b,
-                    b.exp() - 1.0 + 0.2 * a * a * b,
-                ]),
-                hess: h.then(|| {
-                    DMatrix::from_row_slice(
-                        2,
-                        2,
-                        &[
-                            2.0 + 0.2 * b * b,
-                            0.4 * a * b,
-                            0.4 * a * b,
-                            b.exp() + 0.2 * a * a,
-                        ],
-                    )
-                }),
-            }
-        };
-        let r = minimize(
-            f,
-            DVector::from_vec(vec![10.0, 3.0]),
-            &[f64::NEG_INFINITY, 0.5],
-            NewtonOptions::default(),
-        )
-        .expect("converges");
-        assert_relative_eq!(r.x[1], 0.5, epsilon = 1e-12);
-        // with x1 fixed at 0.5: 2 (a - 2) + 0.05 a = 0 => a = 4 / 2.05
-        assert_relative_eq!(r.x[0], 4.0 / 2.05, epsilon = 1e-9);
-    }
 }
 
 /// Limited-memory BFGS (two-loop recursion, memory 10) with an Armijo backtracking line
@@ -386,4 +361,47 @@ pub fn lbfgs(
         reason: format!("no convergence within {max_iterations} iterations"),
         last: result(&x, fx, &g, max_iterations, evaluations),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn minimises_a_bounded_convex_function() {
+        // f = (x0 - 2)^2 + exp(x1) - x1 + (x0 x1)^2 / 10 with x1 >= 0.5: the bound is active.
+        let f = |x: &DVector<f64>, h: bool| {
+            let (a, b) = (x[0], x[1]);
+            Evaluation {
+                value: (a - 2.0).powi(2) + b.exp() - b + 0.1 * (a * b).powi(2),
+                grad: DVector::from_vec(vec![
+                    2.0 * (a - 2.0) + 0.2 * a * b * b,
+                    b.exp() - 1.0 + 0.2 * a * a * b,
+                ]),
+                hess: h.then(|| {
+                    DMatrix::from_row_slice(
+                        2,
+                        2,
+                        &[
+                            2.0 + 0.2 * b * b,
+                            0.4 * a * b,
+                            0.4 * a * b,
+                            b.exp() + 0.2 * a * a,
+                        ],
+                    )
+                }),
+            }
+        };
+        let r = minimize(
+            f,
+            DVector::from_vec(vec![10.0, 3.0]),
+            &[f64::NEG_INFINITY, 0.5],
+            NewtonOptions::default(),
+        )
+        .expect("converges");
+        assert_relative_eq!(r.x[1], 0.5, epsilon = 1e-12);
+        // with x1 fixed at 0.5: 2 (a - 2) + 0.05 a = 0 => a = 4 / 2.05
+        assert_relative_eq!(r.x[0], 4.0 / 2.05, epsilon = 1e-9);
+    }
 }

@@ -39,7 +39,9 @@ fn from_rows(r: &[Vec<f64>], what: &str) -> Result<DMatrix<f64>, MathError> {
     let n = r.len();
     let m = r.first().map_or(0, Vec::len);
     if r.iter().any(|row| row.len() != m) {
-        return Err(MathError::Shape(format!("{what} has rows of different lengths")));
+        return Err(MathError::Shape(format!(
+            "{what} has rows of different lengths"
+        )));
     }
     Ok(DMatrix::from_fn(n, m, |i, j| r[i][j]))
 }

@@ -308,10 +308,19 @@ mod tests {
         let g = fit_gaussian_eta(&xs, &[0.25, 0.75], Some(&r), 1.0).expect("fit");
         assert_relative_eq!(g.mean()[0], 0.75, epsilon = 1e-15);
         let s = 0.25 * 0.75f64.powi(2) + 0.75 * 1.25f64.powi(2);
-        assert_relative_eq!(g.covariance()[(0, 0)], (s + 1.0 + 0.5625) / 2.0, epsilon = 1e-14);
+        assert_relative_eq!(
+            g.covariance()[(0, 0)],
+            (s + 1.0 + 0.5625) / 2.0,
+            epsilon = 1e-14
+        );
     }
 
-    fn toy_problem() -> (LinearGaussianPolicy, PolicySamples, Vec<f64>, Vec<DVector<f64>>) {
+    fn toy_problem() -> (
+        LinearGaussianPolicy,
+        PolicySamples,
+        Vec<f64>,
+        Vec<DVector<f64>>,
+    ) {
         let features = Features::new(&FeatureConfig::Linear, 1).expect("features");
         let old = LinearGaussianPolicy::initial(features, &[0.0, 0.0], 1.0).expect("policy");
         let mut rng = stream(3, Stream::Theta, 0, 0);
@@ -346,7 +355,10 @@ mod tests {
         let (old, samples, w, ctx) = toy_problem();
         let (_, plain) =
             refit_policy(&old, &samples, &w, RefitMode::Plain, 0.1, 1e-12).expect("plain");
-        assert!(plain.kl > 0.1, "the toy problem must need the bound: {plain:?}");
+        assert!(
+            plain.kl > 0.1,
+            "the toy problem must need the bound: {plain:?}"
+        );
         for eps in [0.05, 0.1, 0.5] {
             let (_, out) =
                 refit_policy(&old, &samples, &w, RefitMode::KlBounded, eps, 1e-12).expect("fit");
@@ -374,6 +386,10 @@ mod tests {
         )
         .expect("joint");
         assert!(out.kl <= 0.2 + 1e-12);
-        assert!(g.mean()[0] > 0.0, "pulled toward the old mean 0.5: {}", g.mean()[0]);
+        assert!(
+            g.mean()[0] > 0.0,
+            "pulled toward the old mean 0.5: {}",
+            g.mean()[0]
+        );
     }
 }

@@ -190,7 +190,10 @@ impl Curriculum {
                     .collect()
             })
             .collect();
-        ContextBatch { iteration, contexts }
+        ContextBatch {
+            iteration,
+            contexts,
+        }
     }
 
     /// The current sampling distribution.
@@ -247,9 +250,9 @@ impl PolicyRole {
     /// stream (seed, theta, iteration, episode), within the theta bounds.
     pub fn request(&self, iteration: i64, episode: u32, context: &[f64]) -> EpisodeRequest {
         let mut rng = stream(self.seed, Stream::Theta, iteration, u64::from(episode));
-        let theta = self
-            .policy
-            .sample_within(&mut rng, context, &self.lower, &self.upper, self.retries);
+        let theta =
+            self.policy
+                .sample_within(&mut rng, context, &self.lower, &self.upper, self.retries);
         EpisodeRequest {
             iteration,
             episode,
@@ -299,8 +302,14 @@ impl EnvironmentRole {
 
     /// Executes one episode with the noise stream (seed, episode, iteration, episode).
     pub fn execute(&self, req: &EpisodeRequest) -> Result<EpisodeResult, EnvError> {
-        let mut rng = stream(self.seed, Stream::Episode, req.iteration, u64::from(req.episode));
-        let Outcome { reward, success } = self.env.rollout(&req.context, &req.theta, &mut rng, None)?;
+        let mut rng = stream(
+            self.seed,
+            Stream::Episode,
+            req.iteration,
+            u64::from(req.episode),
+        );
+        let Outcome { reward, success } =
+            self.env.rollout(&req.context, &req.theta, &mut rng, None)?;
         if !reward.is_finite() {
             return Err(EnvError::Diverged(format!(
                 "iteration {} episode {}: reward {reward}",
@@ -316,7 +325,11 @@ impl EnvironmentRole {
     }
 
     /// Executes requests on `workers` threads; results in request order.
-    pub fn execute_all(&self, requests: &[EpisodeRequest], workers: usize) -> Result<Vec<EpisodeResult>, EnvError> {
+    pub fn execute_all(
+        &self,
+        requests: &[EpisodeRequest],
+        workers: usize,
+    ) -> Result<Vec<EpisodeResult>, EnvError> {
         parallel_map(requests, workers, |r| self.execute(r))
     }
 }
@@ -367,7 +380,12 @@ impl Evaluator {
         let contexts = (0..e.contexts)
             .map(|_| {
                 target
-                    .sample_within(&mut rng, &c.context.lower, &c.context.upper, c.sampling_retries)
+                    .sample_within(
+                        &mut rng,
+                        &c.context.lower,
+                        &c.context.upper,
+                        c.sampling_retries,
+                    )
                     .iter()
                     .copied()
                     .collect()
@@ -390,7 +408,12 @@ impl Evaluator {
     }
 
     /// Evaluates `policy` after update `iteration` on `workers` threads.
-    pub fn evaluate(&self, policy: &LinearGaussianPolicy, iteration: i64, workers: usize) -> Result<EvalStats, EnvError> {
+    pub fn evaluate(
+        &self,
+        policy: &LinearGaussianPolicy,
+        iteration: i64,
+        workers: usize,
+    ) -> Result<EvalStats, EnvError> {
         let idx: Vec<usize> = (0..self.contexts.len()).collect();
         let outcomes = parallel_map(&idx, workers, |&k| {
             let c = &self.contexts[k];
@@ -403,7 +426,9 @@ impl Evaluator {
                 *v = v.clamp(*lo, *hi);
             }
             let mut noise = stream(self.seed, Stream::EvalNoise, iteration, k as u64);
-            let greedy = self.env.rollout(c, greedy_theta.as_slice(), &mut noise, None)?;
+            let greedy = self
+                .env
+                .rollout(c, greedy_theta.as_slice(), &mut noise, None)?;
             Ok::<_, EnvError>((sampled, greedy))
         })?;
         let n = outcomes.len() as f64;
@@ -462,7 +487,12 @@ impl UpdateRole {
         let samples: Vec<Vec<f64>> = (0..n_mean)
             .map(|_| {
                 target
-                    .sample_within(&mut rng, &c.lower, &c.upper, setting.curriculum.sampling_retries)
+                    .sample_within(
+                        &mut rng,
+                        &c.lower,
+                        &c.upper,
+                        setting.curriculum.sampling_retries,
+                    )
                     .iter()
                     .copied()
                     .collect()
@@ -513,7 +543,12 @@ impl UpdateRole {
         &self.context
     }
 
-    fn check(&self, iteration: i64, requests: &[EpisodeRequest], results: &[EpisodeResult]) -> Result<(), UpdateError> {
+    fn check(
+        &self,
+        iteration: i64,
+        requests: &[EpisodeRequest],
+        results: &[EpisodeResult],
+    ) -> Result<(), UpdateError> {
         let bad = |reason: String| UpdateError::BadBatch { iteration, reason };
         if requests.len() != self.episodes || results.len() != self.episodes {
             return Err(bad(format!(
@@ -525,16 +560,30 @@ impl UpdateRole {
         }
         for (k, (q, r)) in requests.iter().zip(results).enumerate() {
             if q.iteration != iteration || r.iteration != iteration {
-                return Err(bad(format!("episode {k} belongs to iteration {} / {}", q.iteration, r.iteration)));
+                return Err(bad(format!(
+                    "episode {k} belongs to iteration {} / {}",
+                    q.iteration, r.iteration
+                )));
             }
             if q.episode as usize != k || r.episode as usize != k {
-                return Err(bad(format!("episode {k} is numbered {} / {}", q.episode, r.episode)));
+                return Err(bad(format!(
+                    "episode {k} is numbered {} / {}",
+                    q.episode, r.episode
+                )));
             }
             if q.context.len() != self.context_dim {
-                return Err(bad(format!("episode {k}: context has {} entries, expected {}", q.context.len(), self.context_dim)));
+                return Err(bad(format!(
+                    "episode {k}: context has {} entries, expected {}",
+                    q.context.len(),
+                    self.context_dim
+                )));
             }
             if q.theta.len() != self.theta_dim {
-                return Err(bad(format!("episode {k}: theta has {} entries, expected {}", q.theta.len(), self.theta_dim)));
+                return Err(bad(format!(
+                    "episode {k}: theta has {} entries, expected {}",
+                    q.theta.len(),
+                    self.theta_dim
+                )));
             }
             if !r.reward.is_finite() {
                 return Err(bad(format!("episode {k}: reward is {}", r.reward)));
@@ -553,7 +602,9 @@ impl UpdateRole {
     ) -> Result<Option<UpdateResult>, UpdateError> {
         self.check(iteration, requests, results)?;
         let contexts: Vec<Vec<f64>> = requests.iter().map(|q| q.context.clone()).collect();
-        let value_features = self.value_features.matrix(contexts.iter().map(Vec::as_slice));
+        let value_features = self
+            .value_features
+            .matrix(contexts.iter().map(Vec::as_slice));
         self.buffer.push_back(Batch {
             thetas: requests.iter().map(|q| q.theta.clone()).collect(),
             rewards: results.iter().map(|r| r.reward).collect(),
@@ -567,34 +618,74 @@ impl UpdateRole {
             return Ok(None);
         }
         let mean_reward = results.iter().map(|r| r.reward).sum::<f64>() / results.len() as f64;
-        let success_rate = results.iter().filter(|r| r.success).count() as f64 / results.len() as f64;
+        let success_rate =
+            results.iter().filter(|r| r.success).count() as f64 / results.len() as f64;
         self.update(iteration, mean_reward, success_rate)
             .map(Some)
             .map_err(|source| UpdateError::Math { iteration, source })
     }
 
-    fn update(&mut self, iteration: i64, mean_reward: f64, success_rate: f64) -> Result<UpdateResult, MathError> {
+    fn update(
+        &mut self,
+        iteration: i64,
+        mean_reward: f64,
+        success_rate: f64,
+    ) -> Result<UpdateResult, MathError> {
         let m: usize = self.buffer.iter().map(|b| b.rewards.len()).sum();
         let f = self.value_features.dim();
         let mut phi = DMatrix::zeros(m, f);
         let mut row = 0;
         for b in &self.buffer {
-            phi.rows_mut(row, b.rewards.len()).copy_from(&b.value_features);
+            phi.rows_mut(row, b.rewards.len())
+                .copy_from(&b.value_features);
             row += b.rewards.len();
         }
-        let rewards: Vec<f64> = self.buffer.iter().flat_map(|b| b.rewards.iter().copied()).collect();
-        let contexts: Vec<&[f64]> = self.buffer.iter().flat_map(|b| b.contexts.iter().map(Vec::as_slice)).collect();
-        let thetas: Vec<&[f64]> = self.buffer.iter().flat_map(|b| b.thetas.iter().map(Vec::as_slice)).collect();
+        let rewards: Vec<f64> = self
+            .buffer
+            .iter()
+            .flat_map(|b| b.rewards.iter().copied())
+            .collect();
+        let contexts: Vec<&[f64]> = self
+            .buffer
+            .iter()
+            .flat_map(|b| b.contexts.iter().map(Vec::as_slice))
+            .collect();
+        let thetas: Vec<&[f64]> = self
+            .buffer
+            .iter()
+            .flat_map(|b| b.thetas.iter().map(Vec::as_slice))
+            .collect();
         let buffer_mean_reward = rewards.iter().sum::<f64>() / m as f64;
         let samples = PolicySamples::new(&self.policy, &contexts, &thetas);
         let (alpha, sol, policy, context, wp, wm, refit) = match self.algorithm {
             Algorithm::Creps => {
-                let dual = CrepsDual::new(&rewards, &phi, self.feature_mean.clone(), self.epsilon, self.value_ridge)?;
+                let dual = CrepsDual::new(
+                    &rewards,
+                    &phi,
+                    self.feature_mean.clone(),
+                    self.epsilon,
+                    self.value_ridge,
+                )?;
                 let sol = dual.solve_from(self.last_dual.as_ref())?;
                 self.last_dual = Some(sol.clone());
                 let wp = sol.policy_weights.clone();
-                let (policy, refit) = refit_policy(&self.policy, &samples, &wp, self.refit, self.epsilon, self.policy_ridge)?;
-                (0.0, sol, policy, self.context.clone(), wp, Vec::new(), refit)
+                let (policy, refit) = refit_policy(
+                    &self.policy,
+                    &samples,
+                    &wp,
+                    self.refit,
+                    self.epsilon,
+                    self.policy_ridge,
+                )?;
+                (
+                    0.0,
+                    sol,
+                    policy,
+                    self.context.clone(),
+                    wp,
+                    Vec::new(),
+                    refit,
+                )
             }
             Algorithm::Sprl => {
                 let log_ratio: Vec<f64> = contexts
@@ -603,11 +694,21 @@ impl UpdateRole {
                     .collect();
                 let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
                 let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
-                let dual = SprlDual::new(&rewards, &phi, &log_ratio, alpha, self.epsilon, self.value_ridge)?;
+                let dual = SprlDual::new(
+                    &rewards,
+                    &phi,
+                    &log_ratio,
+                    alpha,
+                    self.epsilon,
+                    self.value_ridge,
+                )?;
                 let sol = dual.solve_from(self.last_dual.as_ref())?;
                 self.last_dual = Some(sol.clone());
                 let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
-                let ctx: Vec<DVector<f64>> = contexts.iter().map(|c| DVector::from_column_slice(c)).collect();
+                let ctx: Vec<DVector<f64>> = contexts
+                    .iter()
+                    .map(|c| DVector::from_column_slice(c))
+                    .collect();
                 let (policy, context, refit) = refit_joint(
                     &self.policy,
                     &self.context,
@@ -640,7 +741,9 @@ impl UpdateRole {
             context_entropy: context.entropy(),
             policy_entropy: policy.entropy(),
             context_mean: context.mean().iter().copied().collect(),
-            context_cov: (0..d * d).map(|k| context.covariance()[(k / d, k % d)]).collect(),
+            context_cov: (0..d * d)
+                .map(|k| context.covariance()[(k / d, k % d)])
+                .collect(),
             eval: None,
         };
         self.policy = policy.clone();

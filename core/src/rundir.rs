@@ -137,14 +137,17 @@ impl RunDir {
     pub fn create(dir: &Path, setting: &Setting) -> Result<Self, RunDirError> {
         let metrics_path = dir.join("metrics.csv");
         if metrics_path.exists() {
-            return Err(RunDirError::Exists { path: dir.to_path_buf() });
+            return Err(RunDirError::Exists {
+                path: dir.to_path_buf(),
+            });
         }
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let config = dir.join("config.yaml");
         std::fs::write(&config, setting.to_yaml()).map_err(io(&config))?;
         let file = File::create(&metrics_path).map_err(io(&metrics_path))?;
         let mut metrics = BufWriter::new(file);
-        writeln!(metrics, "{}", metrics_header(setting.context_dim())).map_err(io(&metrics_path))?;
+        writeln!(metrics, "{}", metrics_header(setting.context_dim()))
+            .map_err(io(&metrics_path))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             metrics,

@@ -8,8 +8,8 @@ use crate::config::Setting;
 use crate::env::{EnvError, Environment};
 use crate::error::MathError;
 use crate::roles::{
-    ContextBatch, Curriculum, EnvironmentRole, EpisodeRequest, EpisodeResult, Evaluator, PolicyRole,
-    UpdateError, UpdateResult, UpdateRole,
+    ContextBatch, Curriculum, EnvironmentRole, EpisodeRequest, EpisodeResult, Evaluator,
+    PolicyRole, UpdateError, UpdateResult, UpdateRole,
 };
 
 /// A message on the bus, with the topic it travels on in the DDS graph.
@@ -145,7 +145,11 @@ pub fn train_from(
     let environment = EnvironmentRole::new(env.clone(), seed);
     let evaluator = Evaluator::new(setting, env);
     let u = &setting.update;
-    let prefill = if u.prefill_buffer { u.buffer_iterations as i64 - 1 } else { 0 };
+    let prefill = if u.prefill_buffer {
+        u.buffer_iterations as i64 - 1
+    } else {
+        0
+    };
     let iterations = u.iterations as i64;
     let stop = TrainError::Observer;
     let (mut update, first, mut last) = match resume {
@@ -172,8 +176,8 @@ pub fn train_from(
         let Some(mut out) = update.ingest(iteration, &requests, &results)? else {
             continue;
         };
-        let evaluate =
-            (iteration as usize + 1).is_multiple_of(u.evaluation.every) || iteration + 1 == iterations;
+        let evaluate = (iteration as usize + 1).is_multiple_of(u.evaluation.every)
+            || iteration + 1 == iterations;
         if evaluate {
             out.summary.eval = Some(
                 evaluator

@@ -42,6 +42,10 @@ fn main() -> anyhow::Result<()> {
         );
     }
     times.sort_by(f64::total_cmp);
-    println!("median wall time {:.3} s over {} runs", times[times.len() / 2], times.len());
+    println!(
+        "median wall time {:.3} s over {} runs",
+        times[times.len() / 2],
+        times.len()
+    );
     Ok(())
 }
