@@ -29,6 +29,8 @@ struct Trace {
     recorded: bool,
     points: Vec<(i64, f64, u64)>,
     wall: f64,
+    /// Seconds spent inside the recorder (create, record, finish).
+    in_recorder: f64,
     bag_bytes: u64,
 }
 
@@ -46,6 +48,7 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
     let env = sprl_envs::build_environment(setting)?;
     let run_id = sprl_nodes::shell::default_run_id(setting, 1);
     let start = Instant::now();
+    let mut in_recorder = std::time::Duration::ZERO;
     let mut recorder = match bag {
         Some(dir) => Some(Recorder::create(
             dir,
@@ -68,7 +71,9 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
         },
         &mut |msg| {
             if let Some(rec) = recorder.as_mut() {
+                let t = Instant::now();
                 rec.record(msg).map_err(|e| e.to_string())?;
+                in_recorder += t.elapsed();
             }
             if let BusMessage::Update(u) = msg {
                 let bytes = bag.map_or(0, dir_bytes);
@@ -78,13 +83,16 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
         },
     )?;
     if let Some(rec) = recorder {
+        let t = Instant::now();
         rec.finish()?;
+        in_recorder += t.elapsed();
     }
     let wall = start.elapsed().as_secs_f64();
     Ok(Trace {
         recorded: bag.is_some(),
         points,
         wall,
+        in_recorder: in_recorder.as_secs_f64(),
         bag_bytes: bag.map_or(0, dir_bytes),
     })
 }
@@ -229,9 +237,10 @@ fn main() -> Result<(), Box<dyn Error>> {
             let bag = bags.join(format!("rep{rep}"));
             let t = run_once(&setting, recorded.then_some(bag.as_path()))?;
             eprintln!(
-                "rep {rep} {}: {:.2} s",
+                "rep {rep} {}: {:.2} s ({:.3} s in the recorder)",
                 if recorded { "recorded" } else { "no-record" },
-                t.wall
+                t.wall,
+                t.in_recorder
             );
             traces.push(t);
         }
@@ -253,6 +262,13 @@ fn main() -> Result<(), Box<dyn Error>> {
             .collect()
     };
     let (with, without) = (median(walls(true)), median(walls(false)));
+    let in_recorder = median(
+        traces
+            .iter()
+            .filter(|t| t.recorded)
+            .map(|t| t.in_recorder)
+            .collect(),
+    );
     let u = &setting.update;
     let batches = u.iterations
         + if u.prefill_buffer {
@@ -265,10 +281,11 @@ fn main() -> Result<(), Box<dyn Error>> {
         .find(|t| t.recorded)
         .map_or(0, |t| t.bag_bytes);
     println!(
-        "{setting_name}, {} iterations (+{} pre-fill batches), {reps} reps: median wall {with:.2} s recorded, {without:.2} s without ({:+.1} %); bag {:.2} MiB, {:.1} KiB per iteration",
+        "{setting_name}, {} iterations (+{} pre-fill batches), {reps} reps: median wall {with:.2} s recorded, {without:.2} s without ({:+.1} %), of which {in_recorder:.2} s ({:.2} ms per iteration) inside the recorder; bag {:.2} MiB, {:.1} KiB per iteration",
         u.iterations,
         batches - u.iterations,
         100.0 * (with - without) / without,
+        1e3 * in_recorder / batches as f64,
         bytes as f64 / (1024.0 * 1024.0),
         bytes as f64 / 1024.0 / batches as f64
     );
