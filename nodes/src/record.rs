@@ -317,3 +317,43 @@ impl Recorder {
         Ok(self.bag.finish()?)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_are_the_graphs_with_their_qos() {
+        let requests = bag_topic(&transport::EPISODE_REQUESTS);
+        assert_eq!(requests.name, "/sprl/episode_requests");
+        assert_eq!(requests.type_name, "sprl_msgs/msg/EpisodeRequest");
+        assert!(requests.definition.contains("float64[] theta"));
+        assert!(requests.offered_qos_profiles.contains("depth: 4096\n"));
+        assert!(
+            requests
+                .offered_qos_profiles
+                .contains("durability: volatile\n")
+        );
+        let policy = bag_topic(&transport::POLICY);
+        assert_eq!(policy.name, "/sprl/policy");
+        assert!(policy.offered_qos_profiles.contains("depth: 1\n"));
+        assert!(
+            policy
+                .offered_qos_profiles
+                .contains("durability: transient_local\n")
+        );
+        let contexts = bag_topic(&transport::CONTEXTS);
+        assert!(
+            contexts
+                .offered_qos_profiles
+                .contains(&format!("depth: {}\n", transport::BATCH_BACKLOG))
+        );
+        // The graph resolves the same names in its default namespace.
+        let resolved = crate::names::resolve(
+            transport::SUMMARY.name,
+            transport::DEFAULT_NAMESPACE,
+            "update",
+        );
+        assert_eq!(resolved.ok().as_deref(), Some("/sprl/summary"));
+    }
+}

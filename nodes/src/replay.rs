@@ -551,3 +551,35 @@ impl Diff {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_differing_field_is_named_with_its_index() {
+        let recorded = msg::Weights {
+            run_id: "r".into(),
+            iteration: 4,
+            policy_weights: vec![0.25, 0.5, 0.25],
+            context_weights: vec![1.0],
+        };
+        let mut diff = Diff::default();
+        diff.weights(&recorded.clone(), &recorded);
+        assert!(diff.first.is_none());
+        let mut ours = recorded.clone();
+        ours.policy_weights[2] = 0.25f64.next_up();
+        ours.context_weights[0] = 2.0;
+        diff.weights(&ours, &recorded);
+        let (topic, field, detail) = diff.first.unwrap();
+        assert_eq!(topic, "/sprl/weights");
+        assert_eq!(field, "policy_weights[2]");
+        assert!(
+            detail.starts_with("recorded 2.5e-1, recomputed"),
+            "{detail}"
+        );
+        // -0.0 and 0.0 compare equal as numbers but not as bits.
+        assert!(0.0f64.differs(&-0.0).is_some());
+        assert!(vec![1.0].differs(&vec![1.0, 2.0]).is_some());
+    }
+}
