@@ -223,7 +223,13 @@ impl Figure for ContextEvolution {
                 .map(|(x, y)| (x.clamp(lower[0], upper[0]), y.clamp(lower[1], upper[1])))
                 .collect()
         };
-        for (i, (_, g)) in self.snapshots.iter().enumerate() {
+        // Larger ellipses first, so that a later, wider distribution does not hide an
+        // earlier, narrower one; colours still follow the iteration.
+        let mut order: Vec<usize> = (0..self.snapshots.len()).collect();
+        let det = |g: &Gaussian2| g.cov[0] * g.cov[3] - g.cov[1] * g.cov[2];
+        order.sort_by(|&a, &b| det(&self.snapshots[b].1).total_cmp(&det(&self.snapshots[a].1)));
+        for i in order {
+            let g = &self.snapshots[i].1;
             let c = self.color(i);
             let pts = clip(g.ellipse(3.0, 120));
             if pts.is_empty() {
