@@ -102,7 +102,14 @@ fn a_run_directory_is_written_and_never_overwritten() {
     let dir = std::env::temp_dir().join(format!("sprl-rundir-{}", std::process::id()));
     let run = |extra: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_sprl"))
-            .args(["train", "--quiet", "--no-record", "--iterations", "3", "--out"])
+            .args([
+                "train",
+                "--quiet",
+                "--no-record",
+                "--iterations",
+                "3",
+                "--out",
+            ])
             .arg(&dir)
             .args(extra)
             .output()
