@@ -105,6 +105,15 @@ fn lse_term(
     }
 }
 
+/// [`dual_failed`] for a minimisation over log-temperatures: reports `eta`, not `ln eta`.
+fn dual_failed_log(mut f: optim::NewtonFailure, sprl: bool) -> MathError {
+    let k = if sprl { 2 } else { 1 };
+    for i in 0..k.min(f.last.x.len()) {
+        f.last.x[i] = f.last.x[i].exp();
+    }
+    dual_failed(f, sprl)
+}
+
 fn dual_failed(f: optim::NewtonFailure, sprl: bool) -> MathError {
     MathError::DualFailed {
         iterations: f.last.iterations,
@@ -292,7 +301,7 @@ impl<'a> CrepsDual<'a> {
             100_000,
             1e-9,
         )
-        .map_err(|e| dual_failed(e, false))?;
+        .map_err(|e| dual_failed_log(e, false))?;
         let x = to_eta(&r.x);
         let mut sol = DualSolution {
             eta_p: x[0],
@@ -495,7 +504,7 @@ impl<'a> SprlDual<'a> {
             100_000,
             1e-9,
         )
-        .map_err(|e| dual_failed(e, true))?;
+        .map_err(|e| dual_failed_log(e, true))?;
         let x = to_eta(&r.x);
         let (iterations, evaluations) = (r.iterations, r.evaluations);
         let eta_mu = x[1];

@@ -334,6 +334,13 @@ pub fn lbfgs(
             if pnorm(&x, &g) < 1e-5 {
                 return Ok(result(&x, fx, &g, iteration, evaluations));
             }
+            if !s_hist.is_empty() {
+                // The curvature memory misled the direction: forget it and retry from
+                // projected steepest descent before giving up.
+                s_hist.clear();
+                y_hist.clear();
+                continue;
+            }
             return Err(NewtonFailure {
                 reason: "line search found no decrease".into(),
                 last: result(&x, fx, &g, iteration, evaluations),
