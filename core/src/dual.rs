@@ -105,6 +105,44 @@ fn lse_term(
     }
 }
 
+/// L-BFGS over `x = (ln eta_1, .., ln eta_k, omega)` with `eta >= ETA_MIN` (the
+/// temperatures stay positive and are scaled by their size); `x0` holds the logs. Returns the
+/// minimiser with the temperatures, not their logs, and the optimiser's record.
+fn minimize_log_temperatures(
+    evaluate: impl Fn(&DVector<f64>, bool) -> Evaluation,
+    x0: DVector<f64>,
+    k: usize,
+) -> Result<(DVector<f64>, optim::NewtonResult), MathError> {
+    let mut lower = vec![f64::NEG_INFINITY; x0.len()];
+    for l in lower.iter_mut().take(k) {
+        *l = ETA_MIN.ln();
+    }
+    let to_eta = |x: &DVector<f64>| {
+        let mut e = x.clone();
+        for i in 0..k {
+            e[i] = x[i].exp();
+        }
+        e
+    };
+    let r = optim::lbfgs(
+        |x| {
+            let e = evaluate(&to_eta(x), false);
+            let mut g = e.grad;
+            // chain rule for eta = exp(rho)
+            for i in 0..k {
+                g[i] *= x[i].exp();
+            }
+            (e.value, g)
+        },
+        x0,
+        &lower,
+        100_000,
+        1e-9,
+    )
+    .map_err(|e| dual_failed_log(e, k == 2))?;
+    Ok((to_eta(&r.x), r))
+}
+
 /// [`dual_failed`] for a minimisation over log-temperatures: reports `eta`, not `ln eta`.
 fn dual_failed_log(mut f: optim::NewtonFailure, sprl: bool) -> MathError {
     let k = if sprl { 2 } else { 1 };
@@ -282,27 +320,7 @@ impl<'a> CrepsDual<'a> {
                     .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
-        let mut lower = vec![f64::NEG_INFINITY; f + 1];
-        lower[0] = ETA_MIN.ln();
-        let to_eta = |x: &DVector<f64>| {
-            let mut e = x.clone();
-            e[0] = x[0].exp();
-            e
-        };
-        let r = optim::lbfgs(
-            |x| {
-                let e = self.evaluate(&to_eta(x), false);
-                let mut g = e.grad;
-                g[0] *= x[0].exp();
-                (e.value, g)
-            },
-            x0,
-            &lower,
-            100_000,
-            1e-9,
-        )
-        .map_err(|e| dual_failed_log(e, false))?;
-        let x = to_eta(&r.x);
+        let (x, r) = minimize_log_temperatures(|x, h| self.evaluate(x, h), x0, 1)?;
         let mut sol = DualSolution {
             eta_p: x[0],
             eta_mu: None,
@@ -478,34 +496,7 @@ impl<'a> SprlDual<'a> {
                     .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
-        // eta = exp(rho), rho >= ln ETA_MIN.
-        let ln_min = ETA_MIN.ln();
-        let mut lower = vec![f64::NEG_INFINITY; f + 2];
-        lower[0] = ln_min;
-        lower[1] = ln_min;
-        let to_eta = |x: &DVector<f64>| {
-            let mut e = x.clone();
-            e[0] = x[0].exp();
-            e[1] = x[1].exp();
-            e
-        };
-        let r = optim::lbfgs(
-            |x| {
-                let e = self.evaluate(&to_eta(x), false);
-                let mut g = e.grad;
-                // chain rule for eta = exp(rho)
-                for k in 0..2 {
-                    g[k] *= x[k].exp();
-                }
-                (e.value, g)
-            },
-            x0,
-            &lower,
-            100_000,
-            1e-9,
-        )
-        .map_err(|e| dual_failed_log(e, true))?;
-        let x = to_eta(&r.x);
+        let (x, r) = minimize_log_temperatures(|x, h| self.evaluate(x, h), x0, 2)?;
         let (iterations, evaluations) = (r.iterations, r.evaluations);
         let eta_mu = x[1];
         let y = {
