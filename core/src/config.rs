@@ -184,6 +184,14 @@ pub struct EvaluationParams {
     pub every: usize,
 }
 
+impl EvaluationParams {
+    /// Whether the policy after update `iteration` (0-based) of `iterations` is evaluated:
+    /// every `every`-th update and always the last.
+    pub fn due(&self, iteration: i64, iterations: i64) -> bool {
+        (iteration as usize + 1).is_multiple_of(self.every.max(1)) || iteration + 1 == iterations
+    }
+}
+
 /// The `update` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

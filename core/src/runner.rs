@@ -176,9 +176,7 @@ pub fn train_from(
         let Some(mut out) = update.ingest(iteration, &requests, &results)? else {
             continue;
         };
-        let evaluate = (iteration as usize + 1).is_multiple_of(u.evaluation.every)
-            || iteration + 1 == iterations;
-        if evaluate {
+        if u.evaluation.due(iteration, iterations) {
             out.summary.eval = Some(
                 evaluator
                     .evaluate(&out.policy, iteration, options.workers)

@@ -508,7 +508,6 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
 
     let episodes = c.shapes.episodes;
     let iterations = c.shapes.iterations.end;
-    let every = setting.update.evaluation.every.max(1);
     let mut collect: BTreeMap<i64, Collect> = BTreeMap::new();
     let mut current = c.shapes.iterations.start;
     let mut deadline = Instant::now() + timeout;
@@ -550,7 +549,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             }
             if let Some(mut u) = role.ingest(current, &reqs, &ress)? {
                 let i = u.iteration;
-                if (i as usize + 1).is_multiple_of(every) || i + 1 == iterations {
+                if setting.update.evaluation.due(i, iterations) {
                     u.summary.eval = Some(evaluator.evaluate(&u.policy, i, eval_workers).map_err(
                         |source| NodeError::Env {
                             iteration: i,
