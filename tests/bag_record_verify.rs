@@ -5,36 +5,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use sprl_msgs::msg;
 use sprl_rosbag::{BagInfo, BagWriter, BagWriterOptions, MessageTimes, MetadataState, TopicSpec};
 
-fn scratch(name: &str) -> PathBuf {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos();
-    let dir = std::env::temp_dir()
-        .join("sprl-bag-record-tests")
-        .join(format!("{name}-{}-{nanos}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn sprl(cwd: &Path, args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sprl"))
-        .current_dir(cwd)
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod bag_support;
+use bag_support::{scratch, sprl};
 
 /// A 12-iteration recorded gate-precision run in `cwd`: (bag, run directory).
 fn record(cwd: &Path) -> (PathBuf, PathBuf) {
