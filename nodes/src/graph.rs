@@ -78,6 +78,9 @@ pub enum NodeError {
     /// The node waited longer than `max_seconds` in total.
     #[error("gave up after {0:?} without seeing the run's last summary")]
     Timeout(Duration),
+    /// [`Startup::stop`] was set before the run ended.
+    #[error("stopped on request before the run's last summary")]
+    Stopped,
 }
 
 /// The parameters of the node shells beyond `seed`, `run_id` and `setting`, with defaults.
@@ -114,6 +117,7 @@ struct Common {
     started: Instant,
     max: Option<Duration>,
     finished: bool,
+    stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Common {
@@ -134,6 +138,7 @@ impl Common {
             started: Instant::now(),
             max,
             finished: false,
+            stop: startup.stop.clone(),
         })
     }
 
@@ -161,6 +166,14 @@ impl Common {
             && self.started.elapsed() > max
         {
             return Err(NodeError::Timeout(max));
+        }
+        if !self.finished
+            && self
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+        {
+            return Err(NodeError::Stopped);
         }
         Ok(self.finished)
     }

@@ -14,11 +14,13 @@
 //! - [`validate`]: the checks every received message passes before it reaches a role;
 //! - [`convert`]: between the core's messages and the wire types;
 //! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
-//! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`).
+//! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
+//! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
 pub mod args;
 pub mod convert;
 pub mod graph;
+pub mod local_graph;
 pub mod names;
 pub mod params;
 pub mod record;

@@ -136,6 +136,10 @@ pub struct Startup {
     pub run_id: String,
     /// The node's own parameters.
     pub shell: ShellParams,
+    /// A stop request from whoever runs the node inside its own process
+    /// ([`crate::local_graph`]): once set, the node returns
+    /// [`crate::graph::NodeError::Stopped`] at its next poll. `None` for the node binaries.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// The default run id: setting, algorithm and seed.
@@ -266,6 +270,7 @@ where
         seed,
         run_id,
         shell,
+        stop: None,
     })
 }
 

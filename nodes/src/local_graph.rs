@@ -1,0 +1,526 @@
+//! The whole node graph inside one process, over DDS: one thread per node (update, `K`
+//! environment nodes, policy, curriculum), each with its own DDS participant, exactly as the
+//! node binaries run it ([`crate::graph`]), on loopback in the domain of `ROS_DOMAIN_ID` (or
+//! [`LocalGraphOptions::domain_id`]).
+//!
+//! This module only wires: it builds every node's ROS 2 command line from what the user gave
+//! (setting, `-p` overrides, seed, run id, run directory), starts the nodes through
+//! [`crate::shell::start`] like the binaries do, and joins them. The first node that fails
+//! stops the others ([`crate::shell::Startup::stop`]) and its error, naming the node, is the
+//! outcome. The update node writes the run directory, as it does in the separate-process
+//! graph, so the metrics are bit-identical to the in-process runner's with the same seed.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use serde_yaml_ng::Value;
+use sprl_core::config::Setting;
+use sprl_core::rundir::RunSummary;
+
+use crate::graph::{self, NodeError};
+use crate::shell::{self, Role, Startup, StartupError};
+
+/// Participants that discover each other on loopback without multicast (ids 0 to 11).
+const UNICAST_PARTICIPANTS: usize = 12;
+
+/// Where the graph's setting comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SettingSource {
+    /// A built-in setting by name (`-p setting:=NAME` for every node).
+    Builtin(String),
+    /// A ROS 2 parameter file (`--params-file FILE` for every node).
+    File(PathBuf),
+}
+
+/// What a graph run is made of.
+#[derive(Debug, Clone)]
+pub struct LocalGraphOptions {
+    /// The setting.
+    pub setting: SettingSource,
+    /// Setting overrides, `section.name` and the value as YAML text, applied in order by every
+    /// node (`-p section.name:=value`), as `sprl train -p` applies them.
+    pub overrides: Vec<(String, String)>,
+    /// The run's seed.
+    pub seed: u64,
+    /// Environment nodes sharing the episodes (episode `e` goes to node `e % envs`), at least 1.
+    pub envs: usize,
+    /// The run directory the update node writes; `None` writes none.
+    pub out: Option<PathBuf>,
+    /// Threads of the update node's evaluation (results do not depend on it), at least 1.
+    pub eval_workers: usize,
+    /// The DDS domain; `None` reads `ROS_DOMAIN_ID` as the node binaries do.
+    pub domain_id: Option<u16>,
+    /// The run id every message carries; `None`: `<setting>-<algorithm>-seed<seed>`.
+    pub run_id: Option<String>,
+}
+
+/// Why a graph run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LocalGraphError {
+    /// An option is out of range.
+    #[error("local DDS graph: {option} = {value}: {reason}")]
+    Option {
+        /// The option.
+        option: &'static str,
+        /// Its value.
+        value: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// A node's command line was refused at start-up.
+    #[error("{node} node, command line {args:?}: {source}")]
+    Startup {
+        /// The node.
+        node: String,
+        /// The command line it was given.
+        args: Vec<String>,
+        /// The cause.
+        source: StartupError,
+    },
+    /// The nodes resolved different settings from the same arguments.
+    #[error("{node} node resolved another setting than the update node from the same arguments")]
+    SettingMismatch {
+        /// The node that differs.
+        node: String,
+    },
+    /// A node's thread could not be started.
+    #[error("starting the thread of the {node} node: {source}")]
+    Spawn {
+        /// The node.
+        node: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A node stopped with an error (the first one to fail).
+    #[error("{node} node: {source}")]
+    Node {
+        /// The node.
+        node: String,
+        /// Its error.
+        source: NodeError,
+    },
+    /// A node's thread panicked.
+    #[error("{node} node panicked: {message}")]
+    Panicked {
+        /// The node.
+        node: String,
+        /// The panic message.
+        message: String,
+    },
+    /// Every node stopped because [`LocalGraph::stop_handle`] was set.
+    #[error("stopped on request before the run ended")]
+    Stopped,
+    /// The run ended but its `summary.json` could not be read back.
+    #[error("reading {path} (written by the update node): {reason}")]
+    Summary {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// The graph, every node's start-up done and checked, ready to run.
+#[derive(Debug)]
+pub struct LocalGraph {
+    startups: Vec<(Vec<String>, Startup)>,
+    stop: Arc<AtomicBool>,
+    out: Option<PathBuf>,
+}
+
+/// A string as one YAML scalar, so that `-p name:=<it>` reads back exactly this string.
+fn yaml_string(text: &str) -> String {
+    serde_yaml_ng::to_string(&Value::String(text.to_string()))
+        .unwrap_or_default()
+        .trim_end()
+        .to_string()
+}
+
+fn path_text(option: &'static str, path: &Path) -> Result<String, LocalGraphError> {
+    let text = path.to_str().ok_or_else(|| LocalGraphError::Option {
+        option,
+        value: path.display().to_string(),
+        reason: "not valid UTF-8, so not a ROS 2 parameter",
+    })?;
+    if text.contains('\n') {
+        return Err(LocalGraphError::Option {
+            option,
+            value: text.to_string(),
+            reason: "contains a line break",
+        });
+    }
+    Ok(text.to_string())
+}
+
+/// The ROS 2 command line every node of the graph gets (setting, overrides, seed, run id).
+fn common_args(options: &LocalGraphOptions) -> Result<Vec<String>, LocalGraphError> {
+    let mut a = vec!["--ros-args".to_string()];
+    match &options.setting {
+        SettingSource::Builtin(name) => {
+            a.push("-p".into());
+            a.push(format!("setting:={}", yaml_string(name)));
+        }
+        SettingSource::File(path) => {
+            a.push("--params-file".into());
+            a.push(path_text("params file", path)?);
+        }
+    }
+    for (name, value) in &options.overrides {
+        if !sprl_core::config::SECTIONS
+            .iter()
+            .any(|s| name.starts_with(&format!("{s}.")))
+        {
+            return Err(LocalGraphError::Option {
+                option: "override",
+                value: format!("{name}:={value}"),
+                reason: "the name must start with a node section (curriculum., policy., environment., update.)",
+            });
+        }
+        a.push("-p".into());
+        a.push(format!("{name}:={value}"));
+    }
+    a.push("-p".into());
+    a.push(format!("seed:={}", options.seed));
+    if let Some(id) = &options.run_id {
+        a.push("-p".into());
+        a.push(format!("run_id:={}", yaml_string(id)));
+    }
+    Ok(a)
+}
+
+/// The node names (as `launch_scripts/graph.sh` names them) and roles of a graph with `envs`
+/// environment nodes, in start order: update first (it must see every request), then the
+/// environment nodes, policy, curriculum.
+fn nodes(envs: usize) -> Vec<(String, Role)> {
+    let mut v = vec![("update".to_string(), Role::Update)];
+    v.extend((0..envs).map(|k| (format!("environment_{k}"), Role::Environment)));
+    v.push(("policy".to_string(), Role::Policy));
+    v.push(("curriculum".to_string(), Role::Curriculum));
+    v
+}
+
+/// Each node's own arguments on top of [`common_args`].
+fn role_args(
+    options: &LocalGraphOptions,
+    role: Role,
+    index: usize,
+    out: Option<&str>,
+) -> Vec<String> {
+    let p = |rule: String| ["-p".to_string(), rule];
+    match role {
+        Role::Update => {
+            let mut a: Vec<String> = p(format!("eval_workers:={}", options.eval_workers)).to_vec();
+            if let Some(out) = out {
+                a.extend(p(format!("out:={}", yaml_string(out))));
+            }
+            a
+        }
+        Role::Environment => [
+            p(format!("worker_index:={index}")),
+            p(format!("workers:={}", options.envs)),
+        ]
+        .concat(),
+        // Every environment node and the update node subscribe to the requests.
+        Role::Policy => p(format!("wait_for_subscribers:={}", options.envs + 1)).to_vec(),
+        Role::Curriculum => Vec::new(),
+    }
+}
+
+fn run_node(startup: Startup) -> Result<(), NodeError> {
+    match startup.role {
+        Role::Curriculum => graph::run_curriculum(startup),
+        Role::Policy => graph::run_policy(startup),
+        Role::Environment => graph::run_environment(startup),
+        Role::Update => graph::run_update(startup),
+    }
+}
+
+/// Sets the stop flag when a node's thread unwinds, so that a panic stops the whole graph.
+struct StopOnPanic(Arc<AtomicBool>);
+
+impl Drop for StopOnPanic {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_string())
+}
+
+impl LocalGraph {
+    /// Builds every node's command line and runs its start-up (setting, overrides, node
+    /// parameters), so that a bad value is reported before any node joins the graph.
+    pub fn prepare(options: &LocalGraphOptions) -> Result<LocalGraph, LocalGraphError> {
+        if options.envs == 0 {
+            return Err(LocalGraphError::Option {
+                option: "envs",
+                value: "0".into(),
+                reason: "at least one environment node is needed",
+            });
+        }
+        if options.eval_workers == 0 {
+            return Err(LocalGraphError::Option {
+                option: "eval_workers",
+                value: "0".into(),
+                reason: "at least one evaluation thread is needed",
+            });
+        }
+        let participants = options.envs + 3;
+        if participants > UNICAST_PARTICIPANTS {
+            tracing::warn!(
+                participants,
+                "more than {UNICAST_PARTICIPANTS} DDS participants: without loopback multicast \
+                 the later ones may not discover the others"
+            );
+        }
+        let common = common_args(options)?;
+        let out = options
+            .out
+            .as_deref()
+            .map(|p| path_text("out", p))
+            .transpose()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut startups = Vec::new();
+        let mut env_index = 0;
+        for (name, role) in nodes(options.envs) {
+            let mut args = common.clone();
+            args.extend(role_args(options, role, env_index, out.as_deref()));
+            if role == Role::Environment {
+                env_index += 1;
+            }
+            args.extend(["-r".to_string(), format!("__node:={name}")]);
+            let own = graph::own_parameters(role);
+            let mut startup = shell::start(role, args.clone(), &own).map_err(|source| {
+                LocalGraphError::Startup {
+                    node: name.clone(),
+                    args: args.clone(),
+                    source,
+                }
+            })?;
+            if let Some(domain) = options.domain_id {
+                startup.node.domain_id = domain;
+            }
+            startup.stop = Some(Arc::clone(&stop));
+            startups.push((args, startup));
+        }
+        let graph = LocalGraph {
+            startups,
+            stop,
+            out: options.out.clone(),
+        };
+        let reference = &graph.setting().raw;
+        if let Some((_, s)) = graph
+            .startups
+            .iter()
+            .find(|(_, s)| &s.setting.raw != reference)
+        {
+            return Err(LocalGraphError::SettingMismatch {
+                node: s.node.name.clone(),
+            });
+        }
+        Ok(graph)
+    }
+
+    /// The setting every node runs (after the overrides).
+    pub fn setting(&self) -> &Setting {
+        &self.startups[0].1.setting
+    }
+
+    /// The run id every message carries.
+    pub fn run_id(&self) -> &str {
+        &self.startups[0].1.run_id
+    }
+
+    /// The DDS domain of the graph.
+    pub fn domain_id(&self) -> u16 {
+        self.startups[0].1.node.domain_id
+    }
+
+    /// Each node's name and ROS 2 command line, in start order.
+    pub fn command_lines(&self) -> impl Iterator<Item = (&str, &[String])> {
+        self.startups
+            .iter()
+            .map(|(args, s)| (s.node.name.as_str(), args.as_slice()))
+    }
+
+    /// Setting this flag stops every node at its next poll (for SIGINT handlers); the run
+    /// then fails with [`LocalGraphError::Stopped`].
+    pub fn stop_handle(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.stop)
+    }
+
+    /// Runs every node on a thread of its own until the run ends, and returns the run's
+    /// `summary.json` when there is a run directory. On failure, the error of the first node
+    /// that failed (the others are stopped and their `Stopped` outcomes dropped).
+    pub fn run(self) -> Result<Option<RunSummary>, LocalGraphError> {
+        let failures: Mutex<Vec<LocalGraphError>> = Mutex::new(Vec::new());
+        let fail = |e: LocalGraphError| {
+            failures.lock().unwrap_or_else(|p| p.into_inner()).push(e);
+        };
+        let domain = self.domain_id();
+        tracing::info!(
+            domain,
+            nodes = self.startups.len(),
+            run_id = self.run_id(),
+            "starting the graph in this process"
+        );
+        std::thread::scope(|scope| {
+            let mut handles = Vec::new();
+            for (_, startup) in self.startups {
+                let node = startup.node.name.clone();
+                let stop = Arc::clone(&self.stop);
+                let fail = &fail;
+                let thread_node = node.clone();
+                let spawned =
+                    std::thread::Builder::new()
+                        .name(node.clone())
+                        .spawn_scoped(scope, move || {
+                            let _guard = StopOnPanic(Arc::clone(&stop));
+                            match run_node(startup) {
+                                Ok(()) => {}
+                                Err(NodeError::Stopped) => {}
+                                Err(source) => {
+                                    tracing::error!(node = %thread_node, "{source}");
+                                    fail(LocalGraphError::Node {
+                                        node: thread_node,
+                                        source,
+                                    });
+                                    stop.store(true, Ordering::SeqCst);
+                                }
+                            }
+                        });
+                match spawned {
+                    Ok(h) => handles.push((node, h)),
+                    Err(source) => {
+                        self.stop.store(true, Ordering::SeqCst);
+                        fail(LocalGraphError::Spawn { node, source });
+                        break;
+                    }
+                }
+            }
+            for (node, h) in handles {
+                if let Err(payload) = h.join() {
+                    fail(LocalGraphError::Panicked {
+                        node,
+                        message: panic_message(payload.as_ref()),
+                    });
+                }
+            }
+        });
+        let mut failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+        if !failures.is_empty() {
+            return Err(failures.swap_remove(0));
+        }
+        if self.stop.load(Ordering::SeqCst) {
+            // Set from outside; a node that finished before it still left a complete run.
+            let path = self.out.as_ref().map(|o| o.join("summary.json"));
+            if !path.is_some_and(|p| p.exists()) {
+                return Err(LocalGraphError::Stopped);
+            }
+        }
+        let Some(out) = self.out else {
+            return Ok(None);
+        };
+        let path = out.join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| LocalGraphError::Summary {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        let summary = serde_json::from_str(&text).map_err(|e| LocalGraphError::Summary {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        Ok(Some(summary))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(envs: usize) -> LocalGraphOptions {
+        LocalGraphOptions {
+            setting: SettingSource::Builtin("gate-precision".into()),
+            overrides: vec![
+                ("update.iterations".into(), "5".into()),
+                ("update.epsilon".into(), "0.3".into()),
+            ],
+            seed: 7,
+            envs,
+            out: Some(PathBuf::from("runs/123")),
+            eval_workers: 2,
+            domain_id: Some(120),
+            run_id: None,
+        }
+    }
+
+    #[test]
+    fn every_node_gets_the_setting_seed_and_its_own_share() {
+        let g = LocalGraph::prepare(&options(3)).unwrap();
+        let names: Vec<&str> = g.command_lines().map(|(n, _)| n).collect();
+        assert_eq!(
+            names,
+            [
+                "update",
+                "environment_0",
+                "environment_1",
+                "environment_2",
+                "policy",
+                "curriculum"
+            ]
+        );
+        assert_eq!(g.setting().update.iterations, 5);
+        assert_eq!(g.setting().update.epsilon, 0.3);
+        assert_eq!(g.run_id(), "gate-precision-sprl-seed7");
+        assert_eq!(g.domain_id(), 120);
+        for (_, s) in &g.startups {
+            assert_eq!(s.seed, 7);
+            assert_eq!(s.node.domain_id, 120);
+            assert!(s.stop.is_some());
+        }
+        let update = &g.startups[0].1;
+        // A path that YAML would read as a number stays a string.
+        assert_eq!(update.shell.string("out").unwrap(), "runs/123");
+        assert_eq!(update.shell.u64("eval_workers").unwrap(), 2);
+        let shares: Vec<(u64, u64)> = g.startups[1..4]
+            .iter()
+            .map(|(_, s)| {
+                (
+                    s.shell.u64("worker_index").unwrap(),
+                    s.shell.u64("workers").unwrap(),
+                )
+            })
+            .collect();
+        assert_eq!(shares, [(0, 3), (1, 3), (2, 3)]);
+        assert_eq!(
+            g.startups[4].1.shell.u64("wait_for_subscribers").unwrap(),
+            4
+        );
+    }
+
+    #[test]
+    fn bad_options_are_refused_naming_the_value() {
+        let e = LocalGraph::prepare(&options(0)).unwrap_err();
+        assert!(e.to_string().contains("envs = 0"), "{e}");
+        let mut o = options(1);
+        o.overrides.push(("epsilon".into(), "0.3".into()));
+        let e = LocalGraph::prepare(&o).unwrap_err();
+        assert!(e.to_string().contains("epsilon:=0.3"), "{e}");
+        let mut o = options(1);
+        o.overrides.push(("update.epsilon".into(), "-1".into()));
+        let e = LocalGraph::prepare(&o).unwrap_err();
+        assert!(
+            matches!(&e, LocalGraphError::Startup { node, .. } if node == "update"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("epsilon"), "{e}");
+    }
+}
