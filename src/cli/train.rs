@@ -1,7 +1,11 @@
-//! `sprl train`: one training run of a setting, in process, recorded to a rosbag2 bag (all
-//! traffic of the bus, on the DDS graph's topics) unless `--no-record`; `--resume <bag>`
+//! `sprl train`: one training run of a setting. With `--transport inprocess` (the default)
+//! the four roles share the in-process runner's bus, and the run is recorded to a rosbag2 bag
+//! (all traffic of the bus, on the DDS graph's topics) unless `--no-record`; `--resume <bag>`
 //! continues a recorded run from its last complete iteration. SIGINT and SIGTERM stop the run
-//! at the next message and finish the bag cleanly.
+//! at the next message and finish the bag cleanly. With `--transport dds` the four ROS 2 nodes
+//! run on threads of this process over DDS (`sprl_nodes::local_graph`), `--envs K`
+//! environment nodes sharing the episodes; the run directory is the same, bit for bit in its
+//! metrics, and no bag is recorded (`--bag` and `--resume` are refused).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -11,10 +15,21 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sprl_core::config::{Algorithm, Setting};
-use sprl_core::rundir::{FinalState, RunDir, RunSummary};
+use sprl_core::rundir::{FinalState, RunDir, RunDirError, RunSummary};
 use sprl_core::runner::{self, BusMessage, ResumeState, RunOptions};
+use sprl_nodes::local_graph::{LocalGraph, LocalGraphError, LocalGraphOptions, SettingSource};
 use sprl_nodes::record::{Recorder, RunIdentity};
 use sprl_nodes::replay::RecordedRun;
+
+/// How the four roles of a run talk to each other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// The in-process runner's bus (recorded to a bag unless --no-record; resumable).
+    Inprocess,
+    /// The four ROS 2 nodes on threads of this process, over DDS on loopback in the domain of
+    /// ROS_DOMAIN_ID (no bag is recorded).
+    Dds,
+}
 
 /// Arguments of `sprl train`.
 #[derive(Debug, clap::Args)]
@@ -46,7 +61,8 @@ pub struct TrainArgs {
         conflicts_with = "resume"
     )]
     pub params: Vec<String>,
-    /// Threads for episodes and evaluation (results do not depend on it).
+    /// Threads for episodes and evaluation (results do not depend on it); with `--transport
+    /// dds`, the update node's evaluation threads.
     #[arg(long, default_value_t = 1)]
     pub workers: usize,
     /// Output directory (default `runs/<setting>-<algorithm>-seed<seed>`; with `--resume`,
@@ -68,6 +84,52 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// How the roles talk: `inprocess` or `dds` (the curriculum, policy, environment and
+    /// update nodes on threads of this process, over DDS on loopback in the domain of
+    /// ROS_DOMAIN_ID; same run directory and bit-identical metrics). `dds` records no bag: it
+    /// refuses --bag (--no-record is accepted and changes nothing) and --resume (a resumed
+    /// run continues in process, so --resume takes no --transport).
+    #[arg(
+        long,
+        value_enum,
+        default_value_t = Transport::Inprocess,
+        conflicts_with = "resume"
+    )]
+    pub transport: Transport,
+    /// With `--transport dds`: environment nodes sharing the episodes (episode e goes to node
+    /// e % K; results do not depend on K) [default: 1].
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub envs: Option<u32>,
+}
+
+/// Refuses the combinations of options that need the other transport, in clap's words (the
+/// conflicts that do not depend on `--transport`'s value are clap's own).
+fn check_transport(args: &TrainArgs) -> Result<(), clap::Error> {
+    use clap::Args;
+    let conflict = |message: String| {
+        TrainArgs::augment_args(clap::Command::new("sprl train"))
+            .error(clap::error::ErrorKind::ArgumentConflict, message)
+    };
+    match args.transport {
+        Transport::Dds => {
+            if let Some(bag) = &args.bag {
+                return Err(conflict(format!(
+                    "the argument '--bag {}' cannot be used with '--transport dds': the DDS \
+                     graph records no bag (record with --transport inprocess)",
+                    bag.display()
+                )));
+            }
+        }
+        Transport::Inprocess => {
+            if let Some(k) = args.envs {
+                return Err(conflict(format!(
+                    "the argument '--envs {k}' needs '--transport dds': environment nodes \
+                     exist only in the DDS graph (the in-process run uses --workers threads)"
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Loads the setting of `args` with its overrides applied.
@@ -76,19 +138,29 @@ pub fn resolve_setting(args: &TrainArgs) -> anyhow::Result<Setting> {
         Some(path) => Setting::load(path)?,
         None => Setting::builtin(&args.setting)?,
     };
+    for (name, value) in overrides(args)? {
+        setting.set(&name, &value)?;
+    }
+    Ok(setting)
+}
+
+/// The setting overrides of `args` in the order they apply: `--algorithm`, `--iterations`,
+/// then every `-p` (the DDS nodes get the same list as `-p` rules).
+fn overrides(args: &TrainArgs) -> anyhow::Result<Vec<(String, String)>> {
+    let mut o = Vec::new();
     if let Some(a) = args.algorithm {
-        setting.set("update.algorithm", &a.to_string())?;
+        o.push(("update.algorithm".to_string(), a.to_string()));
     }
     if let Some(n) = args.iterations {
-        setting.set("update.iterations", &n.to_string())?;
+        o.push(("update.iterations".to_string(), n.to_string()));
     }
     for p in &args.params {
         let (name, value) = p
             .split_once(":=")
             .with_context(|| format!("parameter `{p}` is not of the form name:=value"))?;
-        setting.set(name, value)?;
+        o.push((name.to_string(), value.to_string()));
     }
-    Ok(setting)
+    Ok(o)
 }
 
 /// The name of a directory path (its last component).
@@ -141,6 +213,12 @@ fn load_resume(bag: &Path) -> anyhow::Result<Resume> {
 
 /// Runs `sprl train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    if let Err(e) = check_transport(&args) {
+        e.exit();
+    }
+    if args.transport == Transport::Dds {
+        return run_dds(args);
+    }
     let resume = args.resume.as_deref().map(load_resume).transpose()?;
     let (setting, seed, run_id) = match &resume {
         Some(r) => (r.run.setting.clone(), r.run.seed, r.run.run_id.clone()),
@@ -303,6 +381,138 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         .summary
         .eval
         .expect("the last iteration is always evaluated");
+    println!(
+        "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
+        setting.name,
+        setting.update.iterations,
+        eval.success,
+        eval.greedy_success,
+        eval.reward,
+        out.display()
+    );
+    Ok(())
+}
+
+/// Shows the update node's progress from the rows of `metrics.csv` it has written so far.
+fn show_progress(bar: &ProgressBar, metrics: &Path) {
+    let Ok(text) = std::fs::read_to_string(metrics) else {
+        return;
+    };
+    let rows = text.lines().count().saturating_sub(1);
+    bar.set_position(rows as u64);
+    if rows == 0 {
+        return;
+    }
+    let cells: Vec<&str> = text.lines().last().unwrap_or_default().split(',').collect();
+    let number = |i: usize| cells.get(i).and_then(|c| c.parse::<f64>().ok());
+    if let (Some(alpha), Some(reward), Some(success)) = (number(1), number(4), number(5)) {
+        bar.set_message(format!(
+            "alpha {alpha:.3e}  reward {reward:8.3}  success {success:.2}"
+        ));
+    }
+}
+
+/// `sprl train --transport dds`: the graph inside this process, the update node writing the
+/// run directory.
+fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
+    let setting = resolve_setting(&args)?;
+    let seed = args.seed;
+    let algorithm = setting.update.algorithm;
+    let out = match &args.out {
+        Some(o) => o.clone(),
+        None => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name)),
+    };
+    // The update node refuses such a directory too, but only after the others have started.
+    if out.join("metrics.csv").exists() {
+        return Err(RunDirError::Exists { path: out }.into());
+    }
+    let envs = args.envs.unwrap_or(1);
+    let graph = LocalGraph::prepare(&LocalGraphOptions {
+        setting: match &args.params_file {
+            Some(path) => SettingSource::File(path.clone()),
+            None => SettingSource::Builtin(args.setting.clone()),
+        },
+        overrides: overrides(&args)?,
+        seed,
+        envs: envs as usize,
+        out: Some(out.clone()),
+        eval_workers: args.workers.max(1),
+        domain_id: None,
+        run_id: None,
+    })?;
+    if graph.setting().raw != setting.raw {
+        bail!(
+            "the DDS nodes resolved another setting than `sprl train` from the same options \
+             (compare {} with the in-process run's); not starting",
+            out.join("config.yaml").display()
+        );
+    }
+    for (node, line) in graph.command_lines() {
+        tracing::debug!(node, "ros args: {}", line.join(" "));
+    }
+    {
+        let stop = graph.stop_handle();
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
+            .context("installing the SIGINT/SIGTERM handler")?;
+    }
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(setting.update.iterations as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let domain = graph.domain_id();
+    let metrics = out.join("metrics.csv");
+    let start = Instant::now();
+    let result = std::thread::scope(|scope| {
+        let running = scope.spawn(|| graph.run());
+        while !running.is_finished() {
+            if !args.quiet {
+                show_progress(&bar, &metrics);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+        running
+            .join()
+            .unwrap_or_else(|payload| std::panic::resume_unwind(payload))
+    });
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let summary = match result {
+        Ok(Some(s)) => s,
+        Ok(None) => bail!(
+            "the DDS graph ended without a run directory in {}",
+            out.display()
+        ),
+        Err(LocalGraphError::Stopped) => {
+            bail!(
+                "run stopped by a signal; metrics so far are in {}",
+                out.display()
+            )
+        }
+        Err(e) => {
+            return Err(e).with_context(|| {
+                format!(
+                    "DDS graph in domain {domain} with {envs} environment node(s) stopped; \
+                     metrics so far are in {}",
+                    out.display()
+                )
+            });
+        }
+    };
+    let eval = summary
+        .last
+        .eval
+        .context("the last iteration is always evaluated")?;
+    let bag_note = if args.no_record {
+        ""
+    } else {
+        "; no bag recorded (--transport dds does not record)"
+    };
     println!(
         "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
         setting.name,
