@@ -1,0 +1,200 @@
+//! `sprl train --transport dds` runs the four nodes inside one process over DDS and leaves the
+//! same run directory as the in-process `sprl train` with the same seed: metrics.csv,
+//! config.yaml and policy.json byte for byte, summary.json apart from the wall time, and the
+//! same summary line; with one environment node and with three sharing the episodes. Options
+//! that need the in-process transport are refused before anything starts. Each run has a
+//! DDS domain of its own (120 to 129) and a timeout.
+
+#[path = "dds_support/mod.rs"]
+mod support;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use support::{Graph, node_bin, scratch};
+
+const TIMEOUT: Duration = Duration::from_secs(240);
+
+/// The summary line of `sprl train` without its wall time and results directory.
+fn normalised_summary(stdout: &str, out: &Path) -> String {
+    let line = stdout
+        .lines()
+        .find(|l| l.contains(" seed ") && l.contains("target success"))
+        .unwrap_or_else(|| panic!("no summary line in:\n{stdout}"));
+    let (head, rest) = line
+        .split_once(" iterations in ")
+        .unwrap_or_else(|| panic!("no wall time in {line:?}"));
+    let (_, tail) = rest
+        .split_once(" s; ")
+        .unwrap_or_else(|| panic!("no wall time in {line:?}"));
+    format!("{head} iterations in T s; {tail}").replace(&out.display().to_string(), "OUT")
+}
+
+/// summary.json without its `wall_seconds` line.
+fn summary_without_wall(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap_or_else(|e| panic!("{}/summary.json: {e}", dir.display()))
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("\"wall_seconds\""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn read(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file))
+        .unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
+}
+
+/// `sprl train ARGS --seed 1 --quiet --no-record --out DIR` in process; its stdout.
+fn in_process(args: &[&str], out: &Path) -> String {
+    let output = Command::new(node_bin("sprl"))
+        .arg("train")
+        .args(args)
+        .args(["--seed", "1", "--quiet", "--no-record", "--out"])
+        .arg(out)
+        .output()
+        .expect("sprl train");
+    assert!(
+        output.status.success(),
+        "sprl train failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// Runs `sprl train --transport dds ARGS --seed 1 --quiet --out DIR` in `domain`, at most
+/// [`TIMEOUT`]; returns its log (stdout and stderr).
+fn over_dds(domain: u16, dir: &Path, args: &[&str], out: &Path) -> String {
+    let mut all: Vec<String> = ["train", "--transport", "dds"]
+        .iter()
+        .chain(args)
+        .map(|s| s.to_string())
+        .collect();
+    all.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
+    all.push(out.display().to_string());
+    let mut graph = Graph::new(domain, dir);
+    graph.spawn("sprl", &node_bin("sprl"), &all);
+    graph.wait_all_ok(TIMEOUT);
+    graph.log(0)
+}
+
+/// How many episodes each environment node of the log served.
+fn served(log: &str) -> Vec<u64> {
+    log.lines()
+        .filter(|l| l.contains("run finished"))
+        .filter_map(|l| l.split("served=").nth(1))
+        .filter_map(|s| s.split_whitespace().next()?.parse().ok())
+        .collect()
+}
+
+/// Both runs of a comparison: the in-process reference and the DDS run, same options.
+fn compare(domain: u16, name: &str, options: &[&str], dds_only: &[&str]) -> String {
+    let dir = scratch(name);
+    let reference = dir.join("inprocess");
+    let expected_line = in_process(options, &reference);
+    let out = dir.join("dds");
+    let dds_args: Vec<&str> = options.iter().chain(dds_only).copied().collect();
+    let log = over_dds(domain, &dir, &dds_args, &out);
+
+    let metrics = read(&out, "metrics.csv");
+    assert_eq!(metrics.lines().count(), 13, "header and 12 iterations");
+    assert_eq!(metrics, read(&reference, "metrics.csv"), "metrics.csv");
+    assert_eq!(
+        read(&out, "config.yaml"),
+        read(&reference, "config.yaml"),
+        "config.yaml"
+    );
+    assert_eq!(
+        read(&out, "policy.json"),
+        read(&reference, "policy.json"),
+        "policy.json"
+    );
+    assert_eq!(summary_without_wall(&out), summary_without_wall(&reference));
+    let line = normalised_summary(&log, &out);
+    let expected = normalised_summary(&expected_line, &reference);
+    if dds_only.contains(&"--no-record") {
+        assert_eq!(line, expected);
+    } else {
+        assert_eq!(
+            line,
+            format!("{expected}; no bag recorded (--transport dds does not record)")
+        );
+    }
+    assert!(
+        log.contains(&format!("domain={domain}")),
+        "the nodes did not join domain {domain}:\n{log}"
+    );
+    log
+}
+
+#[test]
+fn one_environment_node_in_process_over_dds_matches_sprl_train() {
+    let log = compare(
+        120,
+        "transport-k1",
+        &["--iterations", "12"],
+        &["--no-record", "--envs", "1"],
+    );
+    let served = served(&log);
+    // The pre-fill iterations (9) and 12 updates of 100 episodes, all on one node (more if
+    // the update node asked for some again).
+    assert_eq!(served.len(), 1, "one environment node:\n{log}");
+    assert!(served[0] >= 2100, "served {served:?} of 2100 episodes");
+}
+
+#[test]
+fn three_environment_nodes_in_process_over_dds_match_sprl_train() {
+    // A changed epsilon reaches every node: without it the metrics would differ from the
+    // reference, which gets it too.
+    let log = compare(
+        121,
+        "transport-k3",
+        &["--iterations", "12", "-p", "update.epsilon:=0.3"],
+        &["--envs", "3"],
+    );
+    let served = served(&log);
+    assert_eq!(served.len(), 3, "three environment nodes:\n{log}");
+    assert!(
+        served.iter().all(|&n| n > 0 && n < 2100),
+        "the episodes were not shared: {served:?}"
+    );
+    assert!(served.iter().sum::<u64>() >= 2100, "{served:?}");
+}
+
+#[test]
+fn options_that_need_the_in_process_transport_are_refused() {
+    let dir = scratch("transport-refused");
+    let out = dir.join("run");
+    let cases: [(&[&str], &[&str]); 3] = [
+        (
+            &["--transport", "dds", "--resume", "bags/x"],
+            &["'--transport <TRANSPORT>' cannot be used with '--resume <BAG>'"],
+        ),
+        (
+            &["--transport", "dds", "--bag", "bags/x"],
+            &[
+                "'--bag bags/x' cannot be used with '--transport dds'",
+                "records no bag",
+            ],
+        ),
+        (&["--envs", "3"], &["'--envs 3' needs '--transport dds'"]),
+    ];
+    for (k, (args, wanted)) in cases.iter().enumerate() {
+        let mut all: Vec<String> = std::iter::once("train")
+            .chain(args.iter().copied())
+            .map(String::from)
+            .collect();
+        all.extend(["--quiet".to_string(), "--out".to_string()]);
+        all.push(out.display().to_string());
+        let mut graph = Graph::new(122 + k as u16, &dir);
+        let index = graph.spawn(&format!("refused-{k}"), &node_bin("sprl"), &all);
+        let status = graph.wait(index, TIMEOUT);
+        let log = graph.log(index);
+        assert_eq!(status.code(), Some(2), "{args:?}: {status}\n{log}");
+        for w in *wanted {
+            assert!(log.contains(w), "{args:?}: {w:?} not in\n{log}");
+        }
+        assert!(!out.exists(), "{args:?} created {}", out.display());
+    }
+}
