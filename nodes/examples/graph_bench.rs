@@ -1,0 +1,319 @@
+//! Wall time per iteration of one training run in process (`sprl_core::runner`) and over DDS
+//! inside one process (`sprl_nodes::local_graph`) with 1 and 3 environment nodes, and the
+//! episode-message throughput over DDS. A benchmark that prints figures, not a timed test.
+//!
+//! ```text
+//! cargo run --release -p sprl-nodes --example graph_bench -- [--setting NAME]
+//!     [--iterations N] [--reps R] [--seed S] [--domain D]
+//! ```
+//!
+//! Defaults: gate-precision, the setting's own iteration count, 3 repetitions, seed 1, the
+//! domain of `ROS_DOMAIN_ID`. Every repetition runs the three modes in the same order, each
+//! the same seeded run, so what runs is the same every time; every DDS run's metrics must be
+//! bit-identical to the in-process run's or the bench stops. Per mode it prints the median
+//! (min to max) over repetitions of:
+//! - the run time per iteration: the update node's own run time (`summary.json`, from its
+//!   start to its last update, so without the 1 s linger at the end) for DDS, the runner's
+//!   for in-process, divided by the number of updates;
+//! - the whole wall time of the run, start-up and shut-down included;
+//! - over DDS, episode messages per second: the requests and results of every episode (the
+//!   pre-fill iterations' too; repeated requests, rare, not counted) over the update node's
+//!   run time.
+//!
+//! With them go the machine's cores, CPU model and load average (`/proc/loadavg`) before and
+//! after.
+
+use std::error::Error;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use sprl_core::config::Setting;
+use sprl_core::rundir::RunDir;
+use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_nodes::convert::Shapes;
+use sprl_nodes::local_graph::{LocalGraph, LocalGraphOptions, SettingSource};
+
+/// The bench's options.
+#[derive(Debug)]
+struct Options {
+    setting: String,
+    iterations: Option<usize>,
+    reps: usize,
+    seed: u64,
+    domain: Option<u16>,
+}
+
+const USAGE: &str =
+    "graph_bench [--setting NAME] [--iterations N] [--reps R] [--seed S] [--domain D]";
+
+fn parse_args() -> Result<Options, Box<dyn Error>> {
+    let mut o = Options {
+        setting: "gate-precision".into(),
+        iterations: None,
+        reps: 3,
+        seed: 1,
+        domain: None,
+    };
+    let mut args = std::env::args().skip(1);
+    while let Some(flag) = args.next() {
+        let mut value = || {
+            args.next()
+                .ok_or_else(|| format!("{flag} needs a value; usage: {USAGE}"))
+        };
+        match flag.as_str() {
+            "--setting" => o.setting = value()?,
+            "--iterations" => o.iterations = Some(parse_number(&flag, &value()?)?),
+            "--reps" => o.reps = parse_number(&flag, &value()?)?,
+            "--seed" => o.seed = parse_number(&flag, &value()?)?,
+            "--domain" => o.domain = Some(parse_number(&flag, &value()?)?),
+            other => return Err(format!("unknown argument `{other}`; usage: {USAGE}").into()),
+        }
+    }
+    if o.reps == 0 {
+        return Err("--reps 0: at least one repetition".into());
+    }
+    Ok(o)
+}
+
+fn parse_number<T: std::str::FromStr>(flag: &str, text: &str) -> Result<T, Box<dyn Error>>
+where
+    T::Err: std::fmt::Display,
+{
+    text.parse()
+        .map_err(|e| format!("{flag} {text}: {e}").into())
+}
+
+/// Which way one run goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    InProcess,
+    Dds { envs: usize },
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Mode::InProcess => f.write_str("in process"),
+            Mode::Dds { envs } => write!(
+                f,
+                "DDS, {envs} env node{}",
+                if *envs == 1 { "" } else { "s" }
+            ),
+        }
+    }
+}
+
+/// What one run took.
+#[derive(Debug)]
+struct Timing {
+    /// Seconds of the run proper (runner, or the update node's own run time).
+    run: f64,
+    /// Seconds from start to the last thread joined.
+    wall: f64,
+}
+
+fn in_process(setting: &Setting, seed: u64, out: &Path) -> Result<Timing, Box<dyn Error>> {
+    let start = Instant::now();
+    let env = sprl_envs::build_environment(setting)?;
+    let mut dir = RunDir::create(out, setting)?;
+    let run_start = Instant::now();
+    runner::train(
+        setting,
+        Arc::clone(&env),
+        RunOptions { seed, workers: 1 },
+        &mut |m| {
+            if let BusMessage::Update(u) = m {
+                dir.record(&u.summary).map_err(|e| e.to_string())?;
+            }
+            Ok(())
+        },
+    )?;
+    let run = run_start.elapsed().as_secs_f64();
+    Ok(Timing {
+        run,
+        wall: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn over_dds(
+    setting: &Setting,
+    options: &Options,
+    envs: usize,
+    out: &Path,
+) -> Result<Timing, Box<dyn Error>> {
+    let start = Instant::now();
+    let graph = LocalGraph::prepare(&LocalGraphOptions {
+        setting: SettingSource::Builtin(options.setting.clone()),
+        overrides: vec![(
+            "update.iterations".into(),
+            setting.update.iterations.to_string(),
+        )],
+        seed: options.seed,
+        envs,
+        out: Some(out.to_path_buf()),
+        eval_workers: 1,
+        domain_id: options.domain,
+        run_id: None,
+    })?;
+    if graph.setting().raw != setting.raw {
+        return Err("the DDS nodes resolved another setting than the in-process run".into());
+    }
+    let summary = graph
+        .run()?
+        .ok_or("the update node wrote no summary.json")?;
+    Ok(Timing {
+        run: summary.wall_seconds,
+        wall: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|e| format!("unknown (/proc/loadavg: {e})"))
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, m)| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Median, min and max.
+fn spread(v: &[f64]) -> (f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    let median = if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        (s[n / 2 - 1] + s[n / 2]) / 2.0
+    };
+    (median, s[0], s[n - 1])
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    // Warnings (retries, discovery) are shown; rustdds' errors about entities it removes after
+    // their participant during node shut-down are not.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new(
+                    "warn,ros2_client::distributions=error,rustdds::dds::pubsub=off",
+                )
+            }),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let options = parse_args()?;
+    let mut setting = Setting::builtin(&options.setting)?;
+    if let Some(n) = options.iterations {
+        setting.set("update.iterations", &n.to_string())?;
+    }
+    let shapes = Shapes::of(&setting);
+    let updates = setting.update.iterations;
+    let all_iterations = (shapes.iterations.end - shapes.iterations.start) as usize;
+    let messages = 2 * shapes.episodes * all_iterations;
+
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let load_before = load_average();
+    println!(
+        "graph_bench: {} {} seed {}, {updates} updates (+{} pre-fill iterations) x {} episodes, {} repetitions",
+        setting.name,
+        setting.update.algorithm,
+        options.seed,
+        all_iterations - updates,
+        shapes.episodes,
+        options.reps
+    );
+    println!(
+        "machine: {cores} cores ({}), load average before {load_before}",
+        cpu_model()
+    );
+
+    let scratch: PathBuf =
+        std::env::temp_dir().join(format!("sprl-graph-bench-{}", std::process::id()));
+    let modes = [
+        Mode::InProcess,
+        Mode::Dds { envs: 1 },
+        Mode::Dds { envs: 3 },
+    ];
+    let mut timings: Vec<Vec<Timing>> = modes.iter().map(|_| Vec::new()).collect();
+    let outcome = (|| -> Result<(), Box<dyn Error>> {
+        for rep in 0..options.reps {
+            let reference = scratch.join(format!("rep{rep}-inprocess"));
+            for (m, mode) in modes.iter().enumerate() {
+                let out = match mode {
+                    Mode::InProcess => reference.clone(),
+                    Mode::Dds { envs } => scratch.join(format!("rep{rep}-dds{envs}")),
+                };
+                let t = match *mode {
+                    Mode::InProcess => in_process(&setting, options.seed, &out)?,
+                    Mode::Dds { envs } => over_dds(&setting, &options, envs, &out)?,
+                };
+                if *mode != Mode::InProcess {
+                    let same = std::fs::read(out.join("metrics.csv"))?
+                        == std::fs::read(reference.join("metrics.csv"))?;
+                    if !same {
+                        return Err(format!(
+                            "rep {rep}, {mode}: metrics.csv differs from the in-process run's \
+                             ({} vs {})",
+                            out.display(),
+                            reference.display()
+                        )
+                        .into());
+                    }
+                }
+                eprintln!(
+                    "rep {rep} {mode}: {:.3} s run, {:.3} s wall, load {}",
+                    t.run,
+                    t.wall,
+                    load_average()
+                );
+                timings[m].push(t);
+            }
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&scratch);
+    outcome?;
+
+    println!("every DDS run's metrics.csv was bit-identical to the in-process run's");
+    println!(
+        "{:<22} {:>28} {:>26} {:>30}",
+        "mode", "ms per iteration", "wall s per run", "episode messages per s"
+    );
+    for (mode, ts) in modes.iter().zip(&timings) {
+        let per_iteration: Vec<f64> = ts.iter().map(|t| 1e3 * t.run / updates as f64).collect();
+        let wall: Vec<f64> = ts.iter().map(|t| t.wall).collect();
+        let (pm, plo, phi) = spread(&per_iteration);
+        let (wm, wlo, whi) = spread(&wall);
+        let throughput = match mode {
+            Mode::InProcess => "-".to_string(),
+            Mode::Dds { .. } => {
+                let rates: Vec<f64> = ts.iter().map(|t| messages as f64 / t.run).collect();
+                let (rm, rlo, rhi) = spread(&rates);
+                format!("{rm:.0} ({rlo:.0} to {rhi:.0})")
+            }
+        };
+        println!(
+            "{:<22} {:>28} {:>26} {:>30}",
+            mode.to_string(),
+            format!("{pm:.1} ({plo:.1} to {phi:.1})"),
+            format!("{wm:.2} ({wlo:.2} to {whi:.2})"),
+            throughput
+        );
+    }
+    println!(
+        "load average after {}; {messages} episode messages per DDS run (requests and results)",
+        load_average()
+    );
+    Ok(())
+}
