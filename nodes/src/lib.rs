@@ -14,6 +14,7 @@
 //! - [`validate`]: the checks every received message passes before it reaches a role;
 //! - [`convert`]: between the core's messages and the wire types;
 //! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
+//! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`);
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
@@ -23,6 +24,7 @@ pub mod graph;
 pub mod local_graph;
 pub mod names;
 pub mod params;
+pub mod play;
 pub mod record;
 pub mod replay;
 pub mod shell;

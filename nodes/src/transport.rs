@@ -17,6 +17,8 @@ use ros2_client::{
 use sprl_msgs::SprlMessage;
 use sprl_msgs::msg::*;
 
+use ros2_client::dds::rustdds;
+
 use crate::args::Remap;
 use crate::names::{self, NameError};
 
@@ -147,6 +149,22 @@ pub enum TransportError {
         what: String,
         /// `ros2-client`'s message.
         reason: String,
+    },
+    /// A ROS type name that is not `package/msg/Type`.
+    #[error("`{0}` is not a ROS 2 message type name (package/msg/Type)")]
+    TypeName(String),
+    /// A raw sample whose encapsulation header is not the publisher's byte order.
+    #[error(
+        "publishing on {topic}: the sample starts with {head:02x?}, not the CDR header of \
+         {expected:?} endian samples this publisher sends"
+    )]
+    RawHeader {
+        /// The resolved topic name.
+        topic: String,
+        /// The sample's first (up to 4) bytes.
+        head: Vec<u8>,
+        /// The publisher's byte order.
+        expected: CdrByteOrder,
     },
     /// A reliable publish did not find room in the send window in time.
     #[error("publishing on {topic}: {reason}")]
@@ -557,6 +575,461 @@ impl<T: SprlMessage> Sub<T> {
 /// episode, long enough not to spin a core.
 pub fn idle() {
     std::thread::sleep(Duration::from_micros(300));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pre-serialized samples: any topic published or received as its CDR bytes, through rustdds
+// directly (ros2-client's typed publishers and subscriptions encode and decode on their own).
+// ---------------------------------------------------------------------------------------------
+
+/// A serialized sample as rosbag2 stores it: the 4-byte CDR encapsulation header (`00 01 00 00`
+/// little-endian, `00 00 00 00` big-endian) followed by the CDR body.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawSample(pub Vec<u8>);
+
+/// The byte order a CDR sample's encapsulation header announces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CdrByteOrder {
+    /// `00 01`: CDR little-endian.
+    Little,
+    /// `00 00`: CDR big-endian.
+    Big,
+}
+
+impl CdrByteOrder {
+    /// The byte order of `sample` (header included), if its first two bytes are plain CDR.
+    pub fn of(sample: &[u8]) -> Option<CdrByteOrder> {
+        match sample.get(..2) {
+            Some([0x00, 0x01]) => Some(CdrByteOrder::Little),
+            Some([0x00, 0x00]) => Some(CdrByteOrder::Big),
+            _ => None,
+        }
+    }
+}
+
+/// The rustdds serializer adapter of raw little-endian samples: the body is sent as it is and
+/// rustdds writes the encapsulation header (with zero options, as RTPS 2.3 asks of senders).
+#[derive(Debug)]
+pub struct RawLittleEndian;
+
+/// Like [`RawLittleEndian`], for big-endian samples.
+#[derive(Debug)]
+pub struct RawBigEndian;
+
+fn raw_body(sample: &RawSample) -> rustdds::bytes::Bytes {
+    rustdds::bytes::Bytes::copy_from_slice(sample.0.get(4..).unwrap_or_default())
+}
+
+impl rustdds::no_key::SerializerAdapter<RawSample> for RawLittleEndian {
+    type Error = std::convert::Infallible;
+
+    fn output_encoding() -> rustdds::RepresentationIdentifier {
+        rustdds::RepresentationIdentifier::CDR_LE
+    }
+
+    fn to_bytes(value: &RawSample) -> Result<rustdds::bytes::Bytes, Self::Error> {
+        Ok(raw_body(value))
+    }
+}
+
+impl rustdds::no_key::SerializerAdapter<RawSample> for RawBigEndian {
+    type Error = std::convert::Infallible;
+
+    fn output_encoding() -> rustdds::RepresentationIdentifier {
+        rustdds::RepresentationIdentifier::CDR_BE
+    }
+
+    fn to_bytes(value: &RawSample) -> Result<rustdds::bytes::Bytes, Self::Error> {
+        Ok(raw_body(value))
+    }
+}
+
+/// The rustdds deserializer adapter that keeps a received sample as its bytes: the
+/// representation identifier the sample arrived with, two zero option bytes, the body.
+#[derive(Debug)]
+pub struct RawAdapter;
+
+/// [`RawAdapter`]'s decoder.
+#[derive(Debug, Clone, Copy)]
+pub struct RawDecoder;
+
+const RAW_ENCODINGS: [rustdds::RepresentationIdentifier; 2] = [
+    rustdds::RepresentationIdentifier::CDR_LE,
+    rustdds::RepresentationIdentifier::CDR_BE,
+];
+
+impl rustdds::no_key::DeserializerAdapter<RawSample> for RawAdapter {
+    type Error = std::convert::Infallible;
+    type Decoded = RawSample;
+
+    fn supported_encodings() -> &'static [rustdds::RepresentationIdentifier] {
+        &RAW_ENCODINGS
+    }
+
+    fn transform_decoded(decoded: RawSample) -> RawSample {
+        decoded
+    }
+}
+
+impl<'de> rustdds::no_key::Decode<'de, RawSample> for RawDecoder {
+    type Error = std::convert::Infallible;
+
+    fn decode_bytes(
+        self,
+        input_bytes: &'de [u8],
+        encoding: rustdds::RepresentationIdentifier,
+    ) -> Result<RawSample, Self::Error> {
+        let mut data = Vec::with_capacity(input_bytes.len() + 4);
+        data.extend_from_slice(&encoding.to_bytes());
+        data.extend_from_slice(&[0, 0]);
+        data.extend_from_slice(input_bytes);
+        Ok(RawSample(data))
+    }
+}
+
+impl rustdds::no_key::DefaultDecoder<RawSample> for RawAdapter {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+/// A ROS 2 message type name `pkg/msg/Type` as ros2-client's [`MessageTypeName`].
+///
+/// [`MessageTypeName`]: ros2_client::MessageTypeName
+pub fn message_type_name(ros_type: &str) -> Result<ros2_client::MessageTypeName, TransportError> {
+    match ros_type.split('/').collect::<Vec<_>>().as_slice() {
+        [package, "msg", name] if !package.is_empty() && !name.is_empty() => {
+            Ok(ros2_client::MessageTypeName::new(package, name))
+        }
+        _ => Err(TransportError::TypeName(ros_type.to_string())),
+    }
+}
+
+/// The ROS 2 topic name of a DDS topic name (`rt/sprl/policy` -> `/sprl/policy`); `None` for
+/// DDS topics that are not ROS topics (services `rq/`, `rr/`, `ros_discovery_info`, ...).
+pub fn ros_topic_from_dds(dds_name: &str) -> Option<String> {
+    dds_name
+        .strip_prefix("rt/")
+        .filter(|rest| !rest.is_empty())
+        .map(|rest| format!("/{rest}"))
+}
+
+/// The ROS 2 type name of a DDS type name (`sprl_msgs::msg::dds_::Policy_` ->
+/// `sprl_msgs/msg/Policy`); `None` if it does not follow the ROS 2 mapping.
+pub fn ros_type_from_dds(dds_type: &str) -> Option<String> {
+    let parts: Vec<&str> = dds_type.split("::").collect();
+    match parts.as_slice() {
+        [package, kind, "dds_", name] if !package.is_empty() => {
+            let name = name.strip_suffix('_').filter(|n| !n.is_empty())?;
+            Some(format!("{package}/{kind}/{name}"))
+        }
+        _ => None,
+    }
+}
+
+/// A writer of another participant, found by DDS discovery.
+#[derive(Debug, Clone)]
+pub struct DiscoveredWriter {
+    /// Its GUID, as text (to tell writers apart).
+    pub guid: String,
+    /// The ROS 2 topic name (`/sprl/policy`).
+    pub topic: String,
+    /// The ROS 2 type name (`sprl_msgs/msg/Policy`).
+    pub type_name: String,
+    /// The QoS it offers. DDS discovery does not carry the history: it is reported as
+    /// keep-last 1 and must not be relied upon.
+    pub qos: QosProfile,
+}
+
+/// A publisher of pre-serialized samples (see [`RawSample`]) that knows its topic.
+pub struct RawPub {
+    writer: RawWriter,
+    topic: String,
+    order: CdrByteOrder,
+    matched: std::cell::Cell<i32>,
+}
+
+enum RawWriter {
+    Little(rustdds::no_key::DataWriter<RawSample, RawLittleEndian>),
+    Big(rustdds::no_key::DataWriter<RawSample, RawBigEndian>),
+}
+
+impl std::fmt::Debug for RawPub {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RawPub")
+            .field("topic", &self.topic)
+            .field("order", &self.order)
+            .finish()
+    }
+}
+
+impl RawPub {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Matched subscriptions (of any participant), from the writer's status events.
+    pub fn subscription_count(&self) -> usize {
+        use rustdds::{DataWriterStatus, StatusEvented};
+        loop {
+            let status = match &self.writer {
+                RawWriter::Little(w) => w.try_recv_status(),
+                RawWriter::Big(w) => w.try_recv_status(),
+            };
+            match status {
+                Some(DataWriterStatus::PublicationMatched { current, .. }) => {
+                    self.matched.set(current.count());
+                }
+                Some(_) => {}
+                None => break,
+            }
+        }
+        self.matched.get().max(0) as usize
+    }
+
+    /// Waits until at least `count` subscriptions are matched, or `timeout` passes; returns
+    /// whether they are.
+    pub fn wait_for_subscriptions(&self, count: usize, timeout: Duration) -> bool {
+        let start = Instant::now();
+        while self.subscription_count() < count {
+            if start.elapsed() > timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        true
+    }
+
+    /// Publishes `sample` (header and body), waiting for room in a full reliable send window.
+    /// The header must announce this publisher's byte order.
+    pub fn publish(&self, sample: RawSample) -> Result<(), TransportError> {
+        if CdrByteOrder::of(&sample.0) != Some(self.order) || sample.0.len() < 4 {
+            return Err(TransportError::RawHeader {
+                topic: self.topic.clone(),
+                head: sample.0.iter().take(4).copied().collect(),
+                expected: self.order,
+            });
+        }
+        let mut sample = sample;
+        for _ in 0..PUBLISH_ATTEMPTS {
+            let outcome = match &self.writer {
+                RawWriter::Little(w) => w.write(sample, None),
+                RawWriter::Big(w) => w.write(sample, None),
+            };
+            match outcome {
+                Ok(()) => return Ok(()),
+                Err(rustdds::dds::WriteError::WouldBlock { data }) => {
+                    tracing::debug!(topic = %self.topic, "send window full, retrying");
+                    sample = data;
+                }
+                Err(e) => {
+                    return Err(TransportError::Publish {
+                        topic: self.topic.clone(),
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+        Err(TransportError::Publish {
+            topic: self.topic.clone(),
+            reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
+        })
+    }
+
+    /// Waits until every matched reliable subscription acknowledged everything published, at
+    /// most `timeout`; returns whether they did.
+    pub fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        let outcome = match &self.writer {
+            RawWriter::Little(w) => w.wait_for_acknowledgments(timeout),
+            RawWriter::Big(w) => w.wait_for_acknowledgments(timeout),
+        };
+        outcome.map_err(|e| TransportError::Publish {
+            topic: self.topic.clone(),
+            reason: format!("waiting for acknowledgments: {e}"),
+        })
+    }
+}
+
+/// A subscription that hands out samples as their bytes (see [`RawSample`]).
+pub struct RawSub {
+    reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
+    topic: String,
+}
+
+impl std::fmt::Debug for RawSub {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RawSub")
+            .field("topic", &self.topic)
+            .finish()
+    }
+}
+
+/// A received raw sample with its times.
+#[derive(Debug, Clone)]
+pub struct RawReceived {
+    /// Header and body.
+    pub sample: RawSample,
+    /// The writer's source timestamp, nanoseconds since the Unix epoch, if it sent one.
+    pub source_time_ns: Option<u64>,
+    /// The writer's GUID, as text.
+    pub writer: String,
+}
+
+/// Nanoseconds since the Unix epoch of an RTPS timestamp (seconds and 2^-32 fractions).
+fn timestamp_ns(t: rustdds::Timestamp) -> u64 {
+    let ticks = t.to_ticks();
+    let seconds = ticks >> 32;
+    let fraction = ticks & 0xffff_ffff;
+    seconds * 1_000_000_000 + ((fraction * 1_000_000_000) >> 32)
+}
+
+impl RawSub {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// The next received sample, if any. A sample rustdds cannot hand out is logged with the
+    /// topic and dropped.
+    pub fn try_take(&self) -> Option<RawReceived> {
+        self.reader.drain_read_notifications();
+        loop {
+            match self.reader.try_take_one() {
+                Ok(Some(change)) => {
+                    let source_time_ns = change
+                        .source_timestamp()
+                        .filter(|t| *t != rustdds::Timestamp::INVALID)
+                        .map(timestamp_ns);
+                    return Some(RawReceived {
+                        source_time_ns,
+                        writer: format!("{:?}", change.writer_guid),
+                        sample: change.into_value(),
+                    });
+                }
+                Ok(None) => return None,
+                Err(e) => tracing::warn!(topic = %self.topic, "dropped an unreadable sample: {e}"),
+            }
+        }
+    }
+
+    /// All samples received so far.
+    pub fn drain(&self) -> Vec<RawReceived> {
+        std::iter::from_fn(|| self.try_take()).collect()
+    }
+}
+
+impl Transport {
+    /// The DDS topic for a raw publisher or subscription: `topic` resolved for this node.
+    fn raw_topic(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+    ) -> Result<(String, rustdds::Topic), TransportError> {
+        let resolved = self.resolve(topic)?;
+        let name = Name::parse(&resolved).map_err(|_| NameError {
+            name: resolved.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let dds_topic = self
+            .node
+            .create_topic(&name, message_type_name(type_name)?, qos)
+            .map_err(create_error(format!("topic {resolved}")))?;
+        Ok((resolved, dds_topic))
+    }
+
+    /// A publisher of pre-serialized samples of `byte_order` on `topic` (resolved for this
+    /// node) of ROS type `type_name` (`pkg/msg/Type`) with `qos`. It is a DDS writer of this
+    /// node's participant, not announced in the ROS graph information of the node.
+    pub fn raw_publisher(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+        byte_order: CdrByteOrder,
+    ) -> Result<RawPub, TransportError> {
+        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
+        let policies = rustdds::QosPolicies::from(qos);
+        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
+            what: format!("a raw publisher on {resolved}"),
+            reason: e.to_string(),
+        };
+        let publisher = self
+            ._context
+            .domain_participant()
+            .create_publisher(&policies)
+            .map_err(raw_error)?;
+        let writer = match byte_order {
+            CdrByteOrder::Little => RawWriter::Little(
+                publisher
+                    .create_datawriter_no_key::<RawSample, RawLittleEndian>(
+                        &dds_topic,
+                        Some(policies),
+                    )
+                    .map_err(raw_error)?,
+            ),
+            CdrByteOrder::Big => RawWriter::Big(
+                publisher
+                    .create_datawriter_no_key::<RawSample, RawBigEndian>(&dds_topic, Some(policies))
+                    .map_err(raw_error)?,
+            ),
+        };
+        Ok(RawPub {
+            writer,
+            topic: resolved,
+            order: byte_order,
+            matched: std::cell::Cell::new(0),
+        })
+    }
+
+    /// A subscription to `topic` (resolved for this node) of ROS type `type_name` with `qos`
+    /// that hands out the samples' bytes.
+    pub fn raw_subscription(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+    ) -> Result<RawSub, TransportError> {
+        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
+        let policies = rustdds::QosPolicies::from(qos);
+        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
+            what: format!("a raw subscription to {resolved}"),
+            reason: e.to_string(),
+        };
+        let reader = self
+            ._context
+            .domain_participant()
+            .create_subscriber(&policies)
+            .map_err(raw_error)?
+            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&dds_topic, Some(policies))
+            .map_err(raw_error)?;
+        Ok(RawSub {
+            reader,
+            topic: resolved,
+        })
+    }
+
+    /// The ROS topics' writers of other participants found by DDS discovery so far (DDS
+    /// topics that are not ROS topics are left out).
+    pub fn discovered_writers(&self) -> Vec<DiscoveredWriter> {
+        use rustdds::RTPSEntity;
+        let participant = self._context.domain_participant();
+        let own = participant.guid_prefix();
+        participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| w.writer_proxy.remote_writer_guid.prefix != own)
+            .filter_map(|w| {
+                let data = &w.publication_topic_data;
+                Some(DiscoveredWriter {
+                    guid: format!("{:?}", data.key),
+                    topic: ros_topic_from_dds(&data.topic_name)?,
+                    type_name: ros_type_from_dds(&data.type_name)?,
+                    qos: QosProfile::from(&data.qos()),
+                })
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]

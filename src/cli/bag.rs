@@ -1,11 +1,11 @@
-//! `sprl bag`: inspect and repair rosbag2 bags recorded by `sprl` (the work is done by
-//! `sprl-rosbag`; this module only parses arguments and prints).
+//! `sprl bag`: inspect, repair and play rosbag2 bags recorded by `sprl` (the work is done by
+//! `sprl-rosbag` and `sprl_nodes::play`; this module only parses arguments and prints).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 
-/// Inspect or repair a rosbag2 (MCAP) bag.
+/// Inspect, repair or play a rosbag2 (MCAP) bag.
 #[derive(Debug, clap::Args)]
 pub struct BagArgs {
     #[command(subcommand)]
@@ -35,6 +35,38 @@ pub enum BagCommand {
         /// Bag directory.
         bag: PathBuf,
     },
+    /// Republish the bag over DDS (domain `ROS_DOMAIN_ID`) as its recorded CDR bytes, on the
+    /// recorded topics with the recorded type names and QoS, keeping the recorded timing.
+    /// SIGINT and SIGTERM stop it.
+    Play(PlayArgs),
+}
+
+/// `sprl bag play` options.
+#[derive(Debug, clap::Args)]
+pub struct PlayArgs {
+    /// Bag directory (or a single .mcap file).
+    pub bag: PathBuf,
+    /// Time scale (> 0): 2 plays twice as fast.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub rate: f64,
+    /// Only these topics, comma-separated (recorded names, or relative to /sprl).
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Option<Vec<String>>,
+    /// Start again after the last message, until interrupted.
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Republish the topics recorded under /sprl under this namespace instead.
+    #[arg(long)]
+    pub namespace: Option<String>,
+    /// Before the first message, wait until every topic has this many matched subscriptions.
+    #[arg(long, default_value_t = 0)]
+    pub wait_for_subscribers: usize,
+    /// Longest wait for those subscriptions, seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub wait_timeout: f64,
+    /// Seconds to wait before the first message (after that wait for subscriptions).
+    #[arg(long, default_value_t = 0.0)]
+    pub delay: f64,
 }
 
 /// Runs a `sprl bag` subcommand.
@@ -53,6 +85,7 @@ pub fn run(args: BagArgs) -> anyhow::Result<()> {
             Ok(())
         }
         BagCommand::Verify { bag } => verify(&bag),
+        BagCommand::Play(args) => play(args),
         BagCommand::Recover { bag } => {
             let report = sprl_rosbag::recover(&bag)
                 .with_context(|| format!("recovering bag {}", bag.display()))?;
@@ -60,6 +93,38 @@ pub fn run(args: BagArgs) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `sprl bag play`.
+fn play(args: PlayArgs) -> anyhow::Result<()> {
+    if !(args.wait_timeout >= 0.0) || !args.wait_timeout.is_finite() {
+        bail!(
+            "--wait-timeout {}: expected a non-negative number of seconds",
+            args.wait_timeout
+        );
+    }
+    if !(args.delay >= 0.0) || !args.delay.is_finite() {
+        bail!(
+            "--delay {}: expected a non-negative number of seconds",
+            args.delay
+        );
+    }
+    let domain_id = sprl_nodes::transport::domain_id_from_env()?;
+    let mut options = sprl_nodes::play::PlayOptions::new(domain_id);
+    options.rate = args.rate;
+    options.topics = args.topics;
+    options.looped = args.looped;
+    options.namespace = args.namespace;
+    options.wait_for_subscribers = args.wait_for_subscribers;
+    options.wait_timeout = std::time::Duration::from_secs_f64(args.wait_timeout);
+    options.delay = std::time::Duration::from_secs_f64(args.delay);
+    let stop = std::sync::Arc::clone(&options.stop);
+    ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst))
+        .context("installing the SIGINT/SIGTERM handler")?;
+    let report = sprl_nodes::play::play(&args.bag, &options)
+        .with_context(|| format!("playing bag {}", args.bag.display()))?;
+    print!("{report}");
+    Ok(())
 }
 
 /// `sprl bag verify`.

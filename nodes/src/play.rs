@@ -1,0 +1,701 @@
+//! `sprl bag play`: republishes a recorded bag over DDS, as `ros2 bag play` does.
+//!
+//! Every message goes out as its recorded CDR bytes (never decoded and re-encoded) on its
+//! recorded topic with its recorded type name, through a raw publisher per topic
+//! ([`crate::transport::RawPub`]) whose QoS is the recorded one: the channel's
+//! `offered_qos_profiles` (reliability, durability, history depth, deadline, lifespan,
+//! liveliness lease). The messages keep their recorded relative timing (log times), scaled by
+//! `1 / rate`, across all files of the bag.
+//!
+//! With several recorded profiles per topic (several publishers), the player offers what all of
+//! them offered, as rosbag2 does: reliable only if every one was reliable, transient-local only
+//! if every one was, the deepest history. A profile without a usable depth (`system_default`,
+//! `unknown`, depth 0: e.g. a writer found by DDS discovery, which does not carry the history)
+//! gets [`DEFAULT_DEPTH`].
+//!
+//! With a namespace, topics recorded under the graph's namespace `/sprl` are republished under
+//! that namespace instead (`/sprl/policy` becomes `/run2/policy`, which a graph started with
+//! `-r __ns:=/run2` subscribes to); topics outside `/sprl` keep their names.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, Liveliness, Reliability, WhenFull};
+use serde_yaml_ng::Value;
+use sprl_rosbag::{BagError, BagInfo};
+
+use crate::names::{self, NameError};
+use crate::transport::{
+    self, CdrByteOrder, DEFAULT_NAMESPACE, NodeSpec, RawPub, RawSample, Transport, TransportError,
+};
+
+/// History depth of a topic whose recorded profiles give none.
+pub const DEFAULT_DEPTH: usize = transport::EPISODE_HISTORY;
+
+/// How long a reliable publish waits for room in the send window before it is retried.
+const PUBLISH_WAIT: Duration = Duration::from_millis(200);
+
+/// How long the player waits, after the last message, for reliable subscriptions to
+/// acknowledge everything.
+const ACK_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The node name of the player.
+pub const NODE_NAME: &str = "bag_play";
+
+/// What to play and how.
+#[derive(Debug, Clone)]
+pub struct PlayOptions {
+    /// Time scale: 2 plays twice as fast, 0.5 at half speed. Positive and finite.
+    pub rate: f64,
+    /// Only these topics (recorded names, or names relative to `/sprl`); `None`: all.
+    pub topics: Option<Vec<String>>,
+    /// Start again from the first message after the last, until stopped.
+    pub looped: bool,
+    /// Republish the topics recorded under `/sprl` under this namespace instead.
+    pub namespace: Option<String>,
+    /// The DDS domain.
+    pub domain_id: u16,
+    /// Before the first message, wait until every publisher has this many matched
+    /// subscriptions (0: do not wait).
+    pub wait_for_subscribers: usize,
+    /// The longest that wait may take.
+    pub wait_timeout: Duration,
+    /// Then wait this long before the first message (so that the subscriptions, too, have
+    /// matched the new publishers: a sample replaced in a shallow history before a
+    /// subscription matched is never delivered to it).
+    pub delay: Duration,
+    /// Set (e.g. by a signal handler) to stop playing at the next message.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl PlayOptions {
+    /// Rate 1, all topics, once, recorded names, `ROS_DOMAIN_ID`'s domain given as `domain_id`.
+    pub fn new(domain_id: u16) -> Self {
+        Self {
+            rate: 1.0,
+            topics: None,
+            looped: false,
+            namespace: None,
+            domain_id,
+            wait_for_subscribers: 0,
+            wait_timeout: Duration::from_secs(10),
+            delay: Duration::ZERO,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// Why a bag could not be played.
+#[derive(Debug, thiserror::Error)]
+pub enum PlayError {
+    /// The time scale is not a positive finite number.
+    #[error("--rate {0}: the time scale must be a positive finite number")]
+    Rate(f64),
+    /// Topics asked for that the bag does not hold.
+    #[error(
+        "{bag}: no topic {} in this bag; its topics are: {}",
+        unknown.join(", "),
+        available.join(", ")
+    )]
+    UnknownTopics {
+        /// The bag.
+        bag: PathBuf,
+        /// The names asked for that are not there.
+        unknown: Vec<String>,
+        /// The bag's topics.
+        available: Vec<String>,
+    },
+    /// The bag could not be read.
+    #[error("{bag}: {source}")]
+    Bag {
+        /// The bag.
+        bag: PathBuf,
+        /// The cause.
+        source: BagError,
+    },
+    /// The bag is damaged: nothing is played.
+    #[error("{bag}: {source} (run `sprl bag recover {}` first)", bag.display())]
+    Damaged {
+        /// The bag.
+        bag: PathBuf,
+        /// The first damage, with its file and byte offset.
+        source: BagError,
+    },
+    /// A topic's recorded QoS cannot be read.
+    #[error("{bag}: topic {topic}: offered_qos_profiles: {reason}")]
+    Qos {
+        /// The bag.
+        bag: PathBuf,
+        /// The topic.
+        topic: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A topic is not recorded as CDR.
+    #[error("{bag}: topic {topic} is recorded as {format:?}, not cdr: cannot republish it raw")]
+    NotCdr {
+        /// The bag.
+        bag: PathBuf,
+        /// The topic.
+        topic: String,
+        /// Its serialization format.
+        format: String,
+    },
+    /// A message does not start with a plain CDR encapsulation header.
+    #[error(
+        "{bag}: topic {topic}, message {index} (log time {log_time} ns): starts with {head:02x?}, \
+         not a CDR encapsulation header (00 00 or 00 01)"
+    )]
+    Header {
+        /// The bag.
+        bag: PathBuf,
+        /// The topic.
+        topic: String,
+        /// Its index on the topic (0-based, in bag order).
+        index: u64,
+        /// Its log time.
+        log_time: u64,
+        /// Its first bytes.
+        head: Vec<u8>,
+    },
+    /// The selected topics hold no messages.
+    #[error("{bag}: no messages on the selected topics ({})", topics.join(", "))]
+    Empty {
+        /// The bag.
+        bag: PathBuf,
+        /// The selected topics.
+        topics: Vec<String>,
+    },
+    /// `--namespace` is not an absolute ROS namespace.
+    #[error("--namespace: {0}")]
+    Namespace(NameError),
+    /// DDS.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// Not enough subscribers matched in time.
+    #[error("{topic}: {found} of {wanted} subscriptions matched within {timeout:?}")]
+    NoSubscribers {
+        /// The published topic.
+        topic: String,
+        /// Matched.
+        found: usize,
+        /// Wanted.
+        wanted: usize,
+        /// The wait.
+        timeout: Duration,
+    },
+}
+
+/// What was played.
+#[derive(Debug, Clone, Default)]
+pub struct PlayReport {
+    /// Messages published per published topic name.
+    pub published: BTreeMap<String, u64>,
+    /// Passes through the bag begun (1 without `--loop`).
+    pub passes: u64,
+    /// Last minus first log time of the played messages.
+    pub recorded_span: Duration,
+    /// Wall time from the first message to the end of the last pass.
+    pub wall: Duration,
+    /// Stopped by [`PlayOptions::stop`] before the end.
+    pub interrupted: bool,
+    /// Publishers whose reliable subscriptions did not acknowledge everything in time.
+    pub unacknowledged: Vec<String>,
+}
+
+impl fmt::Display for PlayReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let total: u64 = self.published.values().sum();
+        writeln!(
+            f,
+            "published {total} messages in {:.3} s ({} pass(es) of a {:.3} s recording){}",
+            self.wall.as_secs_f64(),
+            self.passes,
+            self.recorded_span.as_secs_f64(),
+            if self.interrupted {
+                "; interrupted"
+            } else {
+                ""
+            }
+        )?;
+        for (topic, n) in &self.published {
+            writeln!(f, "  {topic}: {n}")?;
+        }
+        for topic in &self.unacknowledged {
+            writeln!(f, "  {topic}: not every sample was acknowledged")?;
+        }
+        Ok(())
+    }
+}
+
+/// One recorded topic to play.
+#[derive(Debug)]
+struct PlayTopic {
+    recorded: String,
+    published: String,
+    type_name: String,
+    qos: QosProfile,
+    order: Option<CdrByteOrder>,
+}
+
+/// One message to play.
+#[derive(Debug)]
+struct PlayMessage {
+    log_time: u64,
+    topic: usize,
+    data: Vec<u8>,
+}
+
+/// The name `recorded` is republished under, with `namespace` in place of `/sprl`.
+pub fn published_name(recorded: &str, namespace: Option<&str>) -> String {
+    let Some(ns) = namespace else {
+        return recorded.to_string();
+    };
+    match recorded
+        .strip_prefix(DEFAULT_NAMESPACE)
+        .and_then(|rest| rest.strip_prefix('/'))
+    {
+        Some(rest) if ns == "/" => format!("/{rest}"),
+        Some(rest) => format!("{ns}/{rest}"),
+        None => recorded.to_string(),
+    }
+}
+
+/// A rosbag2 QoS policy value as its v9 word (older bags spell them as integers).
+fn policy_word(key: &str, value: &Value) -> Result<String, String> {
+    if let Some(s) = value.as_str() {
+        return Ok(s.to_string());
+    }
+    let n = value
+        .as_u64()
+        .ok_or_else(|| format!("{key}: {value:?} is neither a word nor an integer"))?;
+    let words: &[&str] = match key {
+        "history" => &["system_default", "keep_last", "keep_all", "unknown"],
+        "reliability" => &[
+            "system_default",
+            "reliable",
+            "best_effort",
+            "unknown",
+            "best_available",
+        ],
+        "durability" => &[
+            "system_default",
+            "transient_local",
+            "volatile",
+            "unknown",
+            "best_available",
+        ],
+        "liveliness" => &[
+            "system_default",
+            "automatic",
+            "manual_by_node",
+            "manual_by_topic",
+            "unknown",
+            "best_available",
+        ],
+        _ => &[],
+    };
+    words
+        .get(n as usize)
+        .map(|w| w.to_string())
+        .ok_or_else(|| format!("{key}: {n} is not a known value"))
+}
+
+/// A rosbag2 duration `{sec, nsec}`; `None` for infinite or zero (the middleware's default).
+fn duration(key: &str, value: Option<&Value>) -> Result<Option<Duration>, String> {
+    let Some(value) = value else {
+        return Ok(None);
+    };
+    let part = |name: &str| {
+        value
+            .get(name)
+            .and_then(Value::as_u64)
+            .ok_or_else(|| format!("{key}: {value:?} has no integer `{name}`"))
+    };
+    let (sec, nsec) = (part("sec")?, part("nsec")?);
+    let infinite = sprl_rosbag::qos::QosDuration::INFINITE;
+    if (sec, nsec) == (0, 0) || sec >= infinite.sec {
+        return Ok(None);
+    }
+    Ok(Some(
+        Duration::from_secs(sec) + Duration::from_nanos(nsec.min(999_999_999)),
+    ))
+}
+
+/// The QoS to offer for a topic recorded with the `offered_qos_profiles` YAML `text`.
+pub fn recorded_qos(text: &str) -> Result<QosProfile, String> {
+    let reliable = Reliability::Reliable {
+        when_full: WhenFull::Wait(PUBLISH_WAIT),
+    };
+    let mut qos = QosProfile::publisher_default()
+        .reliability(reliable)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: DEFAULT_DEPTH,
+        });
+    if text.trim().is_empty() {
+        return Ok(qos);
+    }
+    let profiles: Value = serde_yaml_ng::from_str(text).map_err(|e| e.to_string())?;
+    let profiles = profiles
+        .as_sequence()
+        .ok_or_else(|| "not a list of profiles".to_string())?;
+    if profiles.is_empty() {
+        return Ok(qos);
+    }
+    let mut all_reliable = true;
+    let mut all_transient = true;
+    let mut keep_all = false;
+    let mut depth = 0usize;
+    for (i, p) in profiles.iter().enumerate() {
+        let word = |key: &str| -> Result<String, String> {
+            p.get(key)
+                .map(|v| policy_word(key, v))
+                .transpose()
+                .map(|w| w.unwrap_or_else(|| "system_default".to_string()))
+                .map_err(|e| format!("profile {i}: {e}"))
+        };
+        match word("reliability")?.as_str() {
+            "best_effort" => all_reliable = false,
+            "reliable" | "system_default" | "unknown" | "best_available" => {}
+            other => return Err(format!("profile {i}: reliability {other:?} is not known")),
+        }
+        match word("durability")?.as_str() {
+            "transient_local" => {}
+            "volatile" | "system_default" | "unknown" | "best_available" => all_transient = false,
+            other => return Err(format!("profile {i}: durability {other:?} is not known")),
+        }
+        match word("history")?.as_str() {
+            "keep_all" => keep_all = true,
+            "keep_last" => {
+                let d = p.get("depth").and_then(Value::as_u64).unwrap_or(0);
+                depth = depth.max(d as usize);
+            }
+            "system_default" | "unknown" => {}
+            other => return Err(format!("profile {i}: history {other:?} is not known")),
+        }
+        if i == 0 {
+            qos.deadline =
+                duration("deadline", p.get("deadline")).map_err(|e| format!("profile 0: {e}"))?;
+            qos.lifespan =
+                duration("lifespan", p.get("lifespan")).map_err(|e| format!("profile 0: {e}"))?;
+            qos.liveliness = Liveliness::Automatic;
+            qos.liveliness_lease = duration(
+                "liveliness_lease_duration",
+                p.get("liveliness_lease_duration"),
+            )
+            .map_err(|e| format!("profile 0: {e}"))?;
+        }
+    }
+    qos.reliability = if all_reliable {
+        reliable
+    } else {
+        Reliability::BestEffort
+    };
+    qos.durability = if all_transient {
+        Durability::TransientLocal
+    } else {
+        Durability::Volatile
+    };
+    qos.history = if keep_all {
+        History::KeepAll
+    } else if depth > 0 {
+        History::KeepLast { depth }
+    } else {
+        History::KeepLast {
+            depth: DEFAULT_DEPTH,
+        }
+    };
+    Ok(qos)
+}
+
+/// Plays the bag at `bag` with `options` (see the module documentation). Reads and checks the
+/// whole bag before the first message goes out.
+pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> {
+    if !(options.rate > 0.0) || !options.rate.is_finite() {
+        return Err(PlayError::Rate(options.rate));
+    }
+    if let Some(ns) = &options.namespace {
+        names::check_namespace(ns).map_err(PlayError::Namespace)?;
+    }
+    let bag_path = bag.to_path_buf();
+    let bag_error = |source| PlayError::Bag {
+        bag: bag_path.clone(),
+        source,
+    };
+    let mut raw: Vec<(String, u64, Vec<u8>)> = Vec::new();
+    let info = BagInfo::read_with_messages(bag, |m| {
+        raw.push((m.topic.to_string(), m.log_time, m.data.to_vec()));
+    })
+    .map_err(bag_error)?;
+    info.check().map_err(|source| PlayError::Damaged {
+        bag: bag_path.clone(),
+        source,
+    })?;
+    for p in &info.problems {
+        tracing::warn!(bag = %bag.display(), "{p}");
+    }
+
+    let available: Vec<String> = info.topics.iter().map(|t| t.name.clone()).collect();
+    let selected: Vec<String> = match &options.topics {
+        None => available.clone(),
+        Some(wanted) => {
+            let resolved: Vec<String> = wanted
+                .iter()
+                .map(|w| {
+                    if w.starts_with('/') {
+                        w.clone()
+                    } else {
+                        format!("{DEFAULT_NAMESPACE}/{w}")
+                    }
+                })
+                .collect();
+            let unknown: Vec<String> = wanted
+                .iter()
+                .zip(&resolved)
+                .filter(|(_, r)| !available.contains(r))
+                .map(|(w, _)| w.clone())
+                .collect();
+            if !unknown.is_empty() {
+                return Err(PlayError::UnknownTopics {
+                    bag: bag_path,
+                    unknown,
+                    available,
+                });
+            }
+            resolved
+        }
+    };
+
+    let mut topics: Vec<PlayTopic> = Vec::new();
+    let mut index_of: BTreeMap<String, usize> = BTreeMap::new();
+    for t in info.topics.iter().filter(|t| selected.contains(&t.name)) {
+        if t.serialization_format != sprl_rosbag::MESSAGE_ENCODING {
+            return Err(PlayError::NotCdr {
+                bag: bag_path,
+                topic: t.name.clone(),
+                format: t.serialization_format.clone(),
+            });
+        }
+        let qos = recorded_qos(&t.offered_qos_profiles).map_err(|reason| PlayError::Qos {
+            bag: bag_path.clone(),
+            topic: t.name.clone(),
+            reason,
+        })?;
+        index_of.insert(t.name.clone(), topics.len());
+        topics.push(PlayTopic {
+            recorded: t.name.clone(),
+            published: published_name(&t.name, options.namespace.as_deref()),
+            type_name: t.type_name.clone(),
+            qos,
+            order: None,
+        });
+    }
+
+    let mut messages = Vec::new();
+    let mut per_topic = vec![0u64; topics.len()];
+    for (topic, log_time, data) in raw {
+        let Some(&i) = index_of.get(&topic) else {
+            continue;
+        };
+        let Some(order) = CdrByteOrder::of(&data).filter(|_| data.len() >= 4) else {
+            return Err(PlayError::Header {
+                bag: bag_path,
+                topic,
+                index: per_topic[i],
+                log_time,
+                head: data.iter().take(4).copied().collect(),
+            });
+        };
+        let t = &mut topics[i];
+        if t.order.is_some_and(|o| o != order) {
+            return Err(PlayError::Header {
+                bag: bag_path,
+                topic,
+                index: per_topic[i],
+                log_time,
+                head: data[..4].to_vec(),
+            });
+        }
+        t.order = Some(order);
+        per_topic[i] += 1;
+        messages.push(PlayMessage {
+            log_time,
+            topic: i,
+            data,
+        });
+    }
+    if messages.is_empty() {
+        return Err(PlayError::Empty {
+            bag: bag_path,
+            topics: selected,
+        });
+    }
+    // Files hold log-time order; across split files and recorders, sort (stably).
+    messages.sort_by_key(|m| m.log_time);
+
+    let namespace = options
+        .namespace
+        .clone()
+        .unwrap_or_else(|| DEFAULT_NAMESPACE.to_string());
+    let mut transport = Transport::new(NodeSpec {
+        name: NODE_NAME.to_string(),
+        namespace,
+        remaps: Vec::new(),
+        domain_id: options.domain_id,
+        parameters: Vec::new(),
+        parameter_check: None,
+    })?;
+    let mut publishers: Vec<Option<RawPub>> = Vec::new();
+    for t in &topics {
+        let Some(order) = t.order else {
+            tracing::info!(topic = %t.recorded, "no messages recorded; not published");
+            publishers.push(None);
+            continue;
+        };
+        let p = transport.raw_publisher(&t.published, &t.type_name, &t.qos, order)?;
+        tracing::info!(
+            topic = %t.published,
+            recorded = %t.recorded,
+            type_name = %t.type_name,
+            qos = ?t.qos,
+            "publishing"
+        );
+        publishers.push(Some(p));
+    }
+    if options.wait_for_subscribers > 0 {
+        let start = Instant::now();
+        for p in publishers.iter().flatten() {
+            let left = options.wait_timeout.saturating_sub(start.elapsed());
+            if !p.wait_for_subscriptions(options.wait_for_subscribers, left) {
+                return Err(PlayError::NoSubscribers {
+                    topic: p.topic().to_string(),
+                    found: p.subscription_count(),
+                    wanted: options.wait_for_subscribers,
+                    timeout: options.wait_timeout,
+                });
+            }
+        }
+    }
+
+    if !sleep_until(Instant::now() + options.delay, &options.stop) {
+        return Ok(PlayReport {
+            interrupted: true,
+            ..PlayReport::default()
+        });
+    }
+
+    let first = messages[0].log_time;
+    let span_ns = messages[messages.len() - 1].log_time - first;
+    let mut report = PlayReport {
+        recorded_span: Duration::from_nanos(span_ns),
+        ..PlayReport::default()
+    };
+    let started = Instant::now();
+    'passes: loop {
+        report.passes += 1;
+        let pass_start = Instant::now();
+        for m in &messages {
+            let offset = Duration::from_secs_f64((m.log_time - first) as f64 / 1e9 / options.rate);
+            if !sleep_until(pass_start + offset, &options.stop) {
+                report.interrupted = true;
+                break 'passes;
+            }
+            let (Some(p), t) = (&publishers[m.topic], &topics[m.topic]) else {
+                continue;
+            };
+            p.publish(RawSample(m.data.clone()))?;
+            *report.published.entry(t.published.clone()).or_default() += 1;
+        }
+        if !options.looped || options.stop.load(Ordering::SeqCst) {
+            report.interrupted |= options.stop.load(Ordering::SeqCst);
+            break;
+        }
+    }
+    report.wall = started.elapsed();
+    for (p, t) in publishers.iter().zip(&topics) {
+        let Some(p) = p else { continue };
+        if matches!(t.qos.reliability, Reliability::Reliable { .. })
+            && !p.wait_for_acknowledgments(ACK_TIMEOUT)?
+        {
+            tracing::warn!(topic = %p.topic(), "not every sample acknowledged within {ACK_TIMEOUT:?}");
+            report.unacknowledged.push(p.topic().to_string());
+        }
+    }
+    Ok(report)
+}
+
+/// Sleeps until `deadline` in short steps; false if `stop` was set meanwhile.
+fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return true;
+        }
+        std::thread::sleep((deadline - now).min(Duration::from_millis(50)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_move_to_the_namespace() {
+        assert_eq!(published_name("/sprl/policy", None), "/sprl/policy");
+        assert_eq!(
+            published_name("/sprl/policy", Some("/run2")),
+            "/run2/policy"
+        );
+        assert_eq!(published_name("/sprl/policy", Some("/")), "/policy");
+        assert_eq!(published_name("/tools/x", Some("/run2")), "/tools/x");
+        assert_eq!(published_name("/sprlx/y", Some("/run2")), "/sprlx/y");
+    }
+
+    #[test]
+    fn recorded_profiles_give_the_offered_qos() {
+        let text = sprl_rosbag::qos::offered_qos_yaml(&[sprl_rosbag::qos::QosProfile::keep_last(
+            64,
+            sprl_rosbag::qos::Reliability::Reliable,
+            sprl_rosbag::qos::Durability::TransientLocal,
+        )]);
+        let q = recorded_qos(&text).unwrap();
+        assert!(matches!(q.reliability, Reliability::Reliable { .. }));
+        assert_eq!(q.durability, Durability::TransientLocal);
+        assert_eq!(q.history, History::KeepLast { depth: 64 });
+        assert_eq!(q.deadline, None);
+        assert_eq!(q.lifespan, None);
+
+        // Two publishers: what both offered; older bags spell policies as integers.
+        let text = "- history: 1\n  depth: 5\n  reliability: 1\n  durability: 1\n\
+                    - history: keep_last\n  depth: 10\n  reliability: best_effort\n  durability: transient_local\n";
+        let q = recorded_qos(text).unwrap();
+        assert_eq!(q.reliability, Reliability::BestEffort);
+        assert_eq!(q.durability, Durability::TransientLocal);
+        assert_eq!(q.history, History::KeepLast { depth: 10 });
+
+        // Discovered writers carry no history.
+        let q = recorded_qos("- history: unknown\n  depth: 0\n  reliability: reliable\n").unwrap();
+        assert_eq!(
+            q.history,
+            History::KeepLast {
+                depth: DEFAULT_DEPTH
+            }
+        );
+        assert_eq!(q.durability, Durability::Volatile);
+        let q = recorded_qos("- reliability: reliable\n  lifespan:\n    sec: 2\n    nsec: 500\n")
+            .unwrap();
+        assert_eq!(q.lifespan, Some(Duration::new(2, 500)));
+
+        assert!(recorded_qos("- reliability: sometimes\n").is_err());
+        assert!(recorded_qos("history: keep_last").is_err());
+    }
+}
