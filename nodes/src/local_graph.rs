@@ -76,7 +76,7 @@ pub enum LocalGraphError {
         /// The command line it was given.
         args: Vec<String>,
         /// The cause.
-        source: StartupError,
+        source: Box<StartupError>,
     },
     /// The nodes resolved different settings from the same arguments.
     #[error("{node} node resolved another setting than the update node from the same arguments")]
@@ -98,7 +98,7 @@ pub enum LocalGraphError {
         /// The node.
         node: String,
         /// Its error.
-        source: NodeError,
+        source: Box<NodeError>,
     },
     /// A node's thread panicked.
     #[error("{node} node panicked: {message}")]
@@ -302,7 +302,7 @@ impl LocalGraph {
                 LocalGraphError::Startup {
                     node: name.clone(),
                     args: args.clone(),
-                    source,
+                    source: Box::new(source),
                 }
             })?;
             if let Some(domain) = options.domain_id {
@@ -391,7 +391,7 @@ impl LocalGraph {
                                     tracing::error!(node = %thread_node, "{source}");
                                     fail(LocalGraphError::Node {
                                         node: thread_node,
-                                        source,
+                                        source: Box::new(source),
                                     });
                                     stop.store(true, Ordering::SeqCst);
                                 }
