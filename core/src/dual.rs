@@ -21,56 +21,109 @@ pub const ETA_MIN: f64 = 1e-10;
 struct Term {
     value: f64,
     d_t: f64,
-    /// `dT/domega`, only computed with the Hessian (otherwise the caller combines the
-    /// weights of several terms into one product with `Phi^T`).
-    d_w: Option<DVector<f64>>,
     /// The softmax weights `p`.
     weights: DVector<f64>,
-    hess: Option<DMatrix<f64>>,
+    /// The exponents `z_i` and their mean under `p`.
+    z: Vec<f64>,
+    z_bar: f64,
+    /// Temperature `t` and sign `s` of the term.
+    t: f64,
+    s: f64,
 }
 
-/// `Phi^T v` for a column-major `N x F` matrix: one contiguous dot product per column, with
-/// four partial sums so that the compiler can vectorise the reduction.
+impl Term {
+    /// `d^2 T / dt^2 = Var_p(z) / t`.
+    fn temperature_curvature(&self) -> f64 {
+        let p = self.weights.as_slice();
+        p.iter()
+            .zip(&self.z)
+            .map(|(pi, zi)| pi * (zi - self.z_bar).powi(2))
+            .sum::<f64>()
+            / self.t
+    }
+}
+
+/// `a . b` with four partial sums, so that the compiler can vectorise the reduction (the
+/// summation order is fixed, so results do not depend on the machine's vector width).
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let chunks = a.len() / 4 * 4;
+    let mut acc = [0.0f64; 4];
+    for (x, y) in a[..chunks].chunks_exact(4).zip(b[..chunks].chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = a[chunks..]
+        .iter()
+        .zip(&b[chunks..])
+        .map(|(x, y)| x * y)
+        .sum();
+    acc[0] + acc[1] + acc[2] + acc[3] + tail
+}
+
+/// `Phi^T v` for a column-major `N x F` matrix: one contiguous dot product per column.
 fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
     let v = v.as_slice();
     DVector::from_iterator(
         phi.ncols(),
-        phi.column_iter().map(|col| {
-            let c = col.as_slice();
-            let mut acc = [0.0f64; 4];
-            let chunks = c.len() / 4 * 4;
-            for (a, b) in c[..chunks].chunks_exact(4).zip(v[..chunks].chunks_exact(4)) {
-                for k in 0..4 {
-                    acc[k] += a[k] * b[k];
-                }
-            }
-            let tail: f64 = c[chunks..]
-                .iter()
-                .zip(&v[chunks..])
-                .map(|(a, b)| a * b)
-                .sum();
-            acc[0] + acc[1] + acc[2] + acc[3] + tail
-        }),
+        phi.column_iter().map(|col| dot4(col.as_slice(), v)),
     )
 }
 
-/// `T(t, omega)` of the module docs, with gradient and optionally Hessian (thesis 4.4 for
-/// the shift by the maximum).
-fn lse_term(
-    b: &[f64],
-    s: f64,
-    values: &DVector<f64>,
-    phi: &DMatrix<f64>,
-    t: f64,
-    hess: bool,
-) -> Term {
+/// The Gram matrix `U^T U` of a column-major matrix. Each symmetric entry is computed once,
+/// as the dot product of two columns with four partial sums (the order of [`dot4`]); four
+/// columns are taken at a time so that each pass over column `j` serves four products.
+fn gram(u: &DMatrix<f64>) -> DMatrix<f64> {
+    let (n, m) = u.shape();
+    let data = u.as_slice();
+    let col = |j: usize| &data[j * n..(j + 1) * n];
+    let chunks = n / 4 * 4;
+    let mut g = DMatrix::zeros(m, m);
+    for j in 0..m {
+        let cj = col(j);
+        let mut k = j;
+        while k + 4 <= m {
+            let cs = [col(k), col(k + 1), col(k + 2), col(k + 3)];
+            let mut acc = [[0.0f64; 4]; 4];
+            for r in (0..chunks).step_by(4) {
+                let x = &cj[r..r + 4];
+                for (a, c) in acc.iter_mut().zip(&cs) {
+                    let y = &c[r..r + 4];
+                    for l in 0..4 {
+                        a[l] += x[l] * y[l];
+                    }
+                }
+            }
+            for (q, (a, c)) in acc.iter().zip(&cs).enumerate() {
+                let tail: f64 = cj[chunks..]
+                    .iter()
+                    .zip(&c[chunks..])
+                    .map(|(x, y)| x * y)
+                    .sum();
+                let v = a[0] + a[1] + a[2] + a[3] + tail;
+                g[(j, k + q)] = v;
+                g[(k + q, j)] = v;
+            }
+            k += 4;
+        }
+        for k in k..m {
+            let v = dot4(cj, col(k));
+            g[(j, k)] = v;
+            g[(k, j)] = v;
+        }
+    }
+    g
+}
+
+/// `T(t, omega)` of the module docs with its derivative in `t`; `values` holds
+/// `omega^T phi_i`. The log-sum-exp is shifted by its maximum (thesis 4.4).
+fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, t: f64) -> Term {
     let n = b.len();
     let z: Vec<f64> = b
         .iter()
         .zip(values.iter())
         .map(|(bi, vi)| (bi + s * vi) / t)
         .collect();
-    // One pass of exponentials, shifted by the maximum (thesis 4.4).
     let z_max = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut p: Vec<f64> = z.iter().map(|zi| (zi - z_max).exp()).collect();
     let sum_shifted: f64 = p.iter().sum();
@@ -79,44 +132,115 @@ fn lse_term(
     }
     let lse = sum_shifted.ln() + z_max - (n as f64).ln();
     let z_bar: f64 = p.iter().zip(&z).map(|(pi, zi)| pi * zi).sum();
-    let p_vec = DVector::from_vec(p);
-    let p = p_vec.as_slice();
-    let phi_bar = hess.then(|| tr_dot(phi, &p_vec));
-    let hess = phi_bar.as_ref().map(|phi_bar| {
-        // Rows with negligible weight contribute nothing measurable; skip them.
-        let rows: Vec<usize> = (0..n).filter(|&i| p[i] > 1e-18).collect();
-        let f = phi.ncols();
-        let mut u = DMatrix::zeros(rows.len(), f + 1);
-        for (r, &i) in rows.iter().enumerate() {
-            let sp = p[i].sqrt();
-            u[(r, 0)] = sp * (z[i] - z_bar);
-            for j in 0..f {
-                u[(r, j + 1)] = -s * sp * (phi[(i, j)] - phi_bar[j]);
-            }
-        }
-        u.tr_mul(&u) / t
-    });
     Term {
         value: t * lse,
         d_t: lse - z_bar,
-        d_w: phi_bar.map(|b| b * s),
-        weights: p_vec,
-        hess,
+        weights: DVector::from_vec(p),
+        z,
+        z_bar,
+        t,
+        s,
     }
 }
 
-/// L-BFGS over `x = (ln eta_1, .., ln eta_k, omega)` with `eta >= ETA_MIN` (the
-/// temperatures stay positive and are scaled by their size); `x0` holds the logs. Returns the
-/// minimiser with the temperatures, not their logs, and the optimiser's record.
-fn minimize_log_temperatures(
+/// The Hessian of a sum of terms `T_j(t_j, omega)` (module docs) over
+/// `(t_1, .., t_k, omega)`, each term with its own temperature and all sharing `omega`:
+/// `(1/t_j) Cov_{p_j}(u)` per term with `u_i = (z_i, -s_j phi_i)`, `s_j = +-1`.
+///
+/// The `omega` block `sum_j (1/t_j) Cov_{p_j}(phi)` is computed as one Gram matrix:
+/// `sum_i d_i (phi_i - c)(phi_i - c)^T - sum_j (1/t_j) (phi_bar_j - c)(phi_bar_j - c)^T` with
+/// `d_i = sum_j p_ji / t_j` and `c` the `d`-weighted mean feature vector, so that the
+/// correction terms are small; rows whose weight is negligible (below `1e-18` of the total)
+/// are skipped.
+fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64> {
+    let (n, f, k) = (phi.nrows(), phi.ncols(), terms.len());
+    let mut h = DMatrix::zeros(k + f, k + f);
+    let mut d = vec![0.0; n];
+    for term in terms {
+        for (di, pi) in d.iter_mut().zip(term.weights.iter()) {
+            *di += pi / term.t;
+        }
+    }
+    let d_sum: f64 = d.iter().sum();
+    let rows: Vec<usize> = (0..n).filter(|&i| d[i] > 1e-18 * d_sum).collect();
+    let c = tr_dot(phi, &DVector::from_column_slice(&d)) / d_sum;
+    let mut omega_block = {
+        let sd: Vec<f64> = rows.iter().map(|&i| d[i].sqrt()).collect();
+        let mut u = DMatrix::zeros(rows.len(), f);
+        for a in 0..f {
+            let col = phi.column(a);
+            let col = col.as_slice();
+            let mut out = u.column_mut(a);
+            if rows.len() == n {
+                for ((o, x), sdi) in out.iter_mut().zip(col).zip(&sd) {
+                    *o = sdi * (x - c[a]);
+                }
+            } else {
+                for (o, (&i, sdi)) in out.iter_mut().zip(rows.iter().zip(&sd)) {
+                    *o = sdi * (col[i] - c[a]);
+                }
+            }
+        }
+        gram(&u)
+    };
+    for (j, term) in terms.iter().enumerate() {
+        h[(j, j)] = term.temperature_curvature();
+        // Cov_p(z, -s phi) = -s (sum_i p_i (z_i - z_bar) phi_i - phi_bar sum_i p_i (z_i - z_bar)).
+        let pdz: Vec<f64> = term
+            .weights
+            .iter()
+            .zip(&term.z)
+            .map(|(pi, zi)| pi * (zi - term.z_bar))
+            .collect();
+        let phi_bar = tr_dot(phi, &term.weights);
+        let pdz_sum: f64 = pdz.iter().sum();
+        for a in 0..f {
+            let cov = dot4(phi.column(a).as_slice(), &pdz) - phi_bar[a] * pdz_sum;
+            let v = -term.s * cov / term.t;
+            h[(j, k + a)] = v;
+            h[(k + a, j)] = v;
+        }
+        let m = phi_bar - &c;
+        omega_block.ger(-1.0 / term.t, &m, &m, 1.0);
+    }
+    h.view_mut((k, k), (f, f)).copy_from(&omega_block);
+    h
+}
+
+/// Newton steps allowed before the dual minimisation turns to L-BFGS (warm-started Newton
+/// converges in 3 to 20 steps on the gate; more means its quadratic model does not fit).
+const NEWTON_STEPS: usize = 100;
+
+/// What [`minimize_dual`] found.
+struct DualMinimum {
+    /// The minimiser `(eta_1, .., eta_k, omega)`.
+    x: DVector<f64>,
+    value: f64,
+    /// Newton steps plus L-BFGS iterations.
+    iterations: usize,
+    evaluations: usize,
+    /// L-BFGS iterations (0 when Newton converged).
+    lbfgs_iterations: usize,
+}
+
+/// Minimises a dual over `x = (eta_1, .., eta_k, omega)` with `eta >= ETA_MIN`, from `x0`
+/// (temperatures as logs), to a projected gradient below `1e-9`: for the temperatures this
+/// is the KL constraint `|epsilon - KL| <= 1e-9` (or the bound active), for `omega` the
+/// match of the reweighted feature means.
+///
+/// First Newton with the exact Hessian and the bounds as an active set
+/// ([`optim::minimize`]): from the previous iteration's solution it converges in a handful
+/// of steps. Where the weights of a term collapse onto a few samples (a small temperature
+/// meeting new samples) the dual is nearly piecewise linear on the scale of the step and
+/// Newton's line search stalls; then L-BFGS over `(ln eta, omega)` ([`optim::lbfgs`]),
+/// which copes with that at the price of many more iterations, restarts from `x0`. Both
+/// minimise the same function to the same tolerance; the L-BFGS iterations are reported
+/// ([`DualSolution::lbfgs_iterations`]). If L-BFGS fails too, the error carries its numbers.
+fn minimize_dual(
     evaluate: impl Fn(&DVector<f64>, bool) -> Evaluation,
     x0: DVector<f64>,
     k: usize,
-) -> Result<(DVector<f64>, optim::NewtonResult), MathError> {
-    let mut lower = vec![f64::NEG_INFINITY; x0.len()];
-    for l in lower.iter_mut().take(k) {
-        *l = ETA_MIN.ln();
-    }
+) -> Result<DualMinimum, MathError> {
     let to_eta = |x: &DVector<f64>| {
         let mut e = x.clone();
         for i in 0..k {
@@ -124,6 +248,34 @@ fn minimize_log_temperatures(
         }
         e
     };
+    let lower: Vec<f64> = (0..x0.len())
+        .map(|i| if i < k { ETA_MIN } else { f64::NEG_INFINITY })
+        .collect();
+    let newton = optim::minimize(
+        &evaluate,
+        to_eta(&x0),
+        &lower,
+        NewtonOptions {
+            max_iterations: NEWTON_STEPS,
+            grad_tolerance: 1e-9,
+        },
+    );
+    let (newton_iterations, newton_evaluations) = match newton {
+        Ok(r) => {
+            return Ok(DualMinimum {
+                x: r.x,
+                value: r.value,
+                iterations: r.iterations,
+                evaluations: r.evaluations,
+                lbfgs_iterations: 0,
+            });
+        }
+        Err(f) => (f.last.iterations, f.last.evaluations),
+    };
+    let log_lower: Vec<f64> = lower
+        .iter()
+        .map(|l| if l.is_finite() { l.ln() } else { *l })
+        .collect();
     let r = optim::lbfgs(
         |x| {
             let e = evaluate(&to_eta(x), false);
@@ -135,12 +287,18 @@ fn minimize_log_temperatures(
             (e.value, g)
         },
         x0,
-        &lower,
+        &log_lower,
         100_000,
         1e-9,
     )
     .map_err(|e| dual_failed_log(e, k == 2))?;
-    Ok((to_eta(&r.x), r))
+    Ok(DualMinimum {
+        x: to_eta(&r.x),
+        value: r.value,
+        iterations: newton_iterations + r.iterations,
+        evaluations: newton_evaluations + r.evaluations,
+        lbfgs_iterations: r.iterations,
+    })
 }
 
 /// [`dual_failed`] for a minimisation over log-temperatures: reports `eta`, not `ln eta`.
@@ -174,14 +332,21 @@ pub struct DualSolution {
     pub omega: DVector<f64>,
     /// The dual's minimum.
     pub value: f64,
-    /// Newton steps.
+    /// Minimiser iterations (Newton steps plus L-BFGS iterations).
     pub iterations: usize,
     /// Dual evaluations.
     pub evaluations: usize,
+    /// L-BFGS iterations among `iterations`: 0 when Newton converged alone (see
+    /// `minimize_dual`).
+    pub lbfgs_iterations: usize,
     /// Normalised policy weights `w^pi` of the samples.
     pub policy_weights: Vec<f64>,
     /// Normalised context weights `w^mu` (SPRL; empty for C-REPS).
     pub context_weights: Vec<f64>,
+    /// For the `alpha = 0` limit of SPRL: the potential `nu*` with `w^mu = softmax(Phi nu*)`
+    /// (see [`SprlDual::solve`]); the next solve with `alpha > 0` starts from
+    /// `omega = alpha nu*`, the first-order value function of that limit.
+    pub context_potential: Option<DVector<f64>>,
 }
 
 /// Ridge regression `omega = (Phi^T Phi + ridge I)^-1 Phi^T R`: the authors' start for the
@@ -275,18 +440,16 @@ impl<'a> CrepsDual<'a> {
         let eta = x[0];
         let w = x.rows(1, x.len() - 1).into_owned();
         let values = self.phi * &w;
-        let t = lse_term(self.rewards, -1.0, &values, self.phi, eta, hess);
+        let t = lse_term(self.rewards, -1.0, &values, eta);
         let value =
             eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + t.d_t;
-        let d_w = t
-            .d_w
-            .clone()
-            .unwrap_or_else(|| -tr_dot(self.phi, &t.weights));
+        let d_w = -tr_dot(self.phi, &t.weights);
         grad.rows_mut(1, w.len())
             .copy_from(&(&self.phi_bar + d_w + &w * (2.0 * self.regularizer)));
-        let hess = t.hess.map(|mut h| {
+        let hess = hess.then(|| {
+            let mut h = terms_hessian(&[&t], self.phi);
             for j in 1..x.len() {
                 h[(j, j)] += 2.0 * self.regularizer;
             }
@@ -301,11 +464,10 @@ impl<'a> CrepsDual<'a> {
         self.solve_from(None)
     }
 
-    /// Minimises the dual by L-BFGS over `(ln eta, omega)`, `eta >= ETA_MIN`, from a
-    /// previous solution when given (the previous iteration's), else the authors' start.
-    /// When the policy has converged the rewards are nearly equal and the optimum
-    /// approaches the bound, where the dual is nearly piecewise linear; L-BFGS, as in the
-    /// authors' code, copes with that where Newton stalls.
+    /// Minimises the dual over `(eta, omega)`, `eta >= ETA_MIN` (Newton, with L-BFGS where
+    /// Newton stalls: `minimize_dual`), from a previous solution when given (the previous
+    /// iteration's: the buffer changes by one batch per iteration, so it is close), else
+    /// from the authors' start.
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         let f = self.phi.ncols();
         let mut x0 = DVector::zeros(f + 1);
@@ -320,16 +482,18 @@ impl<'a> CrepsDual<'a> {
                     .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
-        let (x, r) = minimize_log_temperatures(|x, h| self.evaluate(x, h), x0, 1)?;
+        let m = minimize_dual(|x, h| self.evaluate(x, h), x0, 1)?;
         let mut sol = DualSolution {
-            eta_p: x[0],
+            eta_p: m.x[0],
             eta_mu: None,
-            omega: x.rows(1, f).into_owned(),
-            value: r.value,
-            iterations: r.iterations,
-            evaluations: r.evaluations,
+            omega: m.x.rows(1, f).into_owned(),
+            value: m.value,
+            iterations: m.iterations,
+            evaluations: m.evaluations,
+            lbfgs_iterations: m.lbfgs_iterations,
             policy_weights: Vec::new(),
             context_weights: Vec::new(),
+            context_potential: None,
         };
         sol.policy_weights = self.weights(&sol);
         Ok(sol)
@@ -405,56 +569,31 @@ impl<'a> SprlDual<'a> {
         let f = x.len() - 2;
         let w = x.rows(2, f).into_owned();
         let values = self.phi * &w;
-        let tp = lse_term(self.rewards, -1.0, &values, self.phi, eta_p, hess);
-        let tm = lse_term(
-            &self.context_terms,
-            1.0,
-            &values,
-            self.phi,
-            self.alpha + eta_mu,
-            hess,
-        );
+        let tp = lse_term(self.rewards, -1.0, &values, eta_p);
+        let tm = lse_term(&self.context_terms, 1.0, &values, self.alpha + eta_mu);
         let value =
             (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
         grad[0] = self.epsilon + tp.d_t;
         grad[1] = self.epsilon + tm.d_t;
-        // d/domega: -Phi^T p + Phi^T q, as one product when no Hessian is wanted.
-        let d_w = match (&tp.d_w, &tm.d_w) {
-            (Some(a), Some(b)) => a + b,
-            _ => tr_dot(self.phi, &(&tm.weights - &tp.weights)),
-        };
+        // d/domega: -Phi^T p + Phi^T q, as one product.
+        let d_w = tr_dot(self.phi, &(&tm.weights - &tp.weights));
         grad.rows_mut(2, f)
             .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
-        let hess = match (tp.hess, tm.hess) {
-            (Some(hp), Some(hm)) => {
-                let mut h = DMatrix::zeros(x.len(), x.len());
-                // policy term over (eta_p, omega), context term over (eta_mu, omega)
-                h[(0, 0)] = hp[(0, 0)];
-                h[(1, 1)] = hm[(0, 0)];
-                for j in 0..f {
-                    h[(0, j + 2)] = hp[(0, j + 1)];
-                    h[(j + 2, 0)] = hp[(j + 1, 0)];
-                    h[(1, j + 2)] = hm[(0, j + 1)];
-                    h[(j + 2, 1)] = hm[(j + 1, 0)];
-                    for k in 0..f {
-                        h[(j + 2, k + 2)] = hp[(j + 1, k + 1)] + hm[(j + 1, k + 1)];
-                    }
-                    h[(j + 2, j + 2)] += 2.0 * self.regularizer;
-                }
-                Some(h)
+        let hess = hess.then(|| {
+            let mut h = terms_hessian(&[&tp, &tm], self.phi);
+            for j in 2..x.len() {
+                h[(j, j)] += 2.0 * self.regularizer;
             }
-            _ => None,
-        };
+            h
+        });
         Evaluation { value, grad, hess }
     }
 
     /// Minimises the dual.
     ///
-    /// For `alpha > 0`: nested minimisation (see the comments in the code): an outer root
-    /// search over `eta_mu`, an inner Newton over `(eta_p, omega)` started from a constant
-    /// value function (the authors start L-BFGS-B from a ridge regression instead, which is
-    /// far from the optimum when alpha is small).
+    /// For `alpha > 0`: Newton with L-BFGS behind it over `(eta_p, eta_mu, omega)`
+    /// (`minimize_dual`), from the authors' start (see [`SprlDual::solve_from`]).
     ///
     /// For `alpha = 0` the minimum of (4.15) lies on the boundary `eta_mu -> 0`, where the
     /// dual is not smooth: writing `V = b + t y` with `t = eta_mu` and `y = Phi nu`, the bias
@@ -471,19 +610,31 @@ impl<'a> SprlDual<'a> {
         self.solve_from(None)
     }
 
-    /// [`SprlDual::solve`], with L-BFGS (alpha > 0) started from a previous solution's
-    /// `(eta_p, eta_mu, omega)` when given (the previous iteration's: the buffer changes by
-    /// one batch per iteration, so it is close), else from the authors' start.
+    /// [`SprlDual::solve`], for `alpha > 0` started from a previous solution when given
+    /// (the previous iteration's: the buffer changes by one batch per iteration, so it is
+    /// close; after the `alpha = 0` limit, from `omega = alpha nu*`), else from the
+    /// authors' start.
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         if self.alpha == 0.0 {
             return self.solve_alpha_zero();
         }
-        // L-BFGS over (ln eta_p, ln eta_mu, omega) from the authors' start (both etas 1000,
-        // omega by ridge regression): far from the optimum the context term is nearly
-        // piecewise linear on the scale of its temperature, where Newton's model is poor.
+        // Start: the previous solution; after the alpha = 0 limit, its first-order value
+        // function alpha nu* with eta_mu on its bound; else the authors' start (both
+        // temperatures 1000, omega by ridge regression).
         let f = self.phi.ncols();
         let mut x0 = DVector::zeros(f + 2);
-        match warm.filter(|w| w.omega.len() == f && w.eta_mu.is_some_and(|e| e > 0.0)) {
+        let warm = warm.filter(|w| w.omega.len() == f);
+        let limit = warm
+            .filter(|w| w.eta_mu == Some(0.0))
+            .and_then(|w| w.context_potential.as_ref().map(|nu| (w.eta_p, nu)))
+            .filter(|(_, nu)| nu.len() == f);
+        match warm.filter(|w| w.eta_mu.is_some_and(|e| e > 0.0)) {
+            None if limit.is_some() => {
+                let (eta_p, nu) = limit.expect("checked");
+                x0[0] = eta_p.ln();
+                x0[1] = ETA_MIN.ln();
+                x0.rows_mut(2, f).copy_from(&(nu * self.alpha));
+            }
             Some(w) => {
                 x0[0] = w.eta_p.ln();
                 x0[1] = w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln();
@@ -496,27 +647,18 @@ impl<'a> SprlDual<'a> {
                     .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
-        let (x, r) = minimize_log_temperatures(|x, h| self.evaluate(x, h), x0, 2)?;
-        let (iterations, evaluations) = (r.iterations, r.evaluations);
-        let eta_mu = x[1];
-        let y = {
-            let mut y = DVector::zeros(f + 1);
-            y[0] = x[0];
-            y.rows_mut(1, f)
-                .copy_from(&(x.rows(2, f) / (self.alpha + eta_mu)));
-            y
-        };
-        let e = self.evaluate(&x, false);
-        let t = self.alpha + eta_mu;
+        let m = minimize_dual(|x, h| self.evaluate(x, h), x0, 2)?;
         let mut sol = DualSolution {
-            eta_p: y[0],
-            eta_mu: Some(eta_mu),
-            omega: y.rows(1, f).into_owned() * t,
-            value: e.value,
-            iterations,
-            evaluations,
+            eta_p: m.x[0],
+            eta_mu: Some(m.x[1]),
+            omega: m.x.rows(2, f).into_owned(),
+            value: m.value,
+            iterations: m.iterations,
+            evaluations: m.evaluations,
+            lbfgs_iterations: m.lbfgs_iterations,
             policy_weights: Vec::new(),
             context_weights: Vec::new(),
+            context_potential: None,
         };
         let (wp, wm) = self.weights(&sol);
         sol.policy_weights = wp;
@@ -529,15 +671,14 @@ impl<'a> SprlDual<'a> {
         let n = self.rewards.len();
         let f = self.phi.ncols();
         // REPS on the joint: min_eta eta eps + eta log mean exp(R / eta).
-        let ones = DMatrix::from_element(n, 1, 1.0);
         let zero = DVector::zeros(n);
         let eps = self.epsilon;
         let reps = |x: &DVector<f64>, h: bool| {
-            let t = lse_term(self.rewards, -1.0, &zero, &ones, x[0], h);
+            let t = lse_term(self.rewards, -1.0, &zero, x[0]);
             Evaluation {
                 value: x[0] * eps + t.value,
                 grad: DVector::from_element(1, eps + t.d_t),
-                hess: t.hess.map(|m| DMatrix::from_element(1, 1, m[(0, 0)])),
+                hess: h.then(|| DMatrix::from_element(1, 1, t.temperature_curvature())),
             }
         };
         let x0 = DVector::from_element(1, temperature_start(self.rewards, eps));
@@ -552,12 +693,14 @@ impl<'a> SprlDual<'a> {
         let ridge = 1e-12;
         let projection = |nu: &DVector<f64>, h: bool| {
             let values = self.phi * nu;
-            let t = lse_term(&zeros, 1.0, &values, self.phi, 1.0, h);
+            let t = lse_term(&zeros, 1.0, &values, 1.0);
             Evaluation {
                 value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
                 grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
-                hess: t.hess.map(|m| {
-                    let mut hh = m.view((1, 1), (f, f)).into_owned();
+                hess: h.then(|| {
+                    let mut hh = terms_hessian(&[&t], self.phi)
+                        .view((1, 1), (f, f))
+                        .into_owned();
                     for j in 0..f {
                         hh[(j, j)] += ridge;
                     }
@@ -583,8 +726,10 @@ impl<'a> SprlDual<'a> {
             value: r.value,
             iterations: r.iterations + q_fit.iterations,
             evaluations: r.evaluations + q_fit.evaluations,
+            lbfgs_iterations: 0,
             policy_weights: p,
             context_weights: q,
+            context_potential: Some(q_fit.x),
         })
     }
 

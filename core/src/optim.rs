@@ -74,6 +74,37 @@ fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64
         .fold(0.0, f64::max)
 }
 
+/// The Newton step `-H^-1 g` restricted to the variables `free` (zero elsewhere is up to the
+/// caller), with the Hessian regularised by the smallest multiple of the identity that makes
+/// it positive definite; `None` if even a large one does not.
+fn newton_step(hess: &DMatrix<f64>, grad: &DVector<f64>, free: &[usize]) -> Option<DVector<f64>> {
+    let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
+    let g = DVector::from_fn(free.len(), |a, _| grad[free[a]]);
+    let scale = h
+        .diagonal()
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(1e-300);
+    let mut damping = 0.0;
+    loop {
+        let mut hd = h.clone();
+        for a in 0..free.len() {
+            hd[(a, a)] += damping;
+        }
+        if let Some(chol) = hd.cholesky() {
+            return Some(chol.solve(&(-&g)));
+        }
+        damping = if damping == 0.0 {
+            1e-12 * scale
+        } else {
+            damping * 10.0
+        };
+        if damping > 1e6 * scale {
+            return None;
+        }
+    }
+}
+
 /// Minimises `f` subject to `x >= lower` (use `-inf` for free variables) from `x0`.
 ///
 /// `f(x, true)` must return the Hessian as well; `f(x, false)` may omit it (line search).
@@ -105,7 +136,8 @@ pub fn minimize_scaled(
         *xi = xi.max(*lo);
     }
     let mut evaluations = 1;
-    let mut current = f(&x, true);
+    // The Hessian is only computed where a step is taken, not at the converged point.
+    let mut current = f(&x, false);
     let result = |x: &DVector<f64>, e: &Evaluation, it: usize, evals: usize| NewtonResult {
         x: x.clone(),
         value: e.value,
@@ -124,46 +156,43 @@ pub fn minimize_scaled(
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
         }
+        if current.hess.is_none() {
+            evaluations += 1;
+            current = f(&x, true);
+        }
         // Free variables: not resting on their bound with the gradient pushing outward.
-        let free: Vec<usize> = (0..n)
+        let mut free: Vec<usize> = (0..n)
             .filter(|&i| !(x[i] <= lower[i] && current.grad[i] > 0.0))
             .collect();
         let hess = current.hess.as_ref().ok_or_else(|| NewtonFailure {
             reason: "objective returned no Hessian".into(),
             last: result(&x, &current, iteration, evaluations),
         })?;
-        let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
-        let g = DVector::from_fn(free.len(), |a, _| current.grad[free[a]]);
-        let scale = h
-            .diagonal()
-            .iter()
-            .fold(0.0f64, |m, v| m.max(v.abs()))
-            .max(1e-300);
-        let mut damping = 0.0;
-        let step_free = loop {
-            let mut hd = h.clone();
-            for a in 0..free.len() {
-                hd[(a, a)] += damping;
-            }
-            if let Some(chol) = hd.cholesky() {
-                break chol.solve(&(-&g));
-            }
-            damping = if damping == 0.0 {
-                1e-12 * scale
-            } else {
-                damping * 10.0
-            };
-            if damping > 1e6 * scale {
-                return Err(NewtonFailure {
+        let step = loop {
+            let step_free =
+                newton_step(hess, &current.grad, &free).ok_or_else(|| NewtonFailure {
                     reason: "Hessian could not be regularised to positive definite".into(),
                     last: result(&x, &current, iteration, evaluations),
-                });
+                })?;
+            // A variable on its bound that the step would push further out is held there
+            // (projected Newton): drop it from the free set and solve again.
+            let held: Vec<usize> = free
+                .iter()
+                .zip(step_free.iter())
+                .filter(|&(&i, &d)| x[i] <= lower[i] && d < 0.0)
+                .map(|(&i, _)| i)
+                .collect();
+            if held.is_empty() || held.len() == free.len() {
+                let mut step = DVector::zeros(n);
+                if held.is_empty() {
+                    for (a, &i) in free.iter().enumerate() {
+                        step[i] = step_free[a];
+                    }
+                }
+                break step;
             }
+            free.retain(|i| !held.contains(i));
         };
-        let mut step = DVector::zeros(n);
-        for (a, &i) in free.iter().enumerate() {
-            step[i] = step_free[a];
-        }
         let slope = current.grad.dot(&step);
         if slope >= 0.0 {
             return Err(NewtonFailure {
@@ -195,17 +224,16 @@ pub fn minimize_scaled(
             evaluations += 1;
             let e = f(&trial, false);
             if e.value.is_finite() && e.value <= current.value + 1e-4 * t * slope {
-                accepted = Some(trial);
+                accepted = Some((trial, e));
                 break;
             }
             t *= 0.5;
         }
         match accepted {
-            Some(trial) => {
+            Some((trial, e)) => {
                 x = trial;
-                evaluations += 1;
                 let previous = current.value;
-                current = f(&x, true);
+                current = e;
                 // Stalled at machine precision on a nearly stationary point: converged.
                 if (previous - current.value).abs() <= 1e-13 * (1.0 + previous.abs())
                     && projected_grad_norm(&x, &current.grad, lower) < 1e-6
@@ -374,6 +402,34 @@ pub fn lbfgs(
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    #[test]
+    fn holds_a_variable_on_its_bound_that_the_newton_step_pushes_out() {
+        // f = x^T H x / 2 - b^T x with H = [[1, 0.9], [0.9, 1]], b = (1, 0.5), x1 >= 0. From
+        // (-3, 0) the gradient (-4, -3.2) leaves x1 free, but the Newton step heads for the
+        // unconstrained optimum (2.89, -2.11), out of the box. The constrained optimum is
+        // (1, 0), where df/dx1 = 0.4 > 0 (KKT).
+        let f = |x: &DVector<f64>, _: bool| {
+            let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
+            let b = DVector::from_vec(vec![1.0, 0.5]);
+            let hx = &h * x;
+            Evaluation {
+                value: 0.5 * x.dot(&hx) - b.dot(x),
+                grad: hx - b,
+                hess: Some(h),
+            }
+        };
+        let r = minimize(
+            f,
+            DVector::from_vec(vec![-3.0, 0.0]),
+            &[f64::NEG_INFINITY, 0.0],
+            NewtonOptions::default(),
+        )
+        .expect("converges");
+        assert_relative_eq!(r.x[0], 1.0, epsilon = 1e-12);
+        assert_eq!(r.x[1], 0.0);
+        assert!(r.iterations <= 3, "{} steps", r.iterations);
+    }
 
     #[test]
     fn minimises_a_bounded_convex_function() {

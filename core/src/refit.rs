@@ -110,6 +110,8 @@ pub struct PolicySamples {
     pub thetas: DMatrix<f64>,
     /// `N x D` old means `A~ phi_pi(c_i)`.
     pub old_means: DMatrix<f64>,
+    /// `F x F` feature Gram matrix `sum_i phi_pi(c_i) phi_pi(c_i)^T`.
+    pub feature_gram: DMatrix<f64>,
 }
 
 impl PolicySamples {
@@ -120,10 +122,12 @@ impl PolicySamples {
         let n = thetas.len();
         let thetas = DMatrix::from_fn(n, d, |i, j| thetas[i][j]);
         let old_means = &features * old.mean_weights().transpose();
+        let feature_gram = features.tr_mul(&features);
         Self {
             features,
             thetas,
             old_means,
+            feature_gram,
         }
     }
 }
@@ -171,8 +175,10 @@ pub fn fit_policy_eta(
     }
     let mut cov = resid.tr_mul(&resid);
     if eta > 0.0 {
-        let shift = &new_means - &samples.old_means;
-        cov += (old.covariance() + shift.tr_mul(&shift) / n as f64) * eta;
+        // sum_i (A - A~) phi_i phi_i^T (A - A~)^T = dA G dA^T with G the feature Gram matrix.
+        let d_a = a_t.transpose() - old.mean_weights();
+        let shift = &d_a * &samples.feature_gram * d_a.transpose();
+        cov += (old.covariance() + shift / n as f64) * eta;
     }
     cov /= w_sum + eta;
     LinearGaussianPolicy::new(old.features().clone(), a_t.transpose(), cov)
@@ -188,10 +194,11 @@ pub fn mean_policy_kl(
     let n = samples.thetas.nrows();
     let d = old.theta_dim() as f64;
     let trace = new.chol().solve(old.covariance()).trace();
-    let new_means = &samples.features * new.mean_weights().transpose();
-    let diff = (&new_means - &samples.old_means).transpose(); // D x N
-    let solved = new.chol().solve(&diff);
-    let maha: f64 = diff.component_mul(&solved).sum() / n as f64;
+    // sum_i d_i^T Sigma^-1 d_i with d_i = (A - A~) phi_i is tr(Sigma^-1 dA G dA^T), G the
+    // feature Gram matrix: D x D work instead of D x N.
+    let d_a = new.mean_weights() - old.mean_weights();
+    let spread = &d_a * &samples.feature_gram * d_a.transpose();
+    let maha = new.chol().solve(&spread).trace() / n as f64;
     0.5 * (trace + maha - d + new.log_det() - old.log_det())
 }
 
@@ -336,6 +343,27 @@ mod tests {
         let w = vec![1.0 / n as f64; n];
         let ctx = cs.iter().map(|c| DVector::from_column_slice(c)).collect();
         (old, samples, w, ctx)
+    }
+
+    #[test]
+    fn mean_policy_kl_is_the_average_of_per_context_kls() {
+        let (old, samples, w, ctx) = toy_problem();
+        let new = fit_policy_eta(&old, &samples, &w, 0.3, 1e-12).expect("fit");
+        let direct: f64 = ctx
+            .iter()
+            .map(|c| {
+                let at = |p: &LinearGaussianPolicy| {
+                    Gaussian::new(p.mean(c.as_slice()), p.covariance().clone()).expect("gaussian")
+                };
+                at(&old).kl(&at(&new))
+            })
+            .sum::<f64>()
+            / ctx.len() as f64;
+        assert_relative_eq!(
+            mean_policy_kl(&old, &new, &samples),
+            direct,
+            max_relative = 1e-10
+        );
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release -p sprl-envs --example train_bench -- gate-precision sprl 1 3`
 //! runs seeds 1..=3 of gate-precision with SPRL and prints, per run, the wall time, the
-//! final target success and the dual minimiser's iterations; then the median time.
+//! final target success and the dual minimiser's iterations; then the median time. A fifth
+//! argument overrides the number of iterations.
 
 use std::time::Instant;
 
@@ -17,6 +18,9 @@ fn main() -> anyhow::Result<()> {
     let count: u64 = args.get(3).map_or(Ok(3), |s| s.parse())?;
     let mut setting = Setting::builtin(setting_name)?;
     setting.set("update.algorithm", algorithm)?;
+    if let Some(n) = args.get(4) {
+        setting.set("update.iterations", n)?;
+    }
     let env = sprl_envs::build_environment(&setting)?;
     let mut times = Vec::new();
     for seed in first..first + count {
