@@ -15,6 +15,8 @@
 //! - [`convert`]: between the core's messages and the wire types;
 //! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
 //! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`);
+//! - [`recorder`]: the `recorder` node, the DDS graph to a bag by discovery
+//!   (`src/bin/recorder.rs`);
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
@@ -26,6 +28,7 @@ pub mod names;
 pub mod params;
 pub mod play;
 pub mod record;
+pub mod recorder;
 pub mod replay;
 pub mod shell;
 pub mod transport;

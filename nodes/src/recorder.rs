@@ -1,0 +1,879 @@
+//! The `recorder` node: records the DDS graph to a rosbag2 bag, as `ros2 bag record --all`
+//! does, in the layout `sprl train` records (metadata.yaml version 9, MCAP with profile `ros2`,
+//! `ros2msg` schemas, `cdr` channels with `offered_qos_profiles`).
+//!
+//! - Topics are found by DDS discovery (the writers other participants announce), not from a
+//!   list: every ROS topic whose type has a known definition (the `sprl_msgs` types,
+//!   [`crate::record::known_definitions`]) is subscribed to as soon as its first writer is
+//!   seen. Topics of other types (`rosout`, `parameter_events`, ...) are named once in the log
+//!   and not recorded: without their definition the bag could not describe them.
+//! - The subscription asks for what the first writers offer (reliable only from reliable
+//!   writers, transient-local only from transient-local ones, so that it matches them and
+//!   receives the latched samples published before it joined), with a deep history.
+//! - Each message is stored as its received CDR bytes, without the zero bytes RTPS pads a
+//!   payload with to a multiple of 4 (RustDDS writers do not announce them; they are found by
+//!   decoding the message, and only removed when the bytes before them re-encode exactly); its
+//!   log time is the receive time, its publish time the writer's source timestamp.
+//! - The offered QoS recorded for a topic of the graph (a name of [`crate::transport`] in the
+//!   recorder's namespace, with its type and the offered reliability and durability) is the
+//!   graph's profile, as `sprl train` records it. For other topics it is what discovery
+//!   reported of each writer; discovery does not carry the history, which is recorded as
+//!   `unknown`, depth 0 (what rosbag2 writes for it).
+//! - When the command line names the setting (`--params-file`, or `-p setting:=`), the bag's
+//!   custom data holds the setting, seed and run id like a bag of `sprl train`, so that
+//!   `sprl bag verify` recomputes it.
+//! - It stops after the run's last iteration summary (`iteration + 1 == iterations`) and a
+//!   `linger` for messages still on their way, on SIGINT or SIGTERM, or after `max_seconds`;
+//!   in every case the bag is finished cleanly. The bag is flushed every second, so a kill
+//!   loses at most the last second (`sprl bag recover` rebuilds it). A message the bag refuses
+//!   is logged and skipped; what was recorded before stays.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use serde_yaml_ng::{Mapping, Value};
+use sprl_core::config::Setting;
+use sprl_msgs::{SprlMessage, msg};
+use sprl_rosbag::{BagError, BagWriter, BagWriterOptions, MessageTimes, TopicId};
+
+use crate::args::{ArgsError, RosArgs};
+use crate::params::{self, ParamsError};
+use crate::record::{
+    CUSTOM_RUN_ID, CUSTOM_SEED, CUSTOM_SETTING, CUSTOM_SETTING_NAME, known_definitions, offered_qos,
+};
+use crate::transport::{
+    self, DEFAULT_NAMESPACE, Delivery, DiscoveredWriter, NodeSpec, RawReceived, RawSub, Transport,
+    TransportError,
+};
+
+/// The node's default name.
+pub const NODE_NAME: &str = "recorder";
+
+/// How often the recorder looks for new writers.
+const DISCOVERY_PERIOD: Duration = Duration::from_millis(200);
+
+/// How often the bag is flushed while messages arrive.
+const FLUSH_PERIOD: Duration = Duration::from_secs(1);
+
+/// History depth of the recorder's subscriptions.
+const HISTORY: usize = transport::EPISODE_HISTORY;
+
+/// Why the recorder could not start or stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// The ROS command line is malformed.
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    /// A further parameter file could not be read.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// The setting named on the command line could not be loaded or overridden.
+    #[error(transparent)]
+    Setting(#[from] sprl_core::config::ConfigError),
+    /// Arguments outside `--ros-args`.
+    #[error("unexpected arguments {0:?} (recorder options go after --ros-args as -p name:=value)")]
+    UserArgs(Vec<String>),
+    /// A parameter the recorder does not have, or of the wrong type.
+    #[error("parameter `{name}` = {value}: {reason}")]
+    Parameter {
+        /// The parameter.
+        name: String,
+        /// Its value as YAML.
+        value: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The bag directory already holds files.
+    #[error("bag directory {0} already holds files; choose another with -p bag:=DIR")]
+    BagExists(PathBuf),
+    /// The bag could not be written.
+    #[error("bag {path}: {source}")]
+    Bag {
+        /// The bag directory.
+        path: PathBuf,
+        /// The cause.
+        source: BagError,
+    },
+    /// DDS.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// `max_seconds` passed before the run's last summary (the bag is finished).
+    #[error(
+        "stopped after max_seconds = {0:?} without the run's last summary (the bag is finished)"
+    )]
+    Timeout(Duration),
+}
+
+/// What the recorder does, from its command line.
+#[derive(Debug, Clone)]
+pub struct RecorderSpec {
+    /// Node name, namespace, remaps, domain.
+    pub node: NodeSpec,
+    /// The bag directory (`-p bag:=`); `None`: `bags/<run id>`, the run id of `-p run_id:=`,
+    /// else of the setting and seed, else of the first message recorded.
+    pub bag: Option<PathBuf>,
+    /// The run id (`-p run_id:=`, or the setting's default run id when a setting is named).
+    pub run_id: Option<String>,
+    /// The bag's custom data (setting, seed, run id) when the command line names a setting.
+    pub custom_data: BTreeMap<String, String>,
+    /// Stop after the last iteration summary.
+    pub stop_after_summary: bool,
+    /// How long to go on recording after the last summary.
+    pub linger: Duration,
+    /// Give up after this long (`None`: never).
+    pub max_time: Option<Duration>,
+}
+
+/// The recorder's parameters with their defaults.
+fn own_defaults() -> Mapping {
+    let mut m = Mapping::new();
+    m.insert("bag".into(), Value::from(""));
+    m.insert("run_id".into(), Value::from(""));
+    m.insert("seed".into(), Value::from(1u64));
+    m.insert("setting".into(), Value::from(""));
+    m.insert("max_seconds".into(), Value::from(0.0));
+    m.insert("linger".into(), Value::from(1.0));
+    m.insert("stop_after_summary".into(), Value::from(true));
+    m
+}
+
+fn bad(name: &str, value: &Value, reason: &str) -> RecorderError {
+    RecorderError::Parameter {
+        name: name.to_string(),
+        value: serde_yaml_ng::to_string(value)
+            .unwrap_or_default()
+            .trim()
+            .to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+fn yaml_text(value: &Value) -> String {
+    match value {
+        Value::String(s) => s.clone(),
+        other => serde_yaml_ng::to_string(other)
+            .unwrap_or_default()
+            .trim()
+            .to_string(),
+    }
+}
+
+impl RecorderSpec {
+    /// Reads the command line (without the program name): `--ros-args -p bag:=DIR -p
+    /// run_id:=ID -p max_seconds:=S -p linger:=S -p stop_after_summary:=false -r __ns:=/x -r
+    /// __node:=y`. The rest of a graph node's command line is accepted too: the first
+    /// `--params-file` and `-p setting:=` name the setting, `-p seed:=` its seed, and
+    /// section-prefixed rules (`-p update.iterations:=3`) override it; further parameter files
+    /// may set the recorder's parameters.
+    pub fn from_args<I, S>(args: I) -> Result<Self, RecorderError>
+    where
+        I: IntoIterator<Item = S>,
+        S: Into<String>,
+    {
+        let args = RosArgs::parse(args)?;
+        if !args.user_args.is_empty() {
+            return Err(RecorderError::UserArgs(args.user_args));
+        }
+        let name = args.resolved_node_name(NODE_NAME);
+        let namespace = args.resolved_namespace(NODE_NAME, DEFAULT_NAMESPACE);
+        let mut own = own_defaults();
+        let mut overrides = Vec::new();
+        let mut extra_files = Vec::new();
+        for path in args.params_files.iter().skip(1) {
+            extra_files.push(params::read_file(path)?);
+        }
+        let from_files = params::node_parameters(&extra_files, &namespace, &name);
+        let mut rules: Vec<(String, Value)> = params::flatten(&from_files);
+        rules.extend(
+            args.params_for(NODE_NAME)
+                .map(|p| (p.name.clone(), p.value.clone())),
+        );
+        for (k, v) in rules {
+            if own.contains_key(k.as_str()) {
+                own.insert(Value::from(k), v);
+            } else if sprl_core::config::SECTIONS
+                .iter()
+                .any(|s| k.starts_with(&format!("{s}.")))
+            {
+                overrides.push((k, v));
+            } else {
+                let known: Vec<&str> = own.keys().filter_map(Value::as_str).collect();
+                return Err(bad(
+                    &k,
+                    &v,
+                    &format!("not a parameter of the recorder ({})", known.join(", ")),
+                ));
+            }
+        }
+        let string = |key: &str| -> Result<String, RecorderError> {
+            let v = &own[key];
+            v.as_str()
+                .map(str::to_string)
+                .ok_or_else(|| bad(key, v, "expected a string"))
+        };
+        let seconds = |key: &str| -> Result<f64, RecorderError> {
+            let v = &own[key];
+            v.as_f64()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or_else(|| bad(key, v, "expected a non-negative number of seconds"))
+        };
+        let seed = own["seed"]
+            .as_u64()
+            .ok_or_else(|| bad("seed", &own["seed"], "expected a non-negative integer"))?;
+        let stop_after_summary = own["stop_after_summary"].as_bool().ok_or_else(|| {
+            bad(
+                "stop_after_summary",
+                &own["stop_after_summary"],
+                "expected true or false",
+            )
+        })?;
+        let setting_name = string("setting")?;
+        let mut setting = match (args.params_files.first(), setting_name.as_str()) {
+            (Some(path), _) => Some(Setting::load(path)?),
+            (None, "") => None,
+            (None, name) => Some(Setting::builtin(name)?),
+        };
+        if let Some(s) = setting.as_mut() {
+            for (k, v) in &overrides {
+                s.set(k, &yaml_text(v))?;
+            }
+        }
+        let run_id = match (string("run_id")?, &setting) {
+            (id, _) if !id.is_empty() => Some(id),
+            (_, Some(s)) => Some(crate::shell::default_run_id(s, seed)),
+            (_, None) => None,
+        };
+        let mut custom_data = BTreeMap::new();
+        if let (Some(s), Some(id)) = (&setting, &run_id) {
+            custom_data.insert(CUSTOM_SETTING.to_string(), s.to_yaml());
+            custom_data.insert(CUSTOM_SETTING_NAME.to_string(), s.name.clone());
+            custom_data.insert(CUSTOM_SEED.to_string(), seed.to_string());
+            custom_data.insert(CUSTOM_RUN_ID.to_string(), id.clone());
+        }
+        let bag = Some(string("bag")?)
+            .filter(|b| !b.is_empty())
+            .map(PathBuf::from);
+        let max = seconds("max_seconds")?;
+        Ok(Self {
+            node: NodeSpec {
+                remaps: args.remaps_for(NODE_NAME).cloned().collect(),
+                domain_id: transport::domain_id_from_env()?,
+                name,
+                namespace,
+                parameters: Vec::new(),
+                parameter_check: None,
+            },
+            bag,
+            run_id,
+            custom_data,
+            stop_after_summary,
+            linger: Duration::from_secs_f64(seconds("linger")?),
+            max_time: (max > 0.0).then(|| Duration::from_secs_f64(max)),
+        })
+    }
+}
+
+/// What was recorded.
+#[derive(Debug, Clone, Default)]
+pub struct RecordReport {
+    /// The bag directory (`None` if nothing arrived, so no bag was created).
+    pub bag: Option<PathBuf>,
+    /// Messages recorded per topic (topics subscribed to but silent included).
+    pub counts: BTreeMap<String, u64>,
+    /// Messages the bag refused (logged).
+    pub refused: u64,
+    /// Why it stopped.
+    pub stopped_by: &'static str,
+}
+
+/// A graph topic's QoS, by the type and name it has in `namespace`.
+fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Delivery> {
+    fn one<T: SprlMessage>(spec: &transport::TopicSpec<T>) -> (&'static str, String, Delivery) {
+        (spec.name, T::ros_type_name(), spec.delivery)
+    }
+    let graph = [
+        one(&transport::CONTEXTS),
+        one(&transport::EPISODE_REQUESTS),
+        one(&transport::EPISODE_RESULTS),
+        one(&transport::EPISODE_RETRIES),
+        one(&transport::CONTEXT_DISTRIBUTION),
+        one(&transport::POLICY),
+        one(&transport::SUMMARY),
+        one(&transport::WEIGHTS),
+    ];
+    graph
+        .into_iter()
+        .find(|(name, ty, _)| {
+            ty == type_name
+                && crate::names::resolve(name, namespace, NODE_NAME)
+                    .ok()
+                    .as_deref()
+                    == Some(topic)
+        })
+        .map(|(_, _, d)| d)
+}
+
+/// The rosbag2 profile of a discovered writer (history unknown, depth 0).
+fn discovered_profile(qos: &QosProfile) -> Value {
+    use sprl_rosbag::qos as bq;
+    let profile = bq::QosProfile::keep_last(
+        0,
+        match qos.reliability {
+            Reliability::Reliable { .. } => bq::Reliability::Reliable,
+            Reliability::BestEffort => bq::Reliability::BestEffort,
+        },
+        match qos.durability {
+            Durability::TransientLocal => bq::Durability::TransientLocal,
+            Durability::Volatile => bq::Durability::Volatile,
+        },
+    );
+    let duration = |d: Option<Duration>| match d {
+        None => bq::QosDuration::INFINITE,
+        Some(d) => bq::QosDuration {
+            sec: d.as_secs(),
+            nsec: u64::from(d.subsec_nanos()),
+        },
+    };
+    let profile = bq::QosProfile {
+        deadline: duration(qos.deadline),
+        lifespan: duration(qos.lifespan),
+        liveliness_lease_duration: duration(qos.liveliness_lease),
+        ..profile
+    };
+    let mut value = serde_yaml_ng::to_value(profile).unwrap_or(Value::Null);
+    if let Some(m) = value.as_mapping_mut() {
+        m.insert("history".into(), Value::from("unknown"));
+    }
+    value
+}
+
+/// The offered QoS YAML to record for `topic`, offered by `writers`.
+fn offered_qos_text(
+    namespace: &str,
+    topic: &str,
+    type_name: &str,
+    writers: &[&DiscoveredWriter],
+) -> String {
+    if let Some(d) = graph_delivery(namespace, topic, type_name) {
+        let graph = d.qos();
+        let agrees = writers.iter().all(|w| {
+            matches!(
+                (w.qos.reliability, graph.reliability),
+                (Reliability::Reliable { .. }, Reliability::Reliable { .. })
+                    | (Reliability::BestEffort, Reliability::BestEffort)
+            ) && w.qos.durability == graph.durability
+        });
+        if agrees {
+            return offered_qos(d);
+        }
+    }
+    let list: Vec<Value> = writers.iter().map(|w| discovered_profile(&w.qos)).collect();
+    serde_yaml_ng::to_string(&list).unwrap_or_default()
+}
+
+/// The QoS the recorder subscribes with: what every writer in `writers` offers.
+fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
+    let reliable = writers
+        .iter()
+        .all(|w| matches!(w.qos.reliability, Reliability::Reliable { .. }));
+    let transient = writers
+        .iter()
+        .all(|w| w.qos.durability == Durability::TransientLocal);
+    QosProfile::publisher_default()
+        .reliability(if reliable {
+            Reliability::Reliable {
+                when_full: WhenFull::Wait(Duration::from_millis(200)),
+            }
+        } else {
+            Reliability::BestEffort
+        })
+        .durability(if transient {
+            Durability::TransientLocal
+        } else {
+            Durability::Volatile
+        })
+        .history(History::KeepLast { depth: HISTORY })
+}
+
+/// `data` without the trailing zero bytes RTPS padded it with, if the message of type
+/// `type_name` it holds decodes and re-encodes to exactly the bytes before them; else `data`.
+pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
+    fn exact<T: SprlMessage + serde::Serialize + serde::de::DeserializeOwned>(
+        data: &[u8],
+    ) -> Option<usize> {
+        let m: T = sprl_msgs::decode(data).ok()?;
+        let again = sprl_msgs::encode(&m).ok()?;
+        let n = again.len();
+        (n <= data.len()
+            && data.len() - n < 4
+            && data[..n] == again[..]
+            && data[n..].iter().all(|b| *b == 0))
+        .then_some(n)
+    }
+    // Only little-endian samples re-encode to the same bytes (`encode` writes little-endian).
+    if data.get(..2) != Some(&[0x00, 0x01]) {
+        return data.to_vec();
+    }
+    let n = match type_name.strip_prefix("sprl_msgs/msg/") {
+        Some("ContextBatch") => exact::<msg::ContextBatch>(data),
+        Some("EpisodeRequest") => exact::<msg::EpisodeRequest>(data),
+        Some("EpisodeResult") => exact::<msg::EpisodeResult>(data),
+        Some("EpisodeRetry") => exact::<msg::EpisodeRetry>(data),
+        Some("Weights") => exact::<msg::Weights>(data),
+        Some("Policy") => exact::<msg::Policy>(data),
+        Some("ContextDistribution") => exact::<msg::ContextDistribution>(data),
+        Some("IterationSummary") => exact::<msg::IterationSummary>(data),
+        _ => None,
+    };
+    data[..n.unwrap_or(data.len())].to_vec()
+}
+
+/// The leading `string run_id` every `sprl_msgs` message starts with.
+fn leading_run_id(data: &[u8]) -> Option<String> {
+    let len = data.get(4..8)?;
+    let len = match data.get(..2)? {
+        [0x00, 0x01] => u32::from_le_bytes(len.try_into().ok()?),
+        [0x00, 0x00] => u32::from_be_bytes(len.try_into().ok()?),
+        _ => return None,
+    } as usize;
+    let text = data.get(8..8 + len.checked_sub(1)?)?;
+    String::from_utf8(text.to_vec())
+        .ok()
+        .filter(|s| !s.is_empty())
+}
+
+/// Nanoseconds since the Unix epoch.
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A topic being recorded.
+struct Recorded {
+    type_name: String,
+    sub: RawSub,
+    spec: sprl_rosbag::TopicSpec,
+    id: Option<TopicId>,
+    count: u64,
+}
+
+/// The bag, once it exists.
+struct Bag {
+    writer: BagWriter,
+    path: PathBuf,
+    dirty: bool,
+    last_flush: Instant,
+    last_log_time: u64,
+}
+
+impl Bag {
+    fn create(path: &Path, custom: &BTreeMap<String, String>) -> Result<Bag, RecorderError> {
+        if std::fs::read_dir(path).is_ok_and(|mut e| e.next().is_some()) {
+            return Err(RecorderError::BagExists(path.to_path_buf()));
+        }
+        let writer = BagWriter::create(
+            path,
+            BagWriterOptions {
+                custom_data: custom.clone(),
+                ..BagWriterOptions::default()
+            },
+        )
+        .map_err(|source| RecorderError::Bag {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        tracing::info!(bag = %path.display(), "recording");
+        Ok(Bag {
+            writer,
+            path: path.to_path_buf(),
+            dirty: false,
+            last_flush: Instant::now(),
+            last_log_time: 0,
+        })
+    }
+
+    fn error(&self) -> impl FnOnce(BagError) -> RecorderError + '_ {
+        |source| RecorderError::Bag {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    fn add(&mut self, spec: &sprl_rosbag::TopicSpec) -> Result<TopicId, RecorderError> {
+        self.writer
+            .add_topic(spec.clone())
+            .map_err(|source| RecorderError::Bag {
+                path: self.path.clone(),
+                source,
+            })
+    }
+}
+
+/// Records until the run's last summary (and `linger`), `stop`, or `max_time`.
+pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, RecorderError> {
+    let known: BTreeMap<String, String> = known_definitions().into_iter().collect();
+    let mut bag = match (&spec.bag, &spec.run_id) {
+        (Some(path), _) => Some(Bag::create(path, &spec.custom_data)?),
+        (None, Some(id)) => Some(Bag::create(&Path::new("bags").join(id), &spec.custom_data)?),
+        (None, None) => None,
+    };
+    let mut transport = Transport::new(spec.node.clone())?;
+    let namespace = spec.node.namespace.clone();
+    let mut topics: BTreeMap<String, Recorded> = BTreeMap::new();
+    let mut skipped: BTreeSet<(String, String)> = BTreeSet::new();
+    let mut writers_seen: BTreeSet<String> = BTreeSet::new();
+    let mut last_discovery: Option<Instant> = None;
+    let mut last_summary: Option<Instant> = None;
+    let mut refused = 0u64;
+    let started = Instant::now();
+    let stopped_by = loop {
+        if stop.load(Ordering::SeqCst) {
+            break "signal";
+        }
+        if let Some(t) = last_summary
+            && t.elapsed() >= spec.linger
+        {
+            break "last summary";
+        }
+        if let Some(max) = spec.max_time
+            && started.elapsed() > max
+        {
+            break "max_seconds";
+        }
+        if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
+            last_discovery = Some(Instant::now());
+            let writers = transport.discovered_writers();
+            for w in &writers {
+                if !writers_seen.insert(w.guid.clone()) {
+                    continue;
+                }
+                if let Some(t) = topics.get(&w.topic) {
+                    if t.type_name != w.type_name {
+                        tracing::warn!(
+                            topic = %w.topic,
+                            "a writer of type {} on a topic recorded as {}: not recorded",
+                            w.type_name,
+                            t.type_name
+                        );
+                    }
+                    continue;
+                }
+                let Some(definition) = known.get(&w.type_name) else {
+                    if skipped.insert((w.topic.clone(), w.type_name.clone())) {
+                        tracing::info!(
+                            topic = %w.topic,
+                            type_name = %w.type_name,
+                            "not recorded: no definition of its type is known"
+                        );
+                    }
+                    continue;
+                };
+                let same: Vec<&DiscoveredWriter> = writers
+                    .iter()
+                    .filter(|o| o.topic == w.topic && o.type_name == w.type_name)
+                    .collect();
+                for o in &same {
+                    writers_seen.insert(o.guid.clone());
+                }
+                let qos = requested_qos(&same);
+                let sub = transport.raw_subscription(&w.topic, &w.type_name, &qos)?;
+                let bag_spec = sprl_rosbag::TopicSpec {
+                    name: w.topic.clone(),
+                    type_name: w.type_name.clone(),
+                    definition: definition.clone(),
+                    offered_qos_profiles: offered_qos_text(
+                        &namespace,
+                        &w.topic,
+                        &w.type_name,
+                        &same,
+                    ),
+                    type_description_hash: String::new(),
+                };
+                let id = match bag.as_mut() {
+                    Some(b) => Some(b.add(&bag_spec)?),
+                    None => None,
+                };
+                tracing::info!(topic = %w.topic, type_name = %w.type_name, qos = ?qos, "subscribed");
+                topics.insert(
+                    w.topic.clone(),
+                    Recorded {
+                        type_name: w.type_name.clone(),
+                        sub,
+                        spec: bag_spec,
+                        id,
+                        count: 0,
+                    },
+                );
+            }
+        }
+        let mut busy = false;
+        for (name, t) in topics.iter_mut() {
+            for received in t.sub.drain() {
+                busy = true;
+                let RawReceived {
+                    sample,
+                    source_time_ns,
+                    ..
+                } = received;
+                let data = without_padding(&t.type_name, &sample.0);
+                if bag.is_none() {
+                    let Some(id) = leading_run_id(&data) else {
+                        tracing::warn!(
+                            topic = %name,
+                            len = data.len(),
+                            "no run id at the start of the first message: not recorded"
+                        );
+                        refused += 1;
+                        continue;
+                    };
+                    bag = Some(Bag::create(
+                        &Path::new("bags").join(&id),
+                        &spec.custom_data,
+                    )?);
+                }
+                let Some(b) = bag.as_mut() else { continue };
+                let id = match t.id {
+                    Some(id) => id,
+                    None => {
+                        let id = b.add(&t.spec)?;
+                        t.id = Some(id);
+                        id
+                    }
+                };
+                let log_time = now_ns().max(b.last_log_time);
+                b.last_log_time = log_time;
+                let times = MessageTimes {
+                    log_time,
+                    publish_time: source_time_ns.unwrap_or(log_time),
+                };
+                match b.writer.write(id, times, &data) {
+                    Ok(()) => {
+                        t.count += 1;
+                        b.dirty = true;
+                    }
+                    Err(e @ BagError::MissingEncapsulation { .. }) => {
+                        refused += 1;
+                        tracing::warn!(topic = %name, "message {} not recorded: {e}", t.count);
+                        continue;
+                    }
+                    Err(e) => return Err(b.error()(e)),
+                }
+                if t.type_name == msg::IterationSummary::ros_type_name()
+                    && spec.stop_after_summary
+                    && sprl_msgs::decode::<msg::IterationSummary>(&data)
+                        .is_ok_and(|s| s.iteration + 1 >= i64::from(s.iterations))
+                    && last_summary.is_none()
+                {
+                    tracing::info!(topic = %name, "the run's last summary; finishing");
+                    last_summary = Some(Instant::now());
+                }
+            }
+        }
+        if let Some(b) = bag.as_mut()
+            && b.dirty
+            && b.last_flush.elapsed() >= FLUSH_PERIOD
+        {
+            b.writer.flush().map_err(b.error())?;
+            b.dirty = false;
+            b.last_flush = Instant::now();
+        }
+        if !busy {
+            transport::idle();
+        }
+    };
+    let counts: BTreeMap<String, u64> = topics.iter().map(|(n, t)| (n.clone(), t.count)).collect();
+    let path = match bag {
+        Some(mut b) => {
+            // Topics subscribed to but silent are in the bag too.
+            for t in topics.values().filter(|t| t.id.is_none()) {
+                b.add(&t.spec)?;
+            }
+            let path = b.path.clone();
+            b.writer.finish().map_err(|source| RecorderError::Bag {
+                path: path.clone(),
+                source,
+            })?;
+            Some(path)
+        }
+        None => None,
+    };
+    let report = RecordReport {
+        bag: path,
+        counts,
+        refused,
+        stopped_by,
+    };
+    if stopped_by == "max_seconds" {
+        log_report(&report);
+        return Err(RecorderError::Timeout(spec.max_time.unwrap_or_default()));
+    }
+    Ok(report)
+}
+
+fn log_report(report: &RecordReport) {
+    let total: u64 = report.counts.values().sum();
+    match &report.bag {
+        Some(b) => tracing::info!(
+            bag = %b.display(),
+            messages = total,
+            refused = report.refused,
+            stopped_by = report.stopped_by,
+            "bag finished"
+        ),
+        None => tracing::warn!(
+            stopped_by = report.stopped_by,
+            "nothing arrived; no bag written"
+        ),
+    }
+    for (topic, n) in &report.counts {
+        tracing::info!(topic = %topic, messages = n, "recorded");
+    }
+}
+
+/// The whole `recorder` binary: command line, logging, SIGINT/SIGTERM, recording; the exit
+/// code reports failure (2 for a bad command line).
+pub fn main() -> std::process::ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let levels = RosArgs::parse(args.clone())
+        .map(|a| a.log_levels)
+        .unwrap_or_default();
+    crate::shell::init_logging(&levels);
+    let spec = match RecorderSpec::from_args(args) {
+        Ok(s) => s,
+        Err(e) => {
+            tracing::error!("recorder: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
+            tracing::error!("recorder: installing the SIGINT/SIGTERM handler: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    }
+    tracing::info!(
+        node = %format!("{}/{}", spec.node.namespace, spec.node.name),
+        domain = spec.node.domain_id,
+        "starting"
+    );
+    match record(&spec, &stop) {
+        Ok(report) => {
+            log_report(&report);
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            tracing::error!("recorder: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_of_a_graph_node_names_the_run() {
+        let s = RecorderSpec::from_args(
+            "--ros-args -p setting:=gate-precision -p update.iterations:=3 -p seed:=4 \
+             -p policy:theta_dim:=3 -r __ns:=/runs/a"
+                .split_whitespace(),
+        )
+        .unwrap();
+        assert_eq!(s.run_id.as_deref(), Some("gate-precision-sprl-seed4"));
+        assert_eq!(s.node.namespace, "/runs/a");
+        assert_eq!(s.node.name, "recorder");
+        assert_eq!(s.custom_data[CUSTOM_SEED], "4");
+        assert!(s.custom_data[CUSTOM_SETTING].contains("iterations: 3"));
+        assert!(s.stop_after_summary);
+
+        let s = RecorderSpec::from_args(
+            "--ros-args -p bag:=/tmp/b -p max_seconds:=5 -p stop_after_summary:=false"
+                .split_whitespace(),
+        )
+        .unwrap();
+        assert_eq!(s.bag.as_deref(), Some(Path::new("/tmp/b")));
+        assert_eq!(s.run_id, None);
+        assert!(s.custom_data.is_empty());
+        assert_eq!(s.max_time, Some(Duration::from_secs(5)));
+        assert!(!s.stop_after_summary);
+
+        for bad in [
+            "--ros-args -p bogus:=1",
+            "--ros-args -p linger:=-1",
+            "--ros-args -p stop_after_summary:=3",
+            "stray",
+        ] {
+            assert!(
+                RecorderSpec::from_args(bad.split_whitespace()).is_err(),
+                "{bad}"
+            );
+        }
+        let e = RecorderSpec::from_args("--ros-args -p bogus:=1".split_whitespace()).unwrap_err();
+        assert!(e.to_string().contains("bogus"), "{e}");
+    }
+
+    #[test]
+    fn padding_is_removed_only_where_the_message_ends() {
+        let m = msg::EpisodeResult {
+            run_id: "r".into(),
+            iteration: 2,
+            episode: 3,
+            reward: 1.5,
+            success: true,
+            worker: "w".into(),
+        };
+        let exact = sprl_msgs::encode(&m).unwrap();
+        let mut padded = exact.clone();
+        padded.resize(exact.len().next_multiple_of(4), 0);
+        let t = msg::EpisodeResult::ros_type_name();
+        assert_eq!(without_padding(&t, &padded), exact);
+        assert_eq!(without_padding(&t, &exact), exact);
+        // Not a message of that type: kept as received.
+        let junk = vec![0, 1, 0, 0, 9, 9];
+        assert_eq!(without_padding(&t, &junk), junk);
+        assert_eq!(leading_run_id(&exact).as_deref(), Some("r"));
+        assert_eq!(leading_run_id(&[0, 1, 0, 0, 0, 0, 0, 0]), None);
+    }
+
+    #[test]
+    fn graph_topics_get_the_graphs_qos() {
+        let t = msg::Policy::ros_type_name();
+        assert_eq!(
+            graph_delivery("/sprl", "/sprl/policy", &t),
+            Some(Delivery::Latched)
+        );
+        assert_eq!(graph_delivery("/x", "/sprl/policy", &t), None);
+        assert_eq!(
+            graph_delivery(
+                "/sprl",
+                "/sprl/episode_requests",
+                &msg::EpisodeRequest::ros_type_name()
+            ),
+            Some(Delivery::PerEpisode)
+        );
+        let w = DiscoveredWriter {
+            guid: "g".into(),
+            topic: "/other/policy".into(),
+            type_name: t.clone(),
+            qos: transport::latched_qos(),
+        };
+        let text = offered_qos_text("/sprl", "/other/policy", &t, &[&w]);
+        assert!(text.contains("history: unknown"), "{text}");
+        assert!(text.contains("durability: transient_local"), "{text}");
+        let q = requested_qos(&[&w]);
+        assert_eq!(q.durability, Durability::TransientLocal);
+        assert_eq!(
+            offered_qos_text("/sprl", "/sprl/policy", &t, &[&w]),
+            offered_qos(Delivery::Latched)
+        );
+    }
+}
