@@ -116,7 +116,7 @@ pub enum PlayError {
         /// The bag.
         bag: PathBuf,
         /// The cause.
-        source: BagError,
+        source: Box<BagError>,
     },
     /// The bag is damaged: nothing is played.
     #[error("{bag}: {source} (run `sprl bag recover {}` first)", bag.display())]
@@ -124,7 +124,7 @@ pub enum PlayError {
         /// The bag.
         bag: PathBuf,
         /// The first damage, with its file and byte offset.
-        source: BagError,
+        source: Box<BagError>,
     },
     /// A topic's recorded QoS cannot be read.
     #[error("{bag}: topic {topic}: offered_qos_profiles: {reason}")]
@@ -426,7 +426,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
     let bag_path = bag.to_path_buf();
     let bag_error = |source| PlayError::Bag {
         bag: bag_path.clone(),
-        source,
+        source: Box::new(source),
     };
     let mut raw: Vec<(String, u64, Vec<u8>)> = Vec::new();
     let info = BagInfo::read_with_messages(bag, |m| {
@@ -435,7 +435,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
     .map_err(bag_error)?;
     info.check().map_err(|source| PlayError::Damaged {
         bag: bag_path.clone(),
-        source,
+        source: Box::new(source),
     })?;
     for p in &info.problems {
         tracing::warn!(bag = %bag.display(), "{p}");

@@ -97,7 +97,7 @@ pub enum RecorderError {
         /// The bag directory.
         path: PathBuf,
         /// The cause.
-        source: BagError,
+        source: Box<BagError>,
     },
     /// DDS.
     #[error(transparent)]
@@ -486,7 +486,7 @@ impl Bag {
         )
         .map_err(|source| RecorderError::Bag {
             path: path.to_path_buf(),
-            source,
+            source: Box::new(source),
         })?;
         tracing::info!(bag = %path.display(), "recording");
         Ok(Bag {
@@ -501,7 +501,7 @@ impl Bag {
     fn error(&self) -> impl FnOnce(BagError) -> RecorderError + '_ {
         |source| RecorderError::Bag {
             path: self.path.clone(),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -510,7 +510,7 @@ impl Bag {
             .add_topic(spec.clone())
             .map_err(|source| RecorderError::Bag {
                 path: self.path.clone(),
-                source,
+                source: Box::new(source),
             })
     }
 }
@@ -697,7 +697,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
             let path = b.path.clone();
             b.writer.finish().map_err(|source| RecorderError::Bag {
                 path: path.clone(),
-                source,
+                source: Box::new(source),
             })?;
             Some(path)
         }
