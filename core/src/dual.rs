@@ -70,49 +70,51 @@ fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
     )
 }
 
-/// The Gram matrix `U^T U` of a column-major matrix. Each symmetric entry is computed once,
-/// as the dot product of two columns with four partial sums (the order of [`dot4`]); four
-/// columns are taken at a time so that each pass over column `j` serves four products.
-fn gram(u: &DMatrix<f64>) -> DMatrix<f64> {
-    let (n, m) = u.shape();
-    let data = u.as_slice();
-    let col = |j: usize| &data[j * n..(j + 1) * n];
-    let chunks = n / 4 * 4;
-    let mut g = DMatrix::zeros(m, m);
-    for j in 0..m {
-        let cj = col(j);
-        let mut k = j;
-        while k + 4 <= m {
-            let cs = [col(k), col(k + 1), col(k + 2), col(k + 3)];
-            let mut acc = [[0.0f64; 4]; 4];
-            for r in (0..chunks).step_by(4) {
-                let x = &cj[r..r + 4];
-                for (a, c) in acc.iter_mut().zip(&cs) {
-                    let y = &c[r..r + 4];
-                    for l in 0..4 {
-                        a[l] += x[l] * y[l];
-                    }
-                }
+/// The Gram matrix `U^T U` of an `n x m` matrix given row-major, as a sum of outer products
+/// of its rows (the upper triangle, four rows at a time, then mirrored): contiguous updates
+/// free of reductions, so the compiler vectorises them; the summation order is fixed.
+fn gram_rows(u: &[f64], m: usize) -> DMatrix<f64> {
+    let mut g = vec![0.0; m * m];
+    // Four rows per pass over g, to load and store each entry a quarter as often.
+    let quads = u.chunks_exact(4 * m);
+    let rest = quads.remainder();
+    for quad in quads {
+        let (r0, r1, r2, r3) = (
+            &quad[..m],
+            &quad[m..2 * m],
+            &quad[2 * m..3 * m],
+            &quad[3 * m..],
+        );
+        for j in 0..m {
+            let (a0, a1, a2, a3) = (r0[j], r1[j], r2[j], r3[j]);
+            let out = &mut g[j * m + j..(j + 1) * m];
+            for ((((o, b0), b1), b2), b3) in out
+                .iter_mut()
+                .zip(&r0[j..])
+                .zip(&r1[j..])
+                .zip(&r2[j..])
+                .zip(&r3[j..])
+            {
+                *o += a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3;
             }
-            for (q, (a, c)) in acc.iter().zip(&cs).enumerate() {
-                let tail: f64 = cj[chunks..]
-                    .iter()
-                    .zip(&c[chunks..])
-                    .map(|(x, y)| x * y)
-                    .sum();
-                let v = a[0] + a[1] + a[2] + a[3] + tail;
-                g[(j, k + q)] = v;
-                g[(k + q, j)] = v;
-            }
-            k += 4;
-        }
-        for k in k..m {
-            let v = dot4(cj, col(k));
-            g[(j, k)] = v;
-            g[(k, j)] = v;
         }
     }
-    g
+    for row in rest.chunks_exact(m) {
+        for (j, &uj) in row.iter().enumerate() {
+            let out = &mut g[j * m + j..(j + 1) * m];
+            for (o, uk) in out.iter_mut().zip(&row[j..]) {
+                *o += uj * uk;
+            }
+        }
+    }
+    // g holds the upper triangle row by row; as a column-major matrix that is the lower one.
+    let mut h = DMatrix::from_vec(m, m, g);
+    for j in 0..m {
+        for k in j + 1..m {
+            h[(j, k)] = h[(k, j)];
+        }
+    }
+    h
 }
 
 /// `T(t, omega)` of the module docs with its derivative in `t`; `values` holds
@@ -165,23 +167,15 @@ fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64> {
     let rows: Vec<usize> = (0..n).filter(|&i| d[i] > 1e-18 * d_sum).collect();
     let c = tr_dot(phi, &DVector::from_column_slice(&d)) / d_sum;
     let mut omega_block = {
-        let sd: Vec<f64> = rows.iter().map(|&i| d[i].sqrt()).collect();
-        let mut u = DMatrix::zeros(rows.len(), f);
-        for a in 0..f {
-            let col = phi.column(a);
-            let col = col.as_slice();
-            let mut out = u.column_mut(a);
-            if rows.len() == n {
-                for ((o, x), sdi) in out.iter_mut().zip(col).zip(&sd) {
-                    *o = sdi * (x - c[a]);
-                }
-            } else {
-                for (o, (&i, sdi)) in out.iter_mut().zip(rows.iter().zip(&sd)) {
-                    *o = sdi * (col[i] - c[a]);
-                }
+        // Row-major rows sqrt(d_i) (phi_i - c) of the rows that count.
+        let mut u = vec![0.0; rows.len() * f];
+        for (out, &i) in u.chunks_exact_mut(f).zip(&rows) {
+            let sd = d[i].sqrt();
+            for (a, o) in out.iter_mut().enumerate() {
+                *o = sd * (phi[(i, a)] - c[a]);
             }
         }
-        gram(&u)
+        gram_rows(&u, f)
     };
     for (j, term) in terms.iter().enumerate() {
         h[(j, j)] = term.temperature_curvature();
