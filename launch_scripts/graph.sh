@@ -4,7 +4,7 @@
 # cleanly on Ctrl-C or when the run ends. Used by gate.sh, reacher.sh, reacher-obstacle.sh.
 #
 #   launch_scripts/graph.sh --setting gate-precision [--envs K] [--seed N] [--domain D]
-#                           [--out DIR] [--run-id ID] [-- ROS ARGS FOR EVERY NODE...]
+#                           [--out DIR] [--run-id ID] [--record BAG] [-- ROS ARGS FOR EVERY NODE...]
 #
 #   --setting NAME  a file of launch_scripts/params/ (without .yaml), or a path to a .yaml
 #   --envs K        environment nodes sharing the episodes (default 1)
@@ -12,6 +12,7 @@
 #   --domain D      ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)
 #   --out DIR       run directory of the update node (default runs/<setting>-seed<N>-dds)
 #   --run-id ID     the run id every message carries (default <setting>-seed<N>)
+#   --record BAG    also start the recorder node, recording every topic to the bag directory BAG
 #   after --         extra ROS arguments for every node, e.g. -p update.iterations:=20
 #
 # Binaries: $SPRL_BIN_DIR, else target/release, else target/debug (built with
@@ -27,6 +28,7 @@ seed=1
 domain="${ROS_DOMAIN_ID:-0}"
 out=""
 run_id=""
+record=""
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -36,8 +38,9 @@ while [[ $# -gt 0 ]]; do
     --domain) domain="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --run-id) run_id="$2"; shift 2 ;;
+    --record) record="$2"; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,22p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "graph.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -57,7 +60,7 @@ out="${out:-$root/runs/$name-seed$seed-dds}"
 bin="${SPRL_BIN_DIR:-}"
 if [[ -z "$bin" ]]; then
   for candidate in "$root/target/release" "$root/target/debug"; do
-    if [[ -x "$candidate/update" && -x "$candidate/curriculum" ]]; then bin="$candidate"; break; fi
+    if [[ -x "$candidate/update" && -x "$candidate/curriculum" && ( -z "$record" || -x "$candidate/recorder" ) ]]; then bin="$candidate"; break; fi
   done
 fi
 if [[ -z "$bin" ]]; then
@@ -103,15 +106,22 @@ trap on_signal INT TERM
 trap stop_all EXIT
 
 start update update -p "out:=$out"
+subscribers=$((envs + 1))
+if [[ -n "$record" ]]; then
+  # The policy node waits for the recorder too, so that no episode request goes unrecorded.
+  start recorder recorder -p "bag:=$record"
+  subscribers=$((subscribers + 1))
+fi
 for ((k = 0; k < envs; k++)); do
   start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs"
 done
-start policy policy -p "wait_for_subscribers:=$((envs + 1))"
+start policy policy -p "wait_for_subscribers:=$subscribers"
 start curriculum curriculum
 
 echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
 for i in "${!pids[@]}"; do echo "graph.sh:   ${names[$i]} pid ${pids[$i]}"; done
 echo "graph.sh: logs in $logs; metrics in $out/metrics.csv"
+if [[ -n "$record" ]]; then echo "graph.sh: recording to $record"; fi
 
 status=0
 wait "${pids[0]}" || status=$?
