@@ -400,6 +400,16 @@ fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
         .history(History::KeepLast { depth: HISTORY })
 }
 
+/// Whether a writer offering `offered` matches a subscription requesting `requested`
+/// (reliability and durability: the policies that decide matching).
+fn offer_matches(offered: &QosProfile, requested: &QosProfile) -> bool {
+    let reliability = matches!(requested.reliability, Reliability::BestEffort)
+        || matches!(offered.reliability, Reliability::Reliable { .. });
+    let durability = requested.durability == Durability::Volatile
+        || offered.durability == Durability::TransientLocal;
+    reliability && durability
+}
+
 /// `data` without the trailing zero bytes RTPS padded it with, if the message of type
 /// `type_name` it holds decodes and re-encodes to exactly the bytes before them; else `data`.
 pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
@@ -457,6 +467,7 @@ fn now_ns() -> u64 {
 /// A topic being recorded.
 struct Recorded {
     type_name: String,
+    qos: QosProfile,
     sub: RawSub,
     spec: sprl_rosbag::TopicSpec,
     id: Option<TopicId>,
@@ -561,6 +572,17 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                             w.type_name,
                             t.type_name
                         );
+                    } else if !offer_matches(&w.qos, &t.qos) {
+                        tracing::warn!(
+                            topic = %w.topic,
+                            writer = %w.guid,
+                            "a writer whose QoS ({:?}, {:?}) does not match the recorder's \
+                             subscription ({:?}, {:?}): its samples are not recorded",
+                            w.qos.reliability,
+                            w.qos.durability,
+                            t.qos.reliability,
+                            t.qos.durability
+                        );
                     }
                     continue;
                 }
@@ -604,6 +626,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                     w.topic.clone(),
                     Recorded {
                         type_name: w.type_name.clone(),
+                        qos: qos.clone(),
                         sub,
                         spec: bag_spec,
                         id,
@@ -871,6 +894,9 @@ mod tests {
         assert!(text.contains("durability: transient_local"), "{text}");
         let q = requested_qos(&[&w]);
         assert_eq!(q.durability, Durability::TransientLocal);
+        assert!(offer_matches(&w.qos, &q));
+        assert!(!offer_matches(&transport::per_episode_qos(), &q));
+        assert!(offer_matches(&w.qos, &transport::per_episode_qos()));
         assert_eq!(
             offered_qos_text("/sprl", "/sprl/policy", &t, &[&w]),
             offered_qos(Delivery::Latched)
