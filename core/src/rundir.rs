@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::Setting;
 use crate::gaussian::Gaussian;
 use crate::policy::LinearGaussianPolicy;
-use crate::roles::IterationSummary;
+use crate::roles::{IterationSummary, UpdateResult};
 
 /// A file of the run directory could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -164,6 +164,34 @@ impl RunDir {
         let path = self.dir.join("metrics.csv");
         writeln!(self.metrics, "{}", metrics_row(s)).map_err(io(&path))?;
         self.metrics.flush().map_err(io(&path))
+    }
+
+    /// [`RunDir::finish`] for a run of `setting` (with its algorithm) and `seed` whose last
+    /// update is `last`, after `wall_seconds`.
+    pub fn finish_run(
+        self,
+        setting: &Setting,
+        seed: u64,
+        last: &UpdateResult,
+        wall_seconds: f64,
+    ) -> Result<(), RunDirError> {
+        self.finish(
+            &FinalState {
+                setting: setting.name.clone(),
+                seed,
+                iteration: last.iteration,
+                policy: last.policy.clone(),
+                context: last.context.clone(),
+            },
+            &RunSummary {
+                setting: setting.name.clone(),
+                algorithm: setting.update.algorithm.to_string(),
+                seed,
+                iterations: setting.update.iterations,
+                wall_seconds,
+                last: last.summary.clone(),
+            },
+        )
     }
 
     /// Writes `policy.json` and then `summary.json`.

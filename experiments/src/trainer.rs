@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use sprl_core::config::{Algorithm, Setting};
 use sprl_core::env::Environment;
-use sprl_core::rundir::{FinalState, RunDir, RunSummary};
+use sprl_core::rundir::RunDir;
 use sprl_core::runner::{self, BusMessage, RunOptions};
 use sprl_envs::EnvConfig;
 
@@ -103,22 +103,8 @@ impl Trainer for SettingTrainer {
             Ok(())
         })
         .map_err(|e| e.to_string())?;
-        let last = outcome.last;
-        let state = FinalState {
-            setting: setting.name.clone(),
-            seed,
-            iteration: last.iteration,
-            policy: last.policy,
-            context: last.context,
-        };
-        let summary = RunSummary {
-            setting: setting.name.clone(),
-            algorithm: algorithm.to_string(),
-            seed,
-            iterations: setting.update.iterations,
-            wall_seconds: start.elapsed().as_secs_f64(),
-            last: last.summary,
-        };
-        run_dir.finish(&state, &summary).map_err(|e| e.to_string())
+        run_dir
+            .finish_run(&setting, seed, &outcome.last, start.elapsed().as_secs_f64())
+            .map_err(|e| e.to_string())
     }
 }

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use serde_yaml_ng::Value;
 use sprl_core::config::Setting;
 use sprl_core::roles::{self, Curriculum, EnvironmentRole, Evaluator, PolicyRole, UpdateRole};
-use sprl_core::rundir::{FinalState, RunDir, RunSummary};
+use sprl_core::rundir::RunDir;
 use sprl_msgs::SprlMessage;
 use sprl_msgs::msg;
 
@@ -633,22 +633,11 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
     }
     if let (Some(d), Some(last)) = (dir, last.as_ref()) {
-        d.finish(
-            &FinalState {
-                setting: setting.name.clone(),
-                seed: startup.seed,
-                iteration: last.iteration,
-                policy: last.policy.clone(),
-                context: last.context.clone(),
-            },
-            &RunSummary {
-                setting: setting.name.clone(),
-                algorithm: setting.update.algorithm.to_string(),
-                seed: startup.seed,
-                iterations: setting.update.iterations,
-                wall_seconds: started.elapsed().as_secs_f64(),
-                last: last.summary.clone(),
-            },
+        d.finish_run(
+            &setting,
+            startup.seed,
+            last,
+            started.elapsed().as_secs_f64(),
         )?;
     }
     // Let reliable delivery of the last samples finish before the writers go away.

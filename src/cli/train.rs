@@ -15,7 +15,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sprl_core::config::{Algorithm, Setting};
-use sprl_core::rundir::{FinalState, RunDir, RunDirError, RunSummary};
+use sprl_core::rundir::{RunDir, RunDirError};
 use sprl_core::runner::{self, BusMessage, ResumeState, RunOptions};
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphError, LocalGraphOptions, SettingSource};
 use sprl_nodes::record::{Recorder, RunIdentity};
@@ -360,23 +360,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     let last = outcome.last;
     let wall = start.elapsed().as_secs_f64();
-    dir.finish(
-        &FinalState {
-            setting: setting.name.clone(),
-            seed,
-            iteration: last.iteration,
-            policy: last.policy.clone(),
-            context: last.context.clone(),
-        },
-        &RunSummary {
-            setting: setting.name.clone(),
-            algorithm: algorithm.to_string(),
-            seed,
-            iterations: setting.update.iterations,
-            wall_seconds: wall,
-            last: last.summary.clone(),
-        },
-    )?;
+    dir.finish_run(&setting, seed, &last, wall)?;
     let eval = last
         .summary
         .eval
