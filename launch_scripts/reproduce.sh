@@ -8,7 +8,8 @@
 #   JOBS   runs trained at the same time (default: all cores)
 # Environment: RESULTS (default results/) holds the run directories; an interrupted call
 # resumes where it stopped (finished seeds are kept). SETTINGS (space-separated) narrows
-# the list.
+# the list. SPRL=path runs that sprl binary instead of building one (e.g. a frozen copy, so
+# that every seed of an experiment comes from the same build).
 #
 # Measured on this machine (2 cores shared with other work): see docs/results.md.
 set -euo pipefail
@@ -19,8 +20,10 @@ JOBS="${2:-$(nproc)}"
 RESULTS="${RESULTS:-results}"
 SETTINGS=(${SETTINGS:-gate-precision gate-global gate-precision-authors gate-global-authors})
 
-cargo build --release --bin sprl
-SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
+if [ -z "${SPRL:-}" ]; then
+    cargo build --release --bin sprl
+    SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
+fi
 
 start=$(date +%s)
 for setting in "${SETTINGS[@]}"; do
