@@ -219,6 +219,27 @@ pub struct UpdateParams {
     pub alpha: AlphaSchedule,
     /// Evaluation protocol.
     pub evaluation: EvaluationParams,
+    /// SPRL only: a lower bound on the context distribution's variances, applied after the
+    /// refit while the context distribution is far from the target. Not in the thesis; the
+    /// authors' code (psclklnk/self-paced-rl, run_experiment.py, `sprl_iteration_function`,
+    /// with `lower_variance_bound` and `kl_div_thresh` of sprl/envs/reach_avoid.py). Absent:
+    /// no floor (the default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub context_variance_floor: Option<VarianceFloor>,
+}
+
+/// `update.context_variance_floor`: after the refit of update `i`, when the KL estimate of
+/// that update (the mean over the buffered contexts of `log mu~_i(c) - log mu(c)`, the
+/// quantity the automatic alpha divides by) exceeds `kl_threshold`, every diagonal entry
+/// of the new context covariance below `lower[k]` is raised to `lower[k]` (off-diagonal
+/// entries unchanged), as the authors' code does.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VarianceFloor {
+    /// The lower bound per context dimension (one value is used for every dimension).
+    pub lower: Vec<f64>,
+    /// The floor applies only while the KL estimate is above this.
+    pub kl_threshold: f64,
 }
 
 /// A loaded and validated setting.
@@ -566,6 +587,29 @@ impl Setting {
         if u.evaluation.every == 0 {
             return Err(self.invalid("update.evaluation.every", 0, "must be at least 1"));
         }
+        if let Some(f) = &u.context_variance_floor {
+            if f.lower.len() != 1 && f.lower.len() != d {
+                return Err(self.invalid(
+                    "update.context_variance_floor.lower",
+                    format!("{} entries", f.lower.len()),
+                    format!("give 1 value or one per context dimension ({d})"),
+                ));
+            }
+            if let Some(v) = f.lower.iter().find(|v| !(**v > 0.0 && v.is_finite())) {
+                return Err(self.invalid(
+                    "update.context_variance_floor.lower",
+                    v,
+                    "variances must be positive",
+                ));
+            }
+            if f.kl_threshold.is_nan() {
+                return Err(self.invalid(
+                    "update.context_variance_floor.kl_threshold",
+                    f.kl_threshold,
+                    "must be a number",
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -649,5 +693,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("epsilom"), "{err}");
+    }
+    #[test]
+    fn context_variance_floor_is_optional_and_validated() {
+        let mut s = Setting::builtin("gate-precision").expect("builtin");
+        assert_eq!(s.update.context_variance_floor, None, "absent: no floor");
+        assert!(
+            !s.to_yaml().contains("context_variance_floor"),
+            "an absent floor is not written back"
+        );
+        s.set("update.context_variance_floor.lower", "[3.0e-5]")
+            .unwrap_err();
+        s.set(
+            "update.context_variance_floor",
+            "{lower: [3.0e-5, 3.0e-5], kl_threshold: 20.0}",
+        )
+        .expect("valid floor");
+        assert_eq!(
+            s.update.context_variance_floor,
+            Some(VarianceFloor {
+                lower: vec![3e-5, 3e-5],
+                kl_threshold: 20.0
+            })
+        );
+        for (value, reason) in [
+            ("{lower: [1.0, 1.0, 1.0], kl_threshold: 20.0}", "entries"),
+            ("{lower: [0.0], kl_threshold: 20.0}", "positive"),
+        ] {
+            let err = s
+                .set("update.context_variance_floor", value)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("update.context_variance_floor.lower") && err.contains(reason),
+                "{err}"
+            );
+        }
     }
 }

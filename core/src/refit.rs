@@ -287,6 +287,35 @@ pub fn refit_joint(
     Ok((policy, context, RefitOutcome { eta, kl, capped }))
 }
 
+/// Raises every diagonal entry of `g`'s covariance that lies below `lower[k]` to
+/// `lower[k]` (one value of `lower` serves every dimension), off-diagonal entries and mean
+/// unchanged; returns the new Gaussian and whether any entry was raised. The context
+/// variance floor of the authors' code (psclklnk/self-paced-rl, run_experiment.py,
+/// `sprl_iteration_function`: `np.maximum(np.diag(sigma), lower_variance_bound)`), not in
+/// the thesis. Raising diagonal entries keeps the covariance positive definite.
+pub fn floor_variances(g: &Gaussian, lower: &[f64]) -> Result<(Gaussian, bool), MathError> {
+    let d = g.dim();
+    let lower = crate::config::expand(lower, d);
+    if lower.len() != d {
+        return Err(MathError::Shape(format!(
+            "variance floor has {} entries, the context {d} dimensions",
+            lower.len()
+        )));
+    }
+    let mut cov = g.covariance().clone();
+    let mut raised = false;
+    for (k, lo) in lower.iter().enumerate() {
+        if cov[(k, k)] < *lo {
+            cov[(k, k)] = *lo;
+            raised = true;
+        }
+    }
+    if !raised {
+        return Ok((g.clone(), false));
+    }
+    Ok((Gaussian::new(g.mean().clone(), cov)?, true))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -419,5 +448,24 @@ mod tests {
             "pulled toward the old mean 0.5: {}",
             g.mean()[0]
         );
+    }
+    #[test]
+    fn variance_floor_raises_only_small_diagonal_entries() {
+        let g = Gaussian::new(
+            DVector::from_column_slice(&[0.05, 0.02]),
+            DMatrix::from_row_slice(2, 2, &[1e-6, 2e-7, 2e-7, 4e-5]),
+        )
+        .expect("gaussian");
+        let (h, raised) = floor_variances(&g, &[3e-5]).expect("floor");
+        assert!(raised);
+        assert_eq!(h.mean(), g.mean());
+        assert_eq!(h.covariance()[(0, 0)], 3e-5);
+        assert_eq!(h.covariance()[(1, 1)], 4e-5);
+        assert_eq!(h.covariance()[(0, 1)], 2e-7);
+        assert_eq!(h.covariance()[(1, 0)], 2e-7);
+        let (same, raised) = floor_variances(&h, &[3e-5, 3e-5]).expect("floor");
+        assert!(!raised);
+        assert_eq!(same, h);
+        assert!(floor_variances(&g, &[1.0, 2.0, 3.0]).is_err());
     }
 }

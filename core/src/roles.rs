@@ -462,6 +462,8 @@ pub struct UpdateRole {
     policy_ridge: f64,
     value_ridge: f64,
     alpha: crate::alpha::AlphaSchedule,
+    /// The authors' context variance floor (SPRL), if the setting has one.
+    context_variance_floor: Option<crate::config::VarianceFloor>,
     value_features: Features,
     target: Gaussian,
     /// `E_mu[phi(c)]` for C-REPS.
@@ -513,6 +515,7 @@ impl UpdateRole {
             policy_ridge: u.policy_ridge,
             value_ridge: u.value_ridge,
             alpha: u.alpha.clone(),
+            context_variance_floor: u.context_variance_floor.clone(),
             value_features,
             target,
             feature_mean,
@@ -720,6 +723,14 @@ impl UpdateRole {
                     self.epsilon,
                     self.policy_ridge,
                 )?;
+                // The authors' floor: only while this update's KL estimate is above the
+                // threshold (run_experiment.py, `sprl_iteration_function`).
+                let context = match &self.context_variance_floor {
+                    Some(f) if kl_estimate > f.kl_threshold => {
+                        crate::refit::floor_variances(&context, &f.lower)?.0
+                    }
+                    _ => context,
+                };
                 (alpha, sol, policy, context, wp, wm, refit)
             }
         };
