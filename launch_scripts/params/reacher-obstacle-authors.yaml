@@ -2,9 +2,11 @@
 # (psclklnk/self-paced-rl, sprl/envs/reach_avoid.py, sprl/util/gym_envs/reach_avoid.py):
 # reward 10 (2 exp(-d_T) - 1e-2 sum ||a||^2) = 20 exp(-d_T) - 0.1 sum ||a||^2, 50 episodes per
 # iteration, linear policy features, automatic alpha (p = 0.15, offset 90, cap 5), KL-bounded
-# refits, a buffer of the last 10 iterations pre-filled from the initial distributions. Not
-# expressible here: their lower variance bound (3e-5) on the context distribution and their
-# KL threshold (20) on it. Same arm, obstacles and basis as reacher-obstacle.
+# refits, a buffer of the last 10 iterations pre-filled from the initial distributions, and
+# their lower bound 3e-5 on the context variances, applied after a refit while the KL
+# estimate of that update (mean over the buffered contexts of log mu~_i - log mu) exceeds 20
+# (reach_avoid.py: lower_variance_bound, kl_div_thresh; run_experiment.py,
+# sprl_iteration_function). Same arm, obstacles and basis as reacher-obstacle.
 curriculum:
   ros__parameters:
     episodes_per_iteration: 50
@@ -66,6 +68,10 @@ update:
       share: 0.15
       offset: 90
       cap: 5.0
+    # the authors' lower_variance_bound [3e-5, 3e-5] and kl_div_thresh 20 (reach_avoid.py)
+    context_variance_floor:
+      lower: [3.0e-5, 3.0e-5]
+      kl_threshold: 20.0
     evaluation:
       contexts: 100
       seed: 20190401
