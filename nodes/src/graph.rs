@@ -110,10 +110,12 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
 
 /// What every node keeps: its transport, the run's shapes and id, and the stop signal.
 struct Common {
+    // Before `transport`: fields drop in order, and a subscription must go before its
+    // participant (see `Transport`).
+    summaries: Sub<msg::IterationSummary>,
     transport: Transport,
     shapes: Shapes,
     run_id: String,
-    summaries: Sub<msg::IterationSummary>,
     started: Instant,
     max: Option<Duration>,
     finished: bool,
@@ -167,15 +169,17 @@ impl Common {
         {
             return Err(NodeError::Timeout(max));
         }
-        if !self.finished
-            && self
-                .stop
-                .as_ref()
-                .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
-        {
+        if !self.finished && self.stop_requested() {
             return Err(NodeError::Stopped);
         }
         Ok(self.finished)
+    }
+
+    /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
+    fn stop_requested(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
     }
 }
 
@@ -238,14 +242,16 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
     let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
     let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
-    if !c
+    match c
         .transport
-        .wait_for_subscriptions(&requests, wanted, discovery)
+        .wait_for_subscriptions(&requests, wanted, discovery, &|| c.stop_requested())
     {
-        tracing::warn!(
+        transport::MatchWait::Matched => {}
+        transport::MatchWait::TimedOut => tracing::warn!(
             topic = requests.topic(),
             "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway (retries fill gaps)"
-        );
+        ),
+        transport::MatchWait::Stopped => return Err(NodeError::Stopped),
     }
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
     let mut pending_policies = BTreeMap::new();

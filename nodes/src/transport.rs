@@ -227,13 +227,57 @@ pub struct NodeSpec {
     pub parameter_check: Option<ParameterCheck>,
 }
 
+/// How long dropping a [`Transport`] waits for its spinner thread to end.
+const SPINNER_JOIN_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// One process's connection to the graph: its DDS context and its ROS 2 node, whose spinner
 /// (discovery, parameter services, rosout) runs on a thread of its own.
+///
+/// Dropping it shuts down in the order DDS needs: the node (which signals its spinner to
+/// stop), then the spinner thread is joined, so that the spinner's readers and writers
+/// (discovery, parameter services) are removed while the participant still runs, and only
+/// then the context, whose last reference ends the participant. (Dropped the other way round,
+/// the spinner is the context's last owner and drops the participant before its own entities,
+/// each of which then fails to deregister: rustdds' `Cannot remove Writer/Reader ...
+/// Disconnected`.) Publishers and subscriptions made from a transport must be dropped before
+/// it, as everywhere in this crate.
 pub struct Transport {
-    node: Node,
+    // `None` only while dropping.
+    node: Option<Node>,
+    spinner: Option<std::thread::JoinHandle<()>>,
     spec: NodeSpec,
-    // Kept for the lifetime of the node; dropping it shuts DDS down.
+    // Kept for the lifetime of the node; dropping its last reference shuts DDS down.
     _context: Context,
+}
+
+impl Drop for Transport {
+    fn drop(&mut self) {
+        // Node::drop signals the spinner to stop; it must still be listening, so the signal
+        // goes first and the join after.
+        let name = self.node.as_ref().map(Node::fully_qualified_name);
+        drop(self.node.take());
+        let Some(spinner) = self.spinner.take() else {
+            return;
+        };
+        let start = Instant::now();
+        while !spinner.is_finished() {
+            if start.elapsed() > SPINNER_JOIN_TIMEOUT {
+                tracing::warn!(
+                    node = name.as_deref().unwrap_or("?"),
+                    "the spinner thread did not stop within {SPINNER_JOIN_TIMEOUT:?}; \
+                     leaving it behind"
+                );
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if spinner.join().is_err() {
+            tracing::warn!(
+                node = name.as_deref().unwrap_or("?"),
+                "the spinner thread panicked"
+            );
+        }
+    }
 }
 
 impl std::fmt::Debug for Transport {
@@ -292,7 +336,7 @@ impl Transport {
                 })?;
         let spinner = node.spinner().map_err(create_error("the node's spinner"))?;
         let fqn = node.fully_qualified_name();
-        std::thread::Builder::new()
+        let spinner = std::thread::Builder::new()
             .name("ros-spinner".into())
             .spawn(move || {
                 if let Err(e) = futures::executor::block_on(spinner.spin()) {
@@ -309,15 +353,28 @@ impl Transport {
             "joined the graph"
         );
         Ok(Transport {
-            node,
+            node: Some(node),
+            spinner: Some(spinner),
             spec,
             _context: context,
         })
     }
 
+    fn node(&self) -> &Node {
+        self.node
+            .as_ref()
+            .expect("the node is only taken while dropping")
+    }
+
+    fn node_mut(&mut self) -> &mut Node {
+        self.node
+            .as_mut()
+            .expect("the node is only taken while dropping")
+    }
+
     /// The node's fully qualified name (`/sprl/update`).
     pub fn fully_qualified_name(&self) -> String {
-        self.node.fully_qualified_name()
+        self.node().fully_qualified_name()
     }
 
     /// The node's specification.
@@ -328,7 +385,7 @@ impl Transport {
     /// The current value of a declared parameter (set at start or through the parameter
     /// services since).
     pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
-        self.node.get_parameter(name)
+        self.node().get_parameter(name)
     }
 
     /// The absolute name `topic` resolves to for this node, after remapping.
@@ -351,7 +408,7 @@ impl Transport {
             reason: "rejected by ros2-client",
         })?;
         let topic = self
-            .node
+            .node_mut()
             .create_topic(&name, T::message_type_name(), &spec.delivery.qos())
             .map_err(create_error(format!("topic {resolved}")))?;
         Ok((resolved, topic))
@@ -364,7 +421,7 @@ impl Transport {
     ) -> Result<Pub<T>, TransportError> {
         let (resolved, topic) = self.topic(spec)?;
         let inner = self
-            .node
+            .node_mut()
             .create_publisher(&topic, Some(spec.delivery.qos()))
             .map_err(create_error(format!("a publisher on {resolved}")))?;
         Ok(Pub {
@@ -380,7 +437,7 @@ impl Transport {
     ) -> Result<Sub<T>, TransportError> {
         let (resolved, topic) = self.topic(spec)?;
         let inner = self
-            .node
+            .node_mut()
             .create_subscription(&topic, Some(spec.delivery.qos()))
             .map_err(create_error(format!("a subscription to {resolved}")))?;
         Ok(Sub {
@@ -407,7 +464,7 @@ impl Transport {
         })?;
         let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
         let client = self
-            .node
+            .node_mut()
             .create_client::<SetParametersRequest, SetParametersResponse>(
                 ros2_client::ServiceMapping::Enhanced,
                 &name,
@@ -458,32 +515,67 @@ impl Transport {
 
     /// Number of matched subscriptions of a publisher.
     pub fn subscription_count<T: SprlMessage>(&self, publisher: &Pub<T>) -> usize {
-        publisher.inner.get_subscription_count(&self.node)
+        use futures::FutureExt;
+        // ros2-client logs an error when asked for the count of a writer that has never been
+        // matched; its wait future tells without a log whether one ever was.
+        if publisher
+            .inner
+            .wait_for_subscription(self.node())
+            .now_or_never()
+            .is_none()
+        {
+            return 0;
+        }
+        publisher.inner.get_subscription_count(self.node())
     }
 
     /// Number of matched publishers of a subscription.
     pub fn publisher_count<T: SprlMessage>(&self, subscription: &Sub<T>) -> usize {
-        subscription.inner.get_publisher_count(&self.node)
+        use futures::FutureExt;
+        // As in `subscription_count`.
+        if subscription
+            .inner
+            .wait_for_publisher(self.node())
+            .now_or_never()
+            .is_none()
+        {
+            return 0;
+        }
+        subscription.inner.get_publisher_count(self.node())
     }
 
-    /// Waits until `publisher` has at least `count` matched subscriptions, or `timeout` passes;
-    /// returns whether it has.
+    /// Waits until `publisher` has at least `count` matched subscriptions, `timeout` passes,
+    /// or `stop()` returns true (asked every poll).
     pub fn wait_for_subscriptions<T: SprlMessage>(
         &self,
         publisher: &Pub<T>,
         count: usize,
         timeout: Duration,
-    ) -> bool {
+        stop: &dyn Fn() -> bool,
+    ) -> MatchWait {
         let start = Instant::now();
         while self.subscription_count(publisher) < count {
-            if start.elapsed() > timeout {
-                return false;
+            if stop() {
+                return MatchWait::Stopped;
             }
-            // ros2-client logs an error for each look-up before the first match: poll slowly.
-            std::thread::sleep(Duration::from_millis(100));
+            if start.elapsed() > timeout {
+                return MatchWait::TimedOut;
+            }
+            std::thread::sleep(Duration::from_millis(20));
         }
-        true
+        MatchWait::Matched
     }
+}
+
+/// How [`Transport::wait_for_subscriptions`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatchWait {
+    /// The publisher has the subscriptions asked for.
+    Matched,
+    /// The timeout passed first.
+    TimedOut,
+    /// The stop condition held first.
+    Stopped,
 }
 
 /// A typed publisher that knows its topic.
@@ -932,7 +1024,7 @@ impl Transport {
             reason: "rejected by ros2-client",
         })?;
         let dds_topic = self
-            .node
+            .node_mut()
             .create_topic(&name, message_type_name(type_name)?, qos)
             .map_err(create_error(format!("topic {resolved}")))?;
         Ok((resolved, dds_topic))
