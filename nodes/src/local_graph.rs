@@ -9,6 +9,13 @@
 //! stops the others ([`crate::shell::Startup::stop`]) and its error, naming the node, is the
 //! outcome. The update node writes the run directory, as it does in the separate-process
 //! graph, so the metrics are bit-identical to the in-process runner's with the same seed.
+//!
+//! [`LocalGraph::record_to`] adds the `recorder` node ([`crate::recorder`]) as one more thread
+//! (and participant), started before the others; the policy node then also waits for its
+//! subscription to the episode requests, so that no volatile message is published before the
+//! recorder subscribed. The recorder stops by itself after the run's last summary; when the
+//! nodes stopped early (a failure, [`LocalGraph::stop_handle`]) it is stopped once they have
+//! ended, so that the bag holds everything they published, and finishes the bag in every case.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -18,7 +25,10 @@ use serde_yaml_ng::Value;
 use sprl_core::config::Setting;
 use sprl_core::rundir::RunSummary;
 
+use std::time::{Duration, Instant};
+
 use crate::graph::{self, NodeError};
+use crate::recorder::{self, RecordReport, RecorderError, RecorderSpec};
 use crate::shell::{self, Role, Startup, StartupError};
 
 /// Participants that discover each other on loopback without multicast (ids 0 to 11).
@@ -100,6 +110,21 @@ pub enum LocalGraphError {
         /// Its error.
         source: Box<NodeError>,
     },
+    /// The recorder could not start or stopped with an error (the bag is finished where it
+    /// could be).
+    #[error("recorder node: {source}")]
+    Recorder {
+        /// Its error.
+        source: Box<RecorderError>,
+    },
+    /// The recorder resolved another run id than the nodes from the same arguments.
+    #[error("the recorder node resolved run id {recorder:?}, the nodes {nodes:?}")]
+    RunIdMismatch {
+        /// The recorder's.
+        recorder: String,
+        /// The nodes'.
+        nodes: String,
+    },
     /// A node's thread panicked.
     #[error("{node} node panicked: {message}")]
     Panicked {
@@ -127,7 +152,24 @@ pub struct LocalGraph {
     startups: Vec<(Vec<String>, Startup)>,
     stop: Arc<AtomicBool>,
     out: Option<PathBuf>,
+    common: Vec<String>,
+    envs: usize,
+    recorder: Option<(Vec<String>, RecorderSpec)>,
 }
+
+/// What [`LocalGraph::run_recorded`] leaves.
+#[derive(Debug)]
+pub struct GraphRun {
+    /// The run's outcome, as [`LocalGraph::run`] returns it.
+    pub outcome: Result<Option<RunSummary>, LocalGraphError>,
+    /// What the recorder recorded, when it ran and finished its bag (also after the nodes
+    /// failed or were stopped).
+    pub recording: Option<RecordReport>,
+}
+
+/// How long the recorder may go on after every node ended (it stops by itself after the last
+/// summary and its linger) before it is told to stop.
+const RECORDER_GRACE: Duration = Duration::from_secs(10);
 
 /// A string as one YAML scalar, so that `-p name:=<it>` reads back exactly this string.
 fn yaml_string(text: &str) -> String {
@@ -227,6 +269,28 @@ fn role_args(
     }
 }
 
+/// Runs a node's start-up from `args` in the graph's domain, with the graph's stop flag.
+fn start_node(
+    name: &str,
+    role: Role,
+    args: Vec<String>,
+    domain_id: Option<u16>,
+    stop: &Arc<AtomicBool>,
+) -> Result<(Vec<String>, Startup), LocalGraphError> {
+    let own = graph::own_parameters(role);
+    let mut startup =
+        shell::start(role, args.clone(), &own).map_err(|source| LocalGraphError::Startup {
+            node: name.to_string(),
+            args: args.clone(),
+            source: Box::new(source),
+        })?;
+    if let Some(domain) = domain_id {
+        startup.node.domain_id = domain;
+    }
+    startup.stop = Some(Arc::clone(stop));
+    Ok((args, startup))
+}
+
 fn run_node(startup: Startup) -> Result<(), NodeError> {
     match startup.role {
         Role::Curriculum => graph::run_curriculum(startup),
@@ -273,7 +337,8 @@ impl LocalGraph {
                 reason: "at least one evaluation thread is needed",
             });
         }
-        let participants = options.envs + 3;
+        // With the recorder ([`LocalGraph::record_to`]) one more.
+        let participants = options.envs + 4;
         if participants > UNICAST_PARTICIPANTS {
             tracing::warn!(
                 participants,
@@ -297,24 +362,15 @@ impl LocalGraph {
                 env_index += 1;
             }
             args.extend(["-r".to_string(), format!("__node:={name}")]);
-            let own = graph::own_parameters(role);
-            let mut startup = shell::start(role, args.clone(), &own).map_err(|source| {
-                LocalGraphError::Startup {
-                    node: name.clone(),
-                    args: args.clone(),
-                    source: Box::new(source),
-                }
-            })?;
-            if let Some(domain) = options.domain_id {
-                startup.node.domain_id = domain;
-            }
-            startup.stop = Some(Arc::clone(&stop));
-            startups.push((args, startup));
+            startups.push(start_node(&name, role, args, options.domain_id, &stop)?);
         }
         let graph = LocalGraph {
             startups,
             stop,
             out: options.out.clone(),
+            common,
+            envs: options.envs,
+            recorder: None,
         };
         let reference = &graph.setting().raw;
         if let Some((_, s)) = graph
@@ -327,6 +383,51 @@ impl LocalGraph {
             });
         }
         Ok(graph)
+    }
+
+    /// Adds the `recorder` node, recording the graph to the bag directory `bag` (which must
+    /// not hold files), with the nodes' setting, seed and run id as the bag's custom data (so
+    /// that `sprl bag verify` recomputes it); the policy node then waits for its subscription
+    /// too. The recorder's command line is checked here, like the nodes'.
+    pub fn record_to(&mut self, bag: &Path) -> Result<(), LocalGraphError> {
+        if std::fs::read_dir(bag).is_ok_and(|mut entries| entries.next().is_some()) {
+            return Err(LocalGraphError::Recorder {
+                source: Box::new(RecorderError::BagExists(bag.to_path_buf())),
+            });
+        }
+        let mut args = self.common.clone();
+        args.extend([
+            "-p".to_string(),
+            format!("bag:={}", yaml_string(&path_text("bag", bag)?)),
+            "-r".to_string(),
+            format!("__node:={}", recorder::NODE_NAME),
+        ]);
+        let mut spec =
+            RecorderSpec::from_args(args.clone()).map_err(|source| LocalGraphError::Recorder {
+                source: Box::new(source),
+            })?;
+        spec.node.domain_id = self.domain_id();
+        if spec.run_id.as_deref() != Some(self.run_id()) {
+            return Err(LocalGraphError::RunIdMismatch {
+                recorder: spec.run_id.unwrap_or_default(),
+                nodes: self.run_id().to_string(),
+            });
+        }
+        // The policy node waits for one more subscription to its requests: the recorder's.
+        let domain = Some(self.domain_id());
+        let stop = Arc::clone(&self.stop);
+        let wanted = self.envs + 2;
+        for (line, startup) in self.startups.iter_mut() {
+            if startup.role != Role::Policy {
+                continue;
+            }
+            let mut again = line.clone();
+            again.extend(["-p".to_string(), format!("wait_for_subscribers:={wanted}")]);
+            let name = startup.node.name.clone();
+            (*line, *startup) = start_node(&name, Role::Policy, again, domain, &stop)?;
+        }
+        self.recorder = Some((args, spec));
+        Ok(())
     }
 
     /// The setting every node runs (after the overrides).
@@ -344,11 +445,16 @@ impl LocalGraph {
         self.startups[0].1.node.domain_id
     }
 
-    /// Each node's name and ROS 2 command line, in start order.
+    /// Each node's name and ROS 2 command line, in start order (the recorder first, if any).
     pub fn command_lines(&self) -> impl Iterator<Item = (&str, &[String])> {
-        self.startups
+        self.recorder
             .iter()
             .map(|(args, s)| (s.node.name.as_str(), args.as_slice()))
+            .chain(
+                self.startups
+                    .iter()
+                    .map(|(args, s)| (s.node.name.as_str(), args.as_slice())),
+            )
     }
 
     /// Setting this flag stops every node at its next poll (for SIGINT handlers); the run
@@ -361,6 +467,11 @@ impl LocalGraph {
     /// `summary.json` when there is a run directory. On failure, the error of the first node
     /// that failed (the others are stopped and their `Stopped` outcomes dropped).
     pub fn run(self) -> Result<Option<RunSummary>, LocalGraphError> {
+        self.run_recorded().outcome
+    }
+
+    /// [`LocalGraph::run`], and what the recorder ([`LocalGraph::record_to`]) recorded.
+    pub fn run_recorded(self) -> GraphRun {
         let failures: Mutex<Vec<LocalGraphError>> = Mutex::new(Vec::new());
         let fail = |e: LocalGraphError| {
             failures.lock().unwrap_or_else(|p| p.into_inner()).push(e);
@@ -368,13 +479,58 @@ impl LocalGraph {
         let domain = self.domain_id();
         tracing::info!(
             domain,
-            nodes = self.startups.len(),
+            nodes = self.startups.len() + usize::from(self.recorder.is_some()),
             run_id = self.run_id(),
             "starting the graph in this process"
         );
+        let recorder_stop = AtomicBool::new(false);
+        let mut recording = None;
         std::thread::scope(|scope| {
+            let mut recorder_handle = None;
+            if let Some((_, spec)) = &self.recorder {
+                let stop = Arc::clone(&self.stop);
+                let fail = &fail;
+                let recorder_stop = &recorder_stop;
+                let spawned = std::thread::Builder::new()
+                    .name(spec.node.name.clone())
+                    .spawn_scoped(scope, move || {
+                        let _guard = StopOnPanic(Arc::clone(&stop));
+                        tracing::info!(
+                            node = %format!("{}/{}", spec.node.namespace, spec.node.name),
+                            bag = ?spec.bag,
+                            "recording"
+                        );
+                        match recorder::record(spec, recorder_stop) {
+                            Ok(report) => {
+                                recorder::log_report(&report);
+                                Some(report)
+                            }
+                            Err(source) => {
+                                tracing::error!(node = recorder::NODE_NAME, "{source}");
+                                fail(LocalGraphError::Recorder {
+                                    source: Box::new(source),
+                                });
+                                stop.store(true, Ordering::SeqCst);
+                                None
+                            }
+                        }
+                    });
+                match spawned {
+                    Ok(h) => recorder_handle = Some(h),
+                    Err(source) => {
+                        self.stop.store(true, Ordering::SeqCst);
+                        fail(LocalGraphError::Spawn {
+                            node: recorder::NODE_NAME.to_string(),
+                            source,
+                        });
+                    }
+                }
+            }
             let mut handles = Vec::new();
             for (_, startup) in self.startups {
+                if self.stop.load(Ordering::SeqCst) {
+                    break;
+                }
                 let node = startup.node.name.clone();
                 let stop = Arc::clone(&self.stop);
                 let fail = &fail;
@@ -414,32 +570,70 @@ impl LocalGraph {
                     });
                 }
             }
-        });
-        let mut failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
-        if !failures.is_empty() {
-            return Err(failures.swap_remove(0));
-        }
-        if self.stop.load(Ordering::SeqCst) {
-            // Set from outside; a node that finished before it still left a complete run.
-            let path = self.out.as_ref().map(|o| o.join("summary.json"));
-            if !path.is_some_and(|p| p.exists()) {
-                return Err(LocalGraphError::Stopped);
+            let Some(h) = recorder_handle else {
+                return;
+            };
+            // Every node has ended: what they published is on its way or recorded.
+            if self.stop.load(Ordering::SeqCst) {
+                recorder_stop.store(true, Ordering::SeqCst);
             }
-        }
-        let Some(out) = self.out else {
-            return Ok(None);
-        };
-        let path = out.join("summary.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| LocalGraphError::Summary {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        let summary = serde_json::from_str(&text).map_err(|e| LocalGraphError::Summary {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        Ok(Some(summary))
+            let ended = Instant::now();
+            while !h.is_finished() && !recorder_stop.load(Ordering::SeqCst) {
+                if ended.elapsed() > RECORDER_GRACE {
+                    tracing::warn!(
+                        "the recorder did not stop {RECORDER_GRACE:?} after the nodes ended \
+                         (no last summary recorded?); stopping it"
+                    );
+                    recorder_stop.store(true, Ordering::SeqCst);
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            match h.join() {
+                Ok(report) => recording = report,
+                Err(payload) => fail(LocalGraphError::Panicked {
+                    node: recorder::NODE_NAME.to_string(),
+                    message: panic_message(payload.as_ref()),
+                }),
+            }
+        });
+        let outcome = outcome(
+            &self.stop,
+            self.out.as_deref(),
+            failures.into_inner().unwrap_or_else(|p| p.into_inner()),
+        );
+        GraphRun { outcome, recording }
     }
+}
+
+/// The run's outcome after every thread ended with `failures`.
+fn outcome(
+    stop: &AtomicBool,
+    out: Option<&Path>,
+    mut failures: Vec<LocalGraphError>,
+) -> Result<Option<RunSummary>, LocalGraphError> {
+    if !failures.is_empty() {
+        return Err(failures.swap_remove(0));
+    }
+    if stop.load(Ordering::SeqCst) {
+        // Set from outside; a node that finished before it still left a complete run.
+        let path = out.map(|o| o.join("summary.json"));
+        if !path.is_some_and(|p| p.exists()) {
+            return Err(LocalGraphError::Stopped);
+        }
+    }
+    let Some(out) = out else {
+        return Ok(None);
+    };
+    let path = out.join("summary.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| LocalGraphError::Summary {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    let summary = serde_json::from_str(&text).map_err(|e| LocalGraphError::Summary {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    Ok(Some(summary))
 }
 
 #[cfg(test)]

@@ -739,7 +739,8 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
     Ok(report)
 }
 
-fn log_report(report: &RecordReport) {
+/// Logs where the bag went and how many messages each topic got.
+pub fn log_report(report: &RecordReport) {
     let total: u64 = report.counts.values().sum();
     match &report.bag {
         Some(b) => tracing::info!(

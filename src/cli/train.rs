@@ -5,7 +5,8 @@
 //! at the next message and finish the bag cleanly. With `--transport dds` the four ROS 2 nodes
 //! run on threads of this process over DDS (`sprl_nodes::local_graph`), `--envs K`
 //! environment nodes sharing the episodes; the run directory is the same, bit for bit in its
-//! metrics, and no bag is recorded (`--bag` and `--resume` are refused).
+//! metrics, and the `recorder` node, one more thread, records the graph to the same bag
+//! directory unless `--no-record` (`--resume` is refused: a resumed run continues in process).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -27,7 +28,7 @@ pub enum Transport {
     /// The in-process runner's bus (recorded to a bag unless --no-record; resumable).
     Inprocess,
     /// The four ROS 2 nodes on threads of this process, over DDS on loopback in the domain of
-    /// ROS_DOMAIN_ID (no bag is recorded).
+    /// ROS_DOMAIN_ID (the recorder node records a bag unless --no-record).
     Dds,
 }
 
@@ -86,9 +87,9 @@ pub struct TrainArgs {
     pub quiet: bool,
     /// How the roles talk: `inprocess` or `dds` (the curriculum, policy, environment and
     /// update nodes on threads of this process, over DDS on loopback in the domain of
-    /// ROS_DOMAIN_ID; same run directory and bit-identical metrics). `dds` records no bag: it
-    /// refuses --bag (--no-record is accepted and changes nothing) and --resume (a resumed
-    /// run continues in process, so --resume takes no --transport).
+    /// ROS_DOMAIN_ID; same run directory and bit-identical metrics). With `dds` the recorder
+    /// node records the graph to the same bag (--bag, --no-record); --resume is refused (a
+    /// resumed run continues in process, so --resume takes no --transport).
     #[arg(
         long,
         value_enum,
@@ -110,24 +111,13 @@ fn check_transport(args: &TrainArgs) -> Result<(), clap::Error> {
         TrainArgs::augment_args(clap::Command::new("sprl train"))
             .error(clap::error::ErrorKind::ArgumentConflict, message)
     };
-    match args.transport {
-        Transport::Dds => {
-            if let Some(bag) = &args.bag {
-                return Err(conflict(format!(
-                    "the argument '--bag {}' cannot be used with '--transport dds': the DDS \
-                     graph records no bag (record with --transport inprocess)",
-                    bag.display()
-                )));
-            }
-        }
-        Transport::Inprocess => {
-            if let Some(k) = args.envs {
-                return Err(conflict(format!(
-                    "the argument '--envs {k}' needs '--transport dds': environment nodes \
-                     exist only in the DDS graph (the in-process run uses --workers threads)"
-                )));
-            }
-        }
+    if args.transport == Transport::Inprocess
+        && let Some(k) = args.envs
+    {
+        return Err(conflict(format!(
+            "the argument '--envs {k}' needs '--transport dds': environment nodes \
+             exist only in the DDS graph (the in-process run uses --workers threads)"
+        )));
     }
     Ok(())
 }
@@ -235,18 +225,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         (None, Some(r)) => PathBuf::from(format!("runs/{}-resumed", dir_name(&r.bag)?)),
         (None, None) => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name)),
     };
-    let bag_dir = match &args.bag {
-        Some(b) => b.clone(),
-        None => PathBuf::from("bags").join(dir_name(&out)?),
-    };
-    if !args.no_record
-        && std::fs::read_dir(&bag_dir).is_ok_and(|mut entries| entries.next().is_some())
-    {
-        bail!(
-            "bag directory {} already holds files; choose another --bag or --out, or --no-record",
-            bag_dir.display()
-        );
-    }
+    let bag_dir = bag_dir(&args, &out)?;
     let mut dir = RunDir::create(&out, &setting)?;
     let mut recorder = if args.no_record {
         None
@@ -377,6 +356,24 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The bag directory of a run writing `out`: `--bag`, else `bags/<name of out>`; refused when
+/// it already holds files and the run records.
+fn bag_dir(args: &TrainArgs, out: &Path) -> anyhow::Result<PathBuf> {
+    let bag_dir = match &args.bag {
+        Some(b) => b.clone(),
+        None => PathBuf::from("bags").join(dir_name(out)?),
+    };
+    if !args.no_record
+        && std::fs::read_dir(&bag_dir).is_ok_and(|mut entries| entries.next().is_some())
+    {
+        bail!(
+            "bag directory {} already holds files; choose another --bag or --out, or --no-record",
+            bag_dir.display()
+        );
+    }
+    Ok(bag_dir)
+}
+
 /// Shows the update node's progress from the rows of `metrics.csv` it has written so far.
 fn show_progress(bar: &ProgressBar, metrics: &Path) {
     let Ok(text) = std::fs::read_to_string(metrics) else {
@@ -397,7 +394,7 @@ fn show_progress(bar: &ProgressBar, metrics: &Path) {
 }
 
 /// `sprl train --transport dds`: the graph inside this process, the update node writing the
-/// run directory.
+/// run directory, the recorder node the bag.
 fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     let setting = resolve_setting(&args)?;
     let seed = args.seed;
@@ -410,8 +407,9 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     if out.join("metrics.csv").exists() {
         return Err(RunDirError::Exists { path: out }.into());
     }
+    let bag_dir = bag_dir(&args, &out)?;
     let envs = args.envs.unwrap_or(1);
-    let graph = LocalGraph::prepare(&LocalGraphOptions {
+    let mut graph = LocalGraph::prepare(&LocalGraphOptions {
         setting: match &args.params_file {
             Some(path) => SettingSource::File(path.clone()),
             None => SettingSource::Builtin(args.setting.clone()),
@@ -430,6 +428,9 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
              (compare {} with the in-process run's); not starting",
             out.join("config.yaml").display()
         );
+    }
+    if !args.no_record {
+        graph.record_to(&bag_dir)?;
     }
     for (node, line) in graph.command_lines() {
         tracing::debug!(node, "ros args: {}", line.join(" "));
@@ -453,7 +454,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     let metrics = out.join("metrics.csv");
     let start = Instant::now();
     let result = std::thread::scope(|scope| {
-        let running = scope.spawn(|| graph.run());
+        let running = scope.spawn(|| graph.run_recorded());
         while !running.is_finished() {
             if !args.quiet {
                 show_progress(&bar, &metrics);
@@ -466,7 +467,16 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     });
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let summary = match result {
+    let bag_note = match (&result.recording, args.no_record) {
+        (_, true) => String::new(),
+        (Some(r), false) => format!(
+            "; {} messages recorded in {}",
+            r.counts.values().sum::<u64>(),
+            r.bag.as_deref().unwrap_or(&bag_dir).display()
+        ),
+        (None, false) => format!("; the bag {} is unfinished", bag_dir.display()),
+    };
+    let summary = match result.outcome {
         Ok(Some(s)) => s,
         Ok(None) => bail!(
             "the DDS graph ended without a run directory in {}",
@@ -474,7 +484,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
         ),
         Err(LocalGraphError::Stopped) => {
             bail!(
-                "run stopped by a signal; metrics so far are in {}",
+                "run stopped by a signal; metrics so far are in {}{bag_note}",
                 out.display()
             )
         }
@@ -482,7 +492,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
             return Err(e).with_context(|| {
                 format!(
                     "DDS graph in domain {domain} with {envs} environment node(s) stopped; \
-                     metrics so far are in {}",
+                     metrics so far are in {}{bag_note}",
                     out.display()
                 )
             });
@@ -492,11 +502,6 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
         .last
         .eval
         .context("the last iteration is always evaluated")?;
-    let bag_note = if args.no_record {
-        ""
-    } else {
-        "; no bag recorded (--transport dds does not record)"
-    };
     println!(
         "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
         setting.name,
