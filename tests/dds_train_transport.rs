@@ -1,13 +1,18 @@
 //! `sprl train --transport dds` runs the four nodes inside one process over DDS and leaves the
 //! same run directory as the in-process `sprl train` with the same seed: metrics.csv,
 //! config.yaml and policy.json byte for byte, summary.json apart from the wall time, and the
-//! same summary line; with one environment node and with three sharing the episodes. Options
-//! that need the in-process transport are refused before anything starts. Each run has a
-//! DDS domain of its own (120 to 129) and a timeout.
+//! same summary line; with one environment node and with three sharing the episodes. Recording
+//! by default, it leaves a bag (the recorder node, one more thread) that passes `sprl bag info`
+//! and `sprl bag verify` and holds, byte for byte, the messages of the in-process run's bag
+//! (the episode results differ only in the `worker` field, which names the serving node), and
+//! its log has no errors (nor rustdds' shutdown errors). Options that need the in-process
+//! transport are refused before anything starts. Each run has a DDS domain of its own (120 to
+//! 129) and a timeout.
 
 #[path = "dds_support/mod.rs"]
 mod support;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -46,12 +51,19 @@ fn read(dir: &Path, file: &str) -> String {
         .unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
 }
 
-/// `sprl train ARGS --seed 1 --quiet --no-record --out DIR` in process; its stdout.
+/// `sprl train ARGS --seed 1 --quiet --out DIR` in process (with `--no-record` unless ARGS
+/// name a `--bag`); its stdout.
 fn in_process(args: &[&str], out: &Path) -> String {
+    let record: &[&str] = if args.contains(&"--bag") {
+        &[]
+    } else {
+        &["--no-record"]
+    };
     let output = Command::new(node_bin("sprl"))
         .arg("train")
         .args(args)
-        .args(["--seed", "1", "--quiet", "--no-record", "--out"])
+        .args(record)
+        .args(["--seed", "1", "--quiet", "--out"])
         .arg(out)
         .output()
         .expect("sprl train");
@@ -113,14 +125,7 @@ fn compare(domain: u16, name: &str, options: &[&str], dds_only: &[&str]) -> Stri
     assert_eq!(summary_without_wall(&out), summary_without_wall(&reference));
     let line = normalised_summary(&log, &out);
     let expected = normalised_summary(&expected_line, &reference);
-    if dds_only.contains(&"--no-record") {
-        assert_eq!(line, expected);
-    } else {
-        assert_eq!(
-            line,
-            format!("{expected}; no bag recorded (--transport dds does not record)")
-        );
-    }
+    assert_eq!(line, expected);
     assert!(
         log.contains(&format!("domain={domain}")),
         "the nodes did not join domain {domain}:\n{log}"
@@ -151,7 +156,7 @@ fn three_environment_nodes_in_process_over_dds_match_sprl_train() {
         121,
         "transport-k3",
         &["--iterations", "12", "-p", "update.epsilon:=0.3"],
-        &["--envs", "3"],
+        &["--envs", "3", "--no-record"],
     );
     let served = served(&log);
     assert_eq!(served.len(), 3, "three environment nodes:\n{log}");
@@ -172,11 +177,8 @@ fn options_that_need_the_in_process_transport_are_refused() {
             &["'--transport <TRANSPORT>' cannot be used with '--resume <BAG>'"],
         ),
         (
-            &["--transport", "dds", "--bag", "bags/x"],
-            &[
-                "'--bag bags/x' cannot be used with '--transport dds'",
-                "records no bag",
-            ],
+            &["--transport", "dds", "--bag", "bags/x", "--no-record"],
+            &["'--bag <BAG>' cannot be used with '--no-record'"],
         ),
         (&["--envs", "3"], &["'--envs 3' needs '--transport dds'"]),
     ];
@@ -197,4 +199,139 @@ fn options_that_need_the_in_process_transport_are_refused() {
         }
         assert!(!out.exists(), "{args:?} created {}", out.display());
     }
+}
+
+/// Every topic's messages of a bag, in order, and its information.
+fn read_bag(bag: &Path) -> (sprl_rosbag::BagInfo, BTreeMap<String, Vec<Vec<u8>>>) {
+    let mut messages: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |m| {
+        messages
+            .entry(m.topic.to_string())
+            .or_default()
+            .push(m.data.to_vec());
+    })
+    .unwrap_or_else(|e| panic!("reading {}: {e}", bag.display()));
+    (info, messages)
+}
+
+/// (iteration, episode, reward bits, success) of every episode result, sorted: all but the
+/// `worker` field.
+fn results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
+    let mut v: Vec<_> = messages
+        .iter()
+        .map(|m| {
+            let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
+            (r.iteration, r.episode, r.reward.to_bits(), r.success)
+        })
+        .collect();
+    v.sort_unstable();
+    v
+}
+
+/// `sprl bag SUBCOMMAND BAG`: whether it succeeded, and its output.
+fn sprl_bag(subcommand: &str, bag: &Path) -> (bool, String) {
+    let out = Command::new(node_bin("sprl"))
+        .arg("bag")
+        .arg(subcommand)
+        .arg(bag)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("running sprl bag");
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+#[test]
+fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
+    let dir = scratch("transport-record");
+    let reference_bag = dir.join("inprocess-bag");
+    let bag = dir.join("dds-bag");
+    let reference = dir.join("inprocess");
+    let expected_line = in_process(
+        &[
+            "--iterations",
+            "4",
+            "--bag",
+            reference_bag.to_str().expect("utf-8"),
+        ],
+        &reference,
+    );
+    let out = dir.join("dds");
+    let log = over_dds(
+        125,
+        &dir,
+        &["--iterations", "4", "--bag", bag.to_str().expect("utf-8")],
+        &out,
+    );
+    assert_eq!(read(&out, "metrics.csv"), read(&reference, "metrics.csv"));
+    // Same line, message count included ("; N messages recorded in BAG").
+    // The bag paths first: the output directories are prefixes of them.
+    let line = normalised_summary(&log.replace(&bag.display().to_string(), "BAG"), &out);
+    let expected = normalised_summary(
+        &expected_line.replace(&reference_bag.display().to_string(), "BAG"),
+        &reference,
+    );
+    assert!(expected.ends_with("messages recorded in BAG"), "{expected}");
+    assert_eq!(line, expected);
+    let errors: Vec<&str> = log.lines().filter(|l| l.contains("ERROR")).collect();
+    assert!(errors.is_empty(), "errors logged:\n{}", errors.join("\n"));
+
+    let (ok, info) = sprl_bag("info", &bag);
+    assert!(ok, "sprl bag info:\n{info}");
+    let (ok, verified) = sprl_bag("verify", &bag);
+    assert!(ok, "sprl bag verify:\n{verified}");
+    assert!(
+        verified.contains("4 of 4 updates recomputed bit for bit"),
+        "{verified}"
+    );
+
+    let (want, want_messages) = read_bag(&reference_bag);
+    let (got, got_messages) = read_bag(&bag);
+    assert!(got.is_sound(), "{got}");
+    for t in &want.topics {
+        let g = got
+            .topic(&t.name)
+            .unwrap_or_else(|| panic!("{} is not in the DDS run's bag\n{got}", t.name));
+        assert_eq!(g.type_name, t.type_name, "{}", t.name);
+        assert_eq!(g.definition, t.definition, "{}", t.name);
+        assert_eq!(g.offered_qos_profiles, t.offered_qos_profiles, "{}", t.name);
+        assert_eq!(
+            g.message_count, t.message_count,
+            "{}: message count",
+            t.name
+        );
+    }
+    for g in &got.topics {
+        if want.topic(&g.name).is_none() {
+            // The update node's retries, which the in-process runner does not have.
+            assert_eq!(g.name, "/sprl/episode_retries", "{got}");
+            assert_eq!(g.message_count, 0, "retries were asked for\n{got}");
+        }
+    }
+    for topic in [
+        "/sprl/contexts",
+        "/sprl/episode_requests",
+        "/sprl/weights",
+        "/sprl/policy",
+        "/sprl/context_distribution",
+        "/sprl/summary",
+    ] {
+        let (g, w) = (&got_messages[topic], &want_messages[topic]);
+        assert_eq!(g.len(), w.len(), "{topic}");
+        if let Some(i) = (0..g.len()).find(|&i| g[i] != w[i]) {
+            panic!("{topic}: message {i} differs from the in-process run's");
+        }
+    }
+    let topic = "/sprl/episode_results";
+    assert_eq!(
+        results(&got_messages[topic]),
+        results(&want_messages[topic]),
+        "{topic}"
+    );
 }
