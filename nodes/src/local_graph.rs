@@ -717,4 +717,76 @@ mod tests {
         );
         assert!(e.to_string().contains("epsilon"), "{e}");
     }
+
+    #[test]
+    fn the_recorder_gets_the_graphs_run_and_the_policy_node_waits_for_it() {
+        let mut g = LocalGraph::prepare(&options(2)).unwrap();
+        let bag = std::env::temp_dir().join("sprl-local-graph-no-such-bag");
+        g.record_to(&bag).unwrap();
+        let names: Vec<&str> = g.command_lines().map(|(n, _)| n).collect();
+        assert_eq!(names[0], "recorder", "{names:?}");
+        let (_, spec) = g.recorder.as_ref().unwrap();
+        assert_eq!(spec.bag.as_deref(), Some(bag.as_path()));
+        assert_eq!(spec.run_id.as_deref(), Some("gate-precision-sprl-seed7"));
+        assert_eq!(spec.node.domain_id, 120);
+        assert!(
+            spec.custom_data[crate::record::CUSTOM_SETTING].contains("epsilon: 0.3"),
+            "the overrides reach the bag's setting"
+        );
+        let policy = &g.startups[3].1;
+        assert_eq!(policy.role, Role::Policy);
+        // Two environment nodes, the update node and the recorder.
+        assert_eq!(policy.shell.u64("wait_for_subscribers").unwrap(), 4);
+        assert!(policy.stop.is_some());
+
+        let full =
+            std::env::temp_dir().join(format!("sprl-local-graph-full-{}", std::process::id()));
+        std::fs::create_dir_all(&full).unwrap();
+        std::fs::write(full.join("x"), "").unwrap();
+        let mut g = LocalGraph::prepare(&options(1)).unwrap();
+        let e = g.record_to(&full).unwrap_err();
+        assert!(e.to_string().contains(&full.display().to_string()), "{e}");
+        let _ = std::fs::remove_dir_all(&full);
+    }
+
+    /// The update node fails at once (its run directory exists); the policy node, waiting for
+    /// the update node's subscription for up to 10 s, stops at once too, and the recorder
+    /// finishes its bag. DDS domain 129.
+    #[test]
+    fn a_node_failing_at_start_stops_the_graph_at_once_and_the_bag_is_finished() {
+        let dir =
+            std::env::temp_dir().join(format!("sprl-local-graph-fail-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = dir.join("run");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("metrics.csv"), "taken\n").unwrap();
+        let mut o = options(1);
+        o.out = Some(out);
+        o.domain_id = Some(129);
+        let mut g = LocalGraph::prepare(&o).unwrap();
+        let bag = dir.join("bag");
+        g.record_to(&bag).unwrap();
+        let start = std::time::Instant::now();
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = done.send(g.run_recorded());
+        });
+        let run = finished
+            .recv_timeout(Duration::from_secs(60))
+            .expect("the graph did not stop within 60 s");
+        let took = start.elapsed();
+        assert!(
+            matches!(&run.outcome, Err(LocalGraphError::Node { node, .. }) if node == "update"),
+            "{:?}",
+            run.outcome
+        );
+        assert!(
+            took < Duration::from_secs(8),
+            "took {took:?}: the policy node waited out its discovery timeout (10 s)"
+        );
+        let report = run.recording.expect("the recorder finished");
+        assert_eq!(report.bag.as_deref(), Some(bag.as_path()));
+        assert!(bag.join("metadata.yaml").exists(), "the bag is finished");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
