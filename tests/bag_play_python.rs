@@ -1,0 +1,170 @@
+//! `sprl bag play` seen from Python: the Cyclone DDS subscriber of `tests/python/subscriber.py`
+//! (the DDS of ROS 2's rmw_cyclonedds, PyPI `cyclonedds`) follows the replay of a short run
+//! recorded by `sprl train` (gate-precision, SPRL, 3 iterations after the 9 pre-fill ones) as it
+//! follows a live graph: every episode result and summary decodes and checks out (the
+//! summaries' mean reward and success rate against the results), and it receives exactly as
+//! many distinct results and summaries as the bag holds. DDS domain 127; every wait is bounded.
+//!
+//! The interpreter is `$SPRL_PYTHON` (default `python3`) with `.ci/python-requirements.txt`
+//! installed (`.ci/test` creates it).
+
+#[path = "dds_support/mod.rs"]
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use support::{Graph, node_bin, scratch};
+
+const TIMEOUT: Duration = Duration::from_secs(240);
+const DOMAIN: u16 = 127;
+const RUN_ID: &str = "gate-precision-sprl-seed1";
+const ITERATIONS: u64 = 3;
+const EPISODES: u64 = 100;
+
+fn python() -> PathBuf {
+    let python = PathBuf::from(std::env::var("SPRL_PYTHON").unwrap_or_else(|_| "python3".into()));
+    let ok = Command::new(&python)
+        .args(["-c", "import cyclonedds, numpy, yaml"])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "{} cannot import cyclonedds, numpy and yaml: `pip install -r .ci/python-requirements.txt` \
+         and point SPRL_PYTHON at that interpreter",
+        python.display()
+    );
+    python
+}
+
+/// Records the run in process; returns the bag directory.
+fn record(dir: &Path) -> PathBuf {
+    let bag = dir.join("bag");
+    let output = Command::new(node_bin("sprl"))
+        .args(["train", "--iterations", &ITERATIONS.to_string()])
+        .args(["--seed", "1", "--quiet", "--out"])
+        .arg(dir.join("run"))
+        .arg("--bag")
+        .arg(&bag)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("sprl train");
+    assert!(
+        output.status.success(),
+        "sprl train failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    bag
+}
+
+/// Messages per topic in the bag.
+fn counts(bag: &Path) -> std::collections::BTreeMap<String, u64> {
+    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |_| {})
+        .unwrap_or_else(|e| panic!("reading {}: {e}", bag.display()));
+    info.topics
+        .iter()
+        .map(|t| (t.name.clone(), t.message_count))
+        .collect()
+}
+
+fn wait_for(graph: &Graph, index: usize, needle: &str) {
+    let start = Instant::now();
+    while !graph.log(index).contains(needle) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no `{needle}` within 60 s\n{}",
+            graph.logs_tail(20)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The number after `"key": ` in the subscriber's JSON report.
+fn number(report: &str, key: &str) -> u64 {
+    let pattern = format!("\"{key}\": ");
+    report
+        .split_once(&pattern)
+        .and_then(|(_, rest)| rest.split(|c: char| !c.is_ascii_digit() && c != '-').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no {key} in the report:\n{report}"))
+}
+
+#[test]
+fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
+    let python = python();
+    let dir = scratch("bag-play-python");
+    let bag = record(&dir);
+    let recorded = counts(&bag);
+    let prefill = 9;
+    assert_eq!(
+        recorded["/sprl/episode_results"],
+        (ITERATIONS + prefill) * EPISODES,
+        "{recorded:?}"
+    );
+    assert_eq!(recorded["/sprl/summary"], ITERATIONS, "{recorded:?}");
+
+    let report = dir.join("report.json");
+    let mut graph = Graph::new(DOMAIN, &dir);
+    let sub = graph.spawn(
+        "subscriber",
+        &python,
+        &[
+            format!("{}/tests/python/subscriber.py", env!("CARGO_MANIFEST_DIR")),
+            "--run-id".into(),
+            RUN_ID.into(),
+            "--episodes".into(),
+            EPISODES.to_string(),
+            "--iterations".into(),
+            ITERATIONS.to_string(),
+            "--timeout".into(),
+            "180".into(),
+            "--report".into(),
+            report.display().to_string(),
+        ],
+    );
+    wait_for(&graph, sub, "subscriber: following");
+    // The subscriber's two readers; after matching, a pause (a Cyclone reader lost a first
+    // sample sent right after matching, NOTES) and half speed, so that each iteration's
+    // results are taken before its summary as in a live run.
+    graph.spawn(
+        "play",
+        &node_bin("sprl"),
+        &[
+            "bag".into(),
+            "play".into(),
+            bag.display().to_string(),
+            "--topics".into(),
+            "episode_results,summary".into(),
+            "--wait-for-subscribers".into(),
+            "1".into(),
+            "--wait-timeout".into(),
+            "60".into(),
+            "--delay".into(),
+            "1".into(),
+            "--rate".into(),
+            "0.5".into(),
+        ],
+    );
+    graph.wait_all_ok(TIMEOUT);
+    let report = std::fs::read_to_string(&report).expect("subscriber report");
+    assert!(report.contains("\"ok\": true"), "{report}");
+    assert_eq!(
+        number(&report, "results"),
+        recorded["/sprl/episode_results"],
+        "distinct results received\n{report}"
+    );
+    assert_eq!(number(&report, "duplicates"), 0, "{report}");
+    assert_eq!(number(&report, "last_summary"), ITERATIONS - 1, "{report}");
+    // Every summary checked against its results: the replay started before the first.
+    let checked = report
+        .split_once("\"checked_iterations\": [")
+        .and_then(|(_, rest)| rest.split_once(']'))
+        .map(|(list, _)| {
+            list.split(',')
+                .map(|n| n.trim().parse::<u64>().expect("an iteration"))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_else(|| panic!("no checked_iterations in\n{report}"));
+    assert_eq!(checked, (0..ITERATIONS).collect::<Vec<_>>(), "{report}");
+}
