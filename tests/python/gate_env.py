@@ -113,10 +113,10 @@ def main() -> int:
     deadline = time.monotonic() + args.max_seconds
     finished = False
     while time.monotonic() < deadline and not finished:
-        for summary in summaries.take(N=16):
+        for summary in sprl_dds.take_valid(summaries, 16):
             if summary.run_id == args.run_id and summary.iteration + 1 >= summary.iterations:
                 finished = True
-        batch = requests.take(N=256)
+        batch = sprl_dds.take_valid(requests, 256)
         if not batch:
             time.sleep(0.0005)
             continue

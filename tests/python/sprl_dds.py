@@ -113,3 +113,11 @@ def latched_qos():
         Policy.Durability.TransientLocal,
         Policy.History.KeepLast(1),
     )
+
+
+def take_valid(reader, n: int) -> list:
+    """Takes up to `n` samples from `reader`, leaving out the invalid ones (instance-state
+    changes with no data, e.g. the unregistration a writer sends when it is deleted)."""
+    from cyclonedds.internal import InvalidSample
+
+    return [s for s in reader.take(N=n) if not isinstance(s, InvalidSample)]

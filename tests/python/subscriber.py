@@ -85,7 +85,7 @@ def main() -> int:
         while not done:
             check(time.monotonic() < deadline, f"timeout after {args.timeout} s at summary {last_summary}")
             got = False
-            for r in results.take(N=512):
+            for r in sprl_dds.take_valid(results, 512):
                 got = True
                 check(r.run_id == args.run_id, f"episode_results: run_id {r.run_id!r}")
                 check(0 <= r.episode < args.episodes, f"episode_results: episode {r.episode}")
@@ -98,7 +98,7 @@ def main() -> int:
                 seen[key] = (r.reward, r.success)
                 if first_result_iteration is None:
                     first_result_iteration = r.iteration
-            for s in summaries.take(N=64):
+            for s in sprl_dds.take_valid(summaries, 64):
                 got = True
                 check(s.run_id == args.run_id, f"summary: run_id {s.run_id!r}")
                 check(s.iteration > last_summary, f"summary: iteration {s.iteration} after {last_summary}")
