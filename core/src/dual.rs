@@ -218,18 +218,20 @@ struct DualMinimum {
 }
 
 /// Minimises a dual over `x = (eta_1, .., eta_k, omega)` with `eta >= ETA_MIN`, from `x0`
-/// (temperatures as logs), to a projected gradient below `1e-9`: for the temperatures this
-/// is the KL constraint `|epsilon - KL| <= 1e-9` (or the bound active), for `omega` the
-/// match of the reweighted feature means.
+/// (temperatures as logs), to a projected gradient below `1e-9`, or below `1e-6` where the
+/// value no longer changes in machine precision (a small temperature scales its term down):
+/// for the temperatures this is the KL constraint `|epsilon - KL| <= 1e-9` (resp. `1e-6`) or
+/// the bound active, for `omega` the match of the reweighted feature means.
 ///
 /// First Newton with the exact Hessian and the bounds as an active set
 /// ([`optim::minimize`]): from the previous iteration's solution it converges in a handful
 /// of steps. Where the weights of a term collapse onto a few samples (a small temperature
 /// meeting new samples) the dual is nearly piecewise linear on the scale of the step and
 /// Newton's line search stalls; then L-BFGS over `(ln eta, omega)` ([`optim::lbfgs`]),
-/// which copes with that at the price of many more iterations, restarts from `x0`. Both
-/// minimise the same function to the same tolerance; the L-BFGS iterations are reported
-/// ([`DualSolution::lbfgs_iterations`]). If L-BFGS fails too, the error carries its numbers.
+/// which copes with that at the price of many more iterations, restarts from `x0`, and
+/// Newton polishes its result to the tolerance above. The L-BFGS iterations are reported
+/// ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the error carries
+/// the numbers.
 fn minimize_dual(
     evaluate: impl Fn(&DVector<f64>, bool) -> Evaluation,
     x0: DVector<f64>,
@@ -252,6 +254,7 @@ fn minimize_dual(
         NewtonOptions {
             max_iterations: NEWTON_STEPS,
             grad_tolerance: 1e-9,
+            stall_tolerance: 1e-6,
         },
     );
     let (newton_iterations, newton_evaluations) = match newton {
@@ -284,13 +287,28 @@ fn minimize_dual(
         &log_lower,
         100_000,
         1e-9,
+        None,
     )
     .map_err(|e| dual_failed_log(e, k == 2))?;
+    // L-BFGS over log-temperatures stops on the log-space gradient, eta (epsilon - KL),
+    // which is small whenever eta is, KL bound violated or not; Newton from its result
+    // (near the optimum, where its model fits) restores the tolerance on epsilon - KL.
+    let polish = optim::minimize(
+        &evaluate,
+        to_eta(&r.x),
+        &lower,
+        NewtonOptions {
+            max_iterations: NEWTON_STEPS,
+            grad_tolerance: 1e-9,
+            stall_tolerance: 1e-6,
+        },
+    )
+    .map_err(|e| dual_failed(e, k == 2))?;
     Ok(DualMinimum {
-        x: to_eta(&r.x),
-        value: r.value,
-        iterations: newton_iterations + r.iterations,
-        evaluations: newton_evaluations + r.evaluations,
+        x: polish.x,
+        value: polish.value,
+        iterations: newton_iterations + r.iterations + polish.iterations,
+        evaluations: newton_evaluations + r.evaluations + polish.evaluations,
         lbfgs_iterations: r.iterations,
     })
 }
@@ -848,6 +866,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_warm_start_from_other_samples_still_solves_both_bounds() {
+        // The previous iteration's solution on other samples, at a small alpha: the context
+        // weights start collapsed onto few samples, where Newton stalls and L-BFGS takes over.
+        let (r0, phi0, ratio0) = problem(300, 4, 22);
+        let (r, phi, ratio) = problem(300, 4, 1022);
+        let mut lbfgs = 0;
+        for alpha in [1e-6, 1e-3, 0.5] {
+            let d0 = SprlDual::new(&r0, &phi0, &ratio0, alpha, 0.4, 1e-5).expect("dual");
+            let warm = d0.solve().expect("solves");
+            let d = SprlDual::new(&r, &phi, &ratio, alpha, 0.4, 1e-5).expect("dual");
+            let sol = d
+                .solve_from(Some(&warm))
+                .expect("solves from the warm start");
+            lbfgs += sol.lbfgs_iterations;
+            // within the minimiser's tolerance (1e-6 where the value stalls)
+            for w in [&sol.policy_weights, &sol.context_weights] {
+                assert_relative_eq!(w.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
+                assert!(weights_kl(w) <= 0.4 + 1e-6, "KL {}", weights_kl(w));
+            }
+            let a = phi.tr_mul(&DVector::from_column_slice(&sol.policy_weights));
+            let b = phi.tr_mul(&DVector::from_column_slice(&sol.context_weights));
+            for j in 0..4 {
+                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-6);
+            }
+        }
+        // At alpha = 1e-6 Newton stalls from this start and L-BFGS takes over (the path
+        // under test; seeds found by a scan); the others converge by Newton alone.
+        assert!(lbfgs > 0, "no solve needed L-BFGS");
     }
 
     #[test]

@@ -25,6 +25,9 @@ pub struct NewtonOptions {
     pub max_iterations: usize,
     /// Converged when the projected gradient's max-norm is below this.
     pub grad_tolerance: f64,
+    /// Also converged when the value no longer changes in machine precision (or no step
+    /// lowers it) at a projected gradient below this.
+    pub stall_tolerance: f64,
 }
 
 impl Default for NewtonOptions {
@@ -32,6 +35,7 @@ impl Default for NewtonOptions {
         Self {
             max_iterations: 200,
             grad_tolerance: 1e-8,
+            stall_tolerance: 1e-6,
         }
     }
 }
@@ -236,7 +240,7 @@ pub fn minimize_scaled(
                 current = e;
                 // Stalled at machine precision on a nearly stationary point: converged.
                 if (previous - current.value).abs() <= 1e-13 * (1.0 + previous.abs())
-                    && projected_grad_norm(&x, &current.grad, lower) < 1e-6
+                    && projected_grad_norm(&x, &current.grad, lower) < options.stall_tolerance
                 {
                     return Ok(result(&x, &current, iteration + 1, evaluations));
                 }
@@ -244,7 +248,7 @@ pub fn minimize_scaled(
             None => {
                 // No decrease within machine precision: accept a point that is already
                 // nearly stationary, fail otherwise.
-                if pg < 1e-6 {
+                if pg < options.stall_tolerance {
                     return Ok(result(&x, &current, iteration, evaluations));
                 }
                 return Err(NewtonFailure {
@@ -268,13 +272,15 @@ pub fn minimize_scaled(
 ///
 /// `lower` bounds are handled by projection: trial points are clipped onto the box, and
 /// the convergence tests use the projected gradient (zero for a variable on its bound whose
-/// gradient pushes outward).
+/// gradient pushes outward), or the measure `stationarity(x, g)` when given (for a
+/// reparametrised problem whose natural optimality conditions differ).
 pub fn lbfgs(
     mut f: impl FnMut(&DVector<f64>) -> (f64, DVector<f64>),
     x0: DVector<f64>,
     lower: &[f64],
     max_iterations: usize,
     grad_tolerance: f64,
+    stationarity: Option<&dyn Fn(&DVector<f64>, &DVector<f64>) -> f64>,
 ) -> Result<NewtonResult, NewtonFailure> {
     const MEMORY: usize = 10;
     let project = |x: &mut DVector<f64>| {
@@ -289,13 +295,16 @@ pub fn lbfgs(
     let mut s_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let mut y_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let norm = |g: &DVector<f64>| g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let pnorm = |x: &DVector<f64>, g: &DVector<f64>| projected_grad_norm(x, g, lower);
+    let pnorm = |x: &DVector<f64>, g: &DVector<f64>| match stationarity {
+        Some(measure) => measure(x, g),
+        None => projected_grad_norm(x, g, lower),
+    };
     let result = |x: &DVector<f64>, fx: f64, g: &DVector<f64>, it: usize, ev: usize| NewtonResult {
         x: x.clone(),
         value: fx,
         iterations: it,
         evaluations: ev,
-        grad_norm: projected_grad_norm(x, g, lower),
+        grad_norm: pnorm(x, g),
     };
     for iteration in 0..max_iterations {
         if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
