@@ -287,7 +287,6 @@ fn minimize_dual(
         &log_lower,
         100_000,
         1e-9,
-        None,
     )
     .map_err(|e| dual_failed_log(e, k == 2))?;
     // L-BFGS over log-temperatures stops on the log-space gradient, eta (epsilon - KL),

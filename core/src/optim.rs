@@ -272,15 +272,13 @@ pub fn minimize_scaled(
 ///
 /// `lower` bounds are handled by projection: trial points are clipped onto the box, and
 /// the convergence tests use the projected gradient (zero for a variable on its bound whose
-/// gradient pushes outward), or the measure `stationarity(x, g)` when given (for a
-/// reparametrised problem whose natural optimality conditions differ).
+/// gradient pushes outward).
 pub fn lbfgs(
     mut f: impl FnMut(&DVector<f64>) -> (f64, DVector<f64>),
     x0: DVector<f64>,
     lower: &[f64],
     max_iterations: usize,
     grad_tolerance: f64,
-    stationarity: Option<&dyn Fn(&DVector<f64>, &DVector<f64>) -> f64>,
 ) -> Result<NewtonResult, NewtonFailure> {
     const MEMORY: usize = 10;
     let project = |x: &mut DVector<f64>| {
@@ -295,10 +293,7 @@ pub fn lbfgs(
     let mut s_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let mut y_hist: std::collections::VecDeque<DVector<f64>> = Default::default();
     let norm = |g: &DVector<f64>| g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let pnorm = |x: &DVector<f64>, g: &DVector<f64>| match stationarity {
-        Some(measure) => measure(x, g),
-        None => projected_grad_norm(x, g, lower),
-    };
+    let pnorm = |x: &DVector<f64>, g: &DVector<f64>| projected_grad_norm(x, g, lower);
     let result = |x: &DVector<f64>, fx: f64, g: &DVector<f64>, it: usize, ev: usize| NewtonResult {
         x: x.clone(),
         value: fx,
