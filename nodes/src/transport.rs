@@ -602,27 +602,46 @@ impl<T: SprlMessage> Pub<T> {
 
     /// Publishes `message`, waiting for room in a full reliable send window.
     pub fn publish(&self, message: T) -> Result<(), TransportError> {
-        let mut message = message;
-        for _ in 0..PUBLISH_ATTEMPTS {
-            match self.inner.publish(message) {
-                Ok(()) => return Ok(()),
-                Err(ros2_client::WriteError::WouldBlock { data }) => {
-                    tracing::debug!(topic = %self.topic, "send window full, retrying");
-                    message = data;
-                }
-                Err(e) => {
-                    return Err(TransportError::Publish {
-                        topic: self.topic.clone(),
-                        reason: e.to_string(),
-                    });
-                }
+        publish_retrying(
+            &self.topic,
+            message,
+            |m| self.inner.publish(m),
+            |e| match e {
+                ros2_client::WriteError::WouldBlock { data } => Ok(data),
+                e => Err(e),
+            },
+        )
+    }
+}
+
+/// Writes `data` with `write`, retrying while the reliable send window is full (the error
+/// `would_block` hands the data back from), at most [`PUBLISH_ATTEMPTS`] times.
+fn publish_retrying<D, E: std::fmt::Display>(
+    topic: &str,
+    data: D,
+    mut write: impl FnMut(D) -> Result<(), E>,
+    would_block: impl Fn(E) -> Result<D, E>,
+) -> Result<(), TransportError> {
+    let mut data = data;
+    for _ in 0..PUBLISH_ATTEMPTS {
+        match write(data).map_err(&would_block) {
+            Ok(()) => return Ok(()),
+            Err(Ok(back)) => {
+                tracing::debug!(topic = %topic, "send window full, retrying");
+                data = back;
+            }
+            Err(Err(e)) => {
+                return Err(TransportError::Publish {
+                    topic: topic.to_string(),
+                    reason: e.to_string(),
+                });
             }
         }
-        Err(TransportError::Publish {
-            topic: self.topic.clone(),
-            reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
-        })
     }
+    Err(TransportError::Publish {
+        topic: topic.to_string(),
+        reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
+    })
 }
 
 /// A typed subscription that knows its topic.
@@ -902,30 +921,18 @@ impl RawPub {
                 expected: self.order,
             });
         }
-        let mut sample = sample;
-        for _ in 0..PUBLISH_ATTEMPTS {
-            let outcome = match &self.writer {
+        publish_retrying(
+            &self.topic,
+            sample,
+            |sample| match &self.writer {
                 RawWriter::Little(w) => w.write(sample, None),
                 RawWriter::Big(w) => w.write(sample, None),
-            };
-            match outcome {
-                Ok(()) => return Ok(()),
-                Err(rustdds::dds::WriteError::WouldBlock { data }) => {
-                    tracing::debug!(topic = %self.topic, "send window full, retrying");
-                    sample = data;
-                }
-                Err(e) => {
-                    return Err(TransportError::Publish {
-                        topic: self.topic.clone(),
-                        reason: e.to_string(),
-                    });
-                }
-            }
-        }
-        Err(TransportError::Publish {
-            topic: self.topic.clone(),
-            reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
-        })
+            },
+            |e| match e {
+                rustdds::dds::WriteError::WouldBlock { data } => Ok(data),
+                e => Err(e),
+            },
+        )
     }
 
     /// Waits until every matched reliable subscription acknowledged everything published, at
