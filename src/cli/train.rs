@@ -340,13 +340,25 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let last = outcome.last;
     let wall = start.elapsed().as_secs_f64();
     dir.finish_run(&setting, seed, &last, wall)?;
+    print_summary(&setting, seed, &last.summary, wall, &out, &bag_note)
+}
+
+/// The summary line of a finished run (the same for both transports).
+fn print_summary(
+    setting: &Setting,
+    seed: u64,
+    last: &sprl_core::roles::IterationSummary,
+    wall: f64,
+    out: &Path,
+    bag_note: &str,
+) -> anyhow::Result<()> {
     let eval = last
-        .summary
         .eval
-        .expect("the last iteration is always evaluated");
+        .context("the last iteration is always evaluated")?;
     println!(
-        "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
+        "{} {} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
         setting.name,
+        setting.update.algorithm,
         setting.update.iterations,
         eval.success,
         eval.greedy_success,
@@ -498,18 +510,5 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
             });
         }
     };
-    let eval = summary
-        .last
-        .eval
-        .context("the last iteration is always evaluated")?;
-    println!(
-        "{} {algorithm} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
-        setting.name,
-        setting.update.iterations,
-        eval.success,
-        eval.greedy_success,
-        eval.reward,
-        out.display()
-    );
-    Ok(())
+    print_summary(&setting, seed, &summary.last, wall, &out, &bag_note)
 }
