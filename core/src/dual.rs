@@ -229,7 +229,8 @@ struct DualMinimum {
 /// meeting new samples) the dual is nearly piecewise linear on the scale of the step and
 /// Newton's line search stalls; then L-BFGS over `(ln eta, omega)` ([`optim::lbfgs`]),
 /// which copes with that at the price of many more iterations, restarts from `x0`, and
-/// Newton polishes its result to the tolerance above. The L-BFGS iterations are reported
+/// Newton polishes its result to the tolerance above (to `1e-5` where the dual's magnitude,
+/// `1e4` and more at large alpha, leaves its gradient too few exact digits). The L-BFGS iterations are reported
 /// ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the error carries
 /// the numbers.
 fn minimize_dual(
@@ -302,7 +303,16 @@ fn minimize_dual(
             stall_tolerance: 1e-6,
         },
     )
-    .map_err(|e| dual_failed(e, k == 2))?;
+    .or_else(|f| {
+        // Where even Newton cannot get below 1e-6 (a dual of magnitude 1e4 to 1e5 at large
+        // alpha: its gradient is not exact to more digits), accept its last point at the
+        // tolerance L-BFGS itself accepts on a stall, 1e-5; fail otherwise.
+        if f.last.grad_norm < 1e-5 {
+            Ok(f.last)
+        } else {
+            Err(dual_failed(f, k == 2))
+        }
+    })?;
     Ok(DualMinimum {
         x: polish.x,
         value: polish.value,
