@@ -211,3 +211,45 @@ fn verify_refuses_a_bag_of_another_run_kind() {
         "{err}"
     );
 }
+
+#[test]
+fn a_split_bag_has_several_files_and_verifies_like_one() {
+    let cwd = scratch("split");
+    let (whole, _) = record(&cwd);
+    let (ok, out, err) = sprl(
+        &cwd,
+        &[
+            "train",
+            "--quiet",
+            "--iterations",
+            "12",
+            "--seed",
+            "3",
+            "--out",
+            "runs/split",
+            "--bag-split-size",
+            "65536",
+        ],
+    );
+    assert!(ok, "{out}{err}");
+    let split = cwd.join("bags").join("split");
+    let (a, b) = (
+        BagInfo::read(&whole).unwrap(),
+        BagInfo::read(&split).unwrap(),
+    );
+    assert_eq!(a.files.len(), 1);
+    assert!(b.files.len() >= 3, "{} files", b.files.len());
+    assert!(
+        b.files[0].path.ends_with("split_0.mcap"),
+        "{:?}",
+        b.files[0].path
+    );
+    assert_eq!(a.message_count, b.message_count);
+    for (ta, tb) in a.topics.iter().zip(&b.topics) {
+        assert_eq!((&ta.name, ta.message_count), (&tb.name, tb.message_count));
+    }
+    let (ok, out, err) = sprl(&cwd, &["bag", "verify", split.to_str().unwrap()]);
+    assert!(ok, "{out}{err}");
+    let (ok, out, err) = sprl(&cwd, &["train", "--no-record", "--bag-split-size", "0"]);
+    assert!(!ok && err.contains("bag-split-size"), "{out}{err}");
+}

@@ -390,6 +390,16 @@ impl LocalGraph {
     /// that `sprl bag verify` recomputes it); the policy node then waits for its subscription
     /// too. The recorder's command line is checked here, like the nodes'.
     pub fn record_to(&mut self, bag: &Path) -> Result<(), LocalGraphError> {
+        self.record_split(bag, None)
+    }
+
+    /// [`LocalGraph::record_to`], the bag split into files of at most about `max_file_size`
+    /// bytes (the recorder's `-p max_file_size`).
+    pub fn record_split(
+        &mut self,
+        bag: &Path,
+        max_file_size: Option<u64>,
+    ) -> Result<(), LocalGraphError> {
         if std::fs::read_dir(bag).is_ok_and(|mut entries| entries.next().is_some()) {
             return Err(LocalGraphError::Recorder {
                 source: Box::new(RecorderError::BagExists(bag.to_path_buf())),
@@ -401,6 +411,8 @@ impl LocalGraph {
             format!("bag:={}", yaml_string(&path_text("bag", bag)?)),
             "-r".to_string(),
             format!("__node:={}", recorder::NODE_NAME),
+            "-p".to_string(),
+            format!("max_file_size:={}", max_file_size.unwrap_or(0)),
         ]);
         let mut spec =
             RecorderSpec::from_args(args.clone()).map_err(|source| LocalGraphError::Recorder {

@@ -156,6 +156,16 @@ pub struct Recorder {
 impl Recorder {
     /// Creates the bag at `dir` (which must not exist or be empty) with the graph's topics.
     pub fn create(dir: &Path, run: RunIdentity<'_>) -> Result<Self, RecordError> {
+        Self::create_split(dir, run, None)
+    }
+
+    /// [`Recorder::create`], starting a new file `<bag>_<n+1>.mcap` once a file reaches
+    /// `max_file_size` bytes (`None`: one file).
+    pub fn create_split(
+        dir: &Path,
+        run: RunIdentity<'_>,
+        max_file_size: Option<u64>,
+    ) -> Result<Self, RecordError> {
         let mut custom = BTreeMap::new();
         custom.insert(CUSTOM_SETTING.to_string(), run.setting.to_yaml());
         custom.insert(CUSTOM_SETTING_NAME.to_string(), run.setting.name.clone());
@@ -168,6 +178,7 @@ impl Recorder {
             dir,
             BagWriterOptions {
                 custom_data: custom,
+                max_file_size,
                 ..BagWriterOptions::default()
             },
         )?;

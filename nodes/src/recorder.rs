@@ -127,6 +127,9 @@ pub struct RecorderSpec {
     pub linger: Duration,
     /// Give up after this long (`None`: never).
     pub max_time: Option<Duration>,
+    /// Start a new bag file `<bag>_<n+1>.mcap` past this many bytes (`-p max_file_size:=N`;
+    /// 0, the default, never splits).
+    pub max_file_size: Option<u64>,
 }
 
 /// The recorder's parameters with their defaults.
@@ -139,6 +142,7 @@ fn own_defaults() -> Mapping {
     m.insert("max_seconds".into(), Value::from(0.0));
     m.insert("linger".into(), Value::from(1.0));
     m.insert("stop_after_summary".into(), Value::from(true));
+    m.insert("max_file_size".into(), Value::from(0u64));
     m
 }
 
@@ -225,6 +229,14 @@ impl RecorderSpec {
         let seed = own["seed"]
             .as_u64()
             .ok_or_else(|| bad("seed", &own["seed"], "expected a non-negative integer"))?;
+        let max_file_size = own["max_file_size"].as_u64().ok_or_else(|| {
+            bad(
+                "max_file_size",
+                &own["max_file_size"],
+                "expected a non-negative integer (bytes)",
+            )
+        })?;
+        let max_file_size = (max_file_size > 0).then_some(max_file_size);
         let stop_after_summary = own["stop_after_summary"].as_bool().ok_or_else(|| {
             bad(
                 "stop_after_summary",
@@ -274,6 +286,7 @@ impl RecorderSpec {
             stop_after_summary,
             linger: Duration::from_secs_f64(seconds("linger")?),
             max_time: (max > 0.0).then(|| Duration::from_secs_f64(max)),
+            max_file_size,
         })
     }
 }
@@ -484,14 +497,15 @@ struct Bag {
 }
 
 impl Bag {
-    fn create(path: &Path, custom: &BTreeMap<String, String>) -> Result<Bag, RecorderError> {
+    fn create(path: &Path, spec: &RecorderSpec) -> Result<Bag, RecorderError> {
         if std::fs::read_dir(path).is_ok_and(|mut e| e.next().is_some()) {
             return Err(RecorderError::BagExists(path.to_path_buf()));
         }
         let writer = BagWriter::create(
             path,
             BagWriterOptions {
-                custom_data: custom.clone(),
+                custom_data: spec.custom_data.clone(),
+                max_file_size: spec.max_file_size,
                 ..BagWriterOptions::default()
             },
         )
@@ -530,8 +544,8 @@ impl Bag {
 pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, RecorderError> {
     let known: BTreeMap<String, String> = known_definitions().into_iter().collect();
     let mut bag = match (&spec.bag, &spec.run_id) {
-        (Some(path), _) => Some(Bag::create(path, &spec.custom_data)?),
-        (None, Some(id)) => Some(Bag::create(&Path::new("bags").join(id), &spec.custom_data)?),
+        (Some(path), _) => Some(Bag::create(path, spec)?),
+        (None, Some(id)) => Some(Bag::create(&Path::new("bags").join(id), spec)?),
         (None, None) => None,
     };
     let mut transport = Transport::new(spec.node.clone())?;
@@ -655,10 +669,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         refused += 1;
                         continue;
                     };
-                    bag = Some(Bag::create(
-                        &Path::new("bags").join(&id),
-                        &spec.custom_data,
-                    )?);
+                    bag = Some(Bag::create(&Path::new("bags").join(&id), spec)?);
                 }
                 let Some(b) = bag.as_mut() else { continue };
                 let id = match t.id {

@@ -74,6 +74,10 @@ pub struct TrainArgs {
     /// the output directory's name).
     #[arg(long, conflicts_with = "no_record")]
     pub bag: Option<PathBuf>,
+    /// Split the bag: start a new file `<bag>_<n+1>.mcap` once a file reaches this many bytes
+    /// (checked when a chunk closes; default: one file).
+    #[arg(long, value_name = "BYTES", conflicts_with = "no_record", value_parser = clap::value_parser!(u64).range(1..))]
+    pub bag_split_size: Option<u64>,
     /// Do not record a bag.
     #[arg(long)]
     pub no_record: bool,
@@ -230,7 +234,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let mut recorder = if args.no_record {
         None
     } else {
-        let mut rec = Recorder::create(
+        let mut rec = Recorder::create_split(
             &bag_dir,
             RunIdentity {
                 setting: &setting,
@@ -238,6 +242,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
                 run_id: &run_id,
                 resumed_from: resume.as_ref().map(|r| r.bag.as_path()),
             },
+            args.bag_split_size,
         )
         .with_context(|| format!("creating bag {}", bag_dir.display()))?;
         if let Some(r) = &resume {
@@ -442,7 +447,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
         );
     }
     if !args.no_record {
-        graph.record_to(&bag_dir)?;
+        graph.record_split(&bag_dir, args.bag_split_size)?;
     }
     for (node, line) in graph.command_lines() {
         tracing::debug!(node, "ros args: {}", line.join(" "));
