@@ -174,7 +174,10 @@ fn the_chosen_topics_arrive_as_recorded_bytes_with_the_recorded_timing() {
             ("/sprl/episode_requests", "sprl_msgs/msg/EpisodeRequest"),
         ],
     );
-    let rate = 0.5;
+    // The summary and policy topics keep only their last sample (as recorded); played fast
+    // on a loaded machine, a writer may replace one before the reader took it. At 0.1 the
+    // summaries are over 100 ms apart.
+    let rate = 0.1;
     let child = play(
         &bag,
         domain,

@@ -142,8 +142,10 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
             "60".into(),
             "--delay".into(),
             "1".into(),
+            // Slow enough that the keep-last-1 summary writer never replaces a summary the
+            // reader has not taken yet, even on a loaded machine.
             "--rate".into(),
-            "0.5".into(),
+            "0.1".into(),
         ],
     );
     graph.wait_all_ok(TIMEOUT);
