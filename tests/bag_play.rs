@@ -190,8 +190,10 @@ fn the_chosen_topics_arrive_as_recorded_bytes_with_the_recorded_timing() {
             "1",
             "--wait-timeout",
             "30",
+            // The writers see the subscription match before the reader accepts their data;
+            // on a loaded machine (CI) 1 s was not always enough for the summary writer.
             "--delay",
-            "1",
+            "5",
         ],
     );
     let mut got = BTreeMap::new();
@@ -252,8 +254,10 @@ fn loop_plays_again_until_sigterm() {
             "1",
             "--wait-timeout",
             "30",
+            // The writers see the subscription match before the reader accepts their data;
+            // on a loaded machine (CI) 1 s was not always enough for the summary writer.
             "--delay",
-            "1",
+            "5",
         ],
     );
     let mut got = BTreeMap::new();

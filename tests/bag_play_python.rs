@@ -140,8 +140,10 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
             "1".into(),
             "--wait-timeout".into(),
             "60".into(),
+            // Time for the subscriber to accept the new writers (a loaded CI machine needed
+            // more than 1 s for the keep-last-1 summary writer).
             "--delay".into(),
-            "1".into(),
+            "5".into(),
             // Slow enough that the keep-last-1 summary writer never replaces a summary the
             // reader has not taken yet, even on a loaded machine.
             "--rate".into(),
