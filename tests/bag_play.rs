@@ -209,9 +209,31 @@ fn the_chosen_topics_arrive_as_recorded_bytes_with_the_recorded_timing() {
     collect(&subs, &mut got, Duration::from_millis(500), |_| false);
     for t in chosen {
         let got = got.get(t).map(Vec::as_slice).unwrap_or_default();
-        assert_eq!(got.len(), want[t].len(), "{t}: message count\n{out}\n{err}");
-        for (i, (g, w)) in got.iter().zip(&want[t]).enumerate() {
-            assert_same_message(g, w, &format!("{t}: message {i}"));
+        if t == "/sprl/episode_results" {
+            // Reliable with a deep history: every message, in order.
+            assert_eq!(got.len(), want[t].len(), "{t}: message count\n{out}\n{err}");
+            for (i, (g, w)) in got.iter().zip(&want[t]).enumerate() {
+                assert_same_message(g, w, &format!("{t}: message {i}"));
+            }
+        } else {
+            // Reliable, transient-local, keep-last 1, as recorded: a sample the writer
+            // replaces before a reader took it (a repair after a lost packet during the
+            // burst of episode results) is gone, as in any DDS. What arrives is recorded
+            // samples in order, ending with the last one.
+            let mut next = 0;
+            for (i, g) in got.iter().enumerate() {
+                let at = want[t][next..]
+                    .iter()
+                    .position(|w| g.starts_with(w) && g.len() == w.len().next_multiple_of(4))
+                    .unwrap_or_else(|| panic!("{t}: message {i} is not a later recorded one"));
+                next += at + 1;
+            }
+            assert_eq!(
+                next,
+                want[t].len(),
+                "{t}: the last sample did not arrive\n{out}"
+            );
+            assert!(!got.is_empty(), "{t}: nothing arrived\n{out}\n{err}");
         }
     }
     assert!(

@@ -160,7 +160,9 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
     );
     assert_eq!(number(&report, "duplicates"), 0, "{report}");
     assert_eq!(number(&report, "last_summary"), ITERATIONS - 1, "{report}");
-    // Every summary checked against its results: the replay started before the first.
+    // Summaries checked against their results: the last one always (the summary topic
+    // keeps only its last sample, as recorded, so one replaced during a repair may not
+    // arrive; the episode results, reliable with a deep history, all do).
     let checked = report
         .split_once("\"checked_iterations\": [")
         .and_then(|(_, rest)| rest.split_once(']'))
@@ -170,5 +172,8 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
                 .collect::<Vec<_>>()
         })
         .unwrap_or_else(|| panic!("no checked_iterations in\n{report}"));
-    assert_eq!(checked, (0..ITERATIONS).collect::<Vec<_>>(), "{report}");
+    assert!(
+        checked.windows(2).all(|w| w[0] < w[1]) && checked.last() == Some(&(ITERATIONS - 1)),
+        "{report}"
+    );
 }

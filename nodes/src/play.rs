@@ -43,6 +43,8 @@ const PUBLISH_WAIT: Duration = Duration::from_millis(200);
 /// How long the player waits, after the last message, for reliable subscriptions to
 /// acknowledge everything.
 const ACK_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the writers stay after the last sample and its acknowledgments.
+const LINGER: Duration = Duration::from_secs(1);
 
 /// The node name of the player.
 pub const NODE_NAME: &str = "bag_play";
@@ -626,6 +628,12 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
             tracing::warn!(topic = %p.topic(), "not every sample acknowledged within {ACK_TIMEOUT:?}");
             report.unacknowledged.push(p.topic().to_string());
         }
+    }
+    // RustDDS may report a sample acknowledged before every matched reader has it (seen: the
+    // last summary of a played bag missing at a subscriber); let reliable delivery finish
+    // before the writers go away, as the graph's nodes do.
+    if !report.interrupted {
+        std::thread::sleep(LINGER);
     }
     Ok(report)
 }
