@@ -13,35 +13,16 @@
 #[path = "dds_support/mod.rs"]
 mod support;
 
-use std::collections::BTreeMap;
-use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{Graph, SMALL, node_bin, run_args, scratch};
+use support::{Graph, SMALL, episode_results, node_bin, read_bag, run_args, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 
 /// The in-process default run id of SMALL with seed 1: the graph carries the same one, so that
 /// the messages are byte-identical.
 const RUN_ID: &str = "gate-precision-sprl-seed1";
-
-struct Bag {
-    info: sprl_rosbag::BagInfo,
-    messages: BTreeMap<String, Vec<Vec<u8>>>,
-}
-
-fn read(bag: &Path) -> Bag {
-    let mut messages: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
-    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |m| {
-        messages
-            .entry(m.topic.to_string())
-            .or_default()
-            .push(m.data.to_vec());
-    })
-    .unwrap_or_else(|e| panic!("reading {}: {e}", bag.display()));
-    Bag { info, messages }
-}
 
 fn sprl(args: &[&str]) -> (bool, String) {
     let out = Command::new(node_bin("sprl"))
@@ -70,19 +51,6 @@ fn wait_for_log(graph: &Graph, index: usize, needle: &str) {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-}
-
-/// (iteration, episode, reward bits, success) of every episode result, sorted.
-fn results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
-    let mut v: Vec<_> = messages
-        .iter()
-        .map(|m| {
-            let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
-            (r.iteration, r.episode, r.reward.to_bits(), r.success)
-        })
-        .collect();
-    v.sort_unstable();
-    v
 }
 
 #[test]
@@ -171,8 +139,8 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     let (ok, out) = sprl(&cmd);
     assert!(ok, "sprl train:\n{out}");
 
-    let want = read(&reference);
-    let got = read(&recorded);
+    let want = read_bag(&reference);
+    let got = read_bag(&recorded);
     assert!(got.info.is_sound(), "{}", got.info);
     for t in &want.info.topics {
         let g = got
@@ -216,13 +184,13 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     }
     let topic = "/sprl/episode_results";
     assert_eq!(
-        results(&got.messages[topic]),
-        results(&want.messages[topic]),
+        episode_results(&got.messages[topic]),
+        episode_results(&want.messages[topic]),
         "{topic}"
     );
 
     // The interrupted recorder: a sound bag with a prefix of each topic.
-    let cut_bag = read(&interrupted);
+    let cut_bag = read_bag(&interrupted);
     assert!(cut_bag.info.is_sound(), "{}", cut_bag.info);
     assert!(cut_bag.info.message_count > 0, "{}", cut_bag.info);
     assert!(

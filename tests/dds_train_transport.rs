@@ -12,12 +12,11 @@
 #[path = "dds_support/mod.rs"]
 mod support;
 
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use support::{Graph, node_bin, scratch};
+use support::{Bag, Graph, episode_results, node_bin, read_bag, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(240);
 
@@ -201,33 +200,6 @@ fn options_that_need_the_in_process_transport_are_refused() {
     }
 }
 
-/// Every topic's messages of a bag, in order, and its information.
-fn read_bag(bag: &Path) -> (sprl_rosbag::BagInfo, BTreeMap<String, Vec<Vec<u8>>>) {
-    let mut messages: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
-    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |m| {
-        messages
-            .entry(m.topic.to_string())
-            .or_default()
-            .push(m.data.to_vec());
-    })
-    .unwrap_or_else(|e| panic!("reading {}: {e}", bag.display()));
-    (info, messages)
-}
-
-/// (iteration, episode, reward bits, success) of every episode result, sorted: all but the
-/// `worker` field.
-fn results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
-    let mut v: Vec<_> = messages
-        .iter()
-        .map(|m| {
-            let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
-            (r.iteration, r.episode, r.reward.to_bits(), r.success)
-        })
-        .collect();
-    v.sort_unstable();
-    v
-}
-
 /// `sprl bag SUBCOMMAND BAG`: whether it succeeded, and its output.
 fn sprl_bag(subcommand: &str, bag: &Path) -> (bool, String) {
     let out = Command::new(node_bin("sprl"))
@@ -291,8 +263,14 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
         "{verified}"
     );
 
-    let (want, want_messages) = read_bag(&reference_bag);
-    let (got, got_messages) = read_bag(&bag);
+    let Bag {
+        info: want,
+        messages: want_messages,
+    } = read_bag(&reference_bag);
+    let Bag {
+        info: got,
+        messages: got_messages,
+    } = read_bag(&bag);
     assert!(got.is_sound(), "{got}");
     for t in &want.topics {
         let g = got
@@ -330,8 +308,8 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
     }
     let topic = "/sprl/episode_results";
     assert_eq!(
-        results(&got_messages[topic]),
-        results(&want_messages[topic]),
+        episode_results(&got_messages[topic]),
+        episode_results(&want_messages[topic]),
         "{topic}"
     );
 }

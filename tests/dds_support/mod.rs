@@ -285,3 +285,36 @@ pub const SMALL: &[(&str, &str)] = &[
     ("update.algorithm", "sprl"),
     ("update.iterations", "3"),
 ];
+
+/// A bag read whole: its information and every topic's messages (CDR bytes) in order.
+pub struct Bag {
+    pub info: sprl_rosbag::BagInfo,
+    pub messages: std::collections::BTreeMap<String, Vec<Vec<u8>>>,
+}
+
+/// Reads the bag at `bag` whole.
+pub fn read_bag(bag: &Path) -> Bag {
+    let mut messages: std::collections::BTreeMap<String, Vec<Vec<u8>>> = Default::default();
+    let info = sprl_rosbag::BagInfo::read_with_messages(bag, |m| {
+        messages
+            .entry(m.topic.to_string())
+            .or_default()
+            .push(m.data.to_vec());
+    })
+    .unwrap_or_else(|e| panic!("reading {}: {e}", bag.display()));
+    Bag { info, messages }
+}
+
+/// (iteration, episode, reward bits, success) of every episode result, sorted: all but the
+/// `worker` field, which names the node that served it.
+pub fn episode_results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
+    let mut v: Vec<_> = messages
+        .iter()
+        .map(|m| {
+            let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
+            (r.iteration, r.episode, r.reward.to_bits(), r.success)
+        })
+        .collect();
+    v.sort_unstable();
+    v
+}
