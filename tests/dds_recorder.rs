@@ -16,11 +16,19 @@ mod support;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{Graph, SMALL, episode_results, node_bin, read_bag, run_args, scratch};
+use support::{Graph, episode_results, node_bin, read_bag, run_args, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 
-/// The in-process default run id of SMALL with seed 1: the graph carries the same one, so that
+/// The run: long enough (30 iterations, about 0.4 s of graph time with the Newton duals)
+/// that the second recorder's SIGTERM, sent after the first update, lands mid-run.
+const RUN: &[(&str, &str)] = &[
+    ("setting", "gate-precision"),
+    ("update.algorithm", "sprl"),
+    ("update.iterations", "30"),
+];
+
+/// The in-process default run id of RUN with seed 1: the graph carries the same one, so that
 /// the messages are byte-identical.
 const RUN_ID: &str = "gate-precision-sprl-seed1";
 
@@ -58,7 +66,7 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     let dir = scratch("recorder");
     let recorded = dir.join("recorded");
     let interrupted = dir.join("interrupted");
-    let args = run_args(RUN_ID, SMALL);
+    let args = run_args(RUN_ID, RUN);
     let mut graph = Graph::new(132, &dir);
     let full = graph.node(
         "recorder",
@@ -120,7 +128,7 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     // The same run in process, recorded by `sprl train`.
     let reference = dir.join("reference");
     let mut cmd = vec!["train".to_string()];
-    for (k, v) in SMALL {
+    for (k, v) in RUN {
         if *k == "setting" {
             cmd.extend(["--setting".into(), v.to_string()]);
         } else {
