@@ -201,9 +201,14 @@ fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64> {
     h
 }
 
-/// Newton steps allowed before the dual minimisation turns to L-BFGS (warm-started Newton
-/// converges in 3 to 20 steps on the gate; more means its quadratic model does not fit).
-const NEWTON_STEPS: usize = 100;
+/// Newton's options in [`minimize_dual`], for the first attempt and the polish: 100 steps
+/// before turning to L-BFGS (warm-started Newton converges in 3 to 20 steps on the gate; more
+/// means its quadratic model does not fit), the tolerances of its doc comment.
+const DUAL_NEWTON: NewtonOptions = NewtonOptions {
+    max_iterations: 100,
+    grad_tolerance: 1e-9,
+    stall_tolerance: 1e-6,
+};
 
 /// What [`minimize_dual`] found.
 struct DualMinimum {
@@ -248,16 +253,7 @@ fn minimize_dual(
     let lower: Vec<f64> = (0..x0.len())
         .map(|i| if i < k { ETA_MIN } else { f64::NEG_INFINITY })
         .collect();
-    let newton = optim::minimize(
-        &evaluate,
-        to_eta(&x0),
-        &lower,
-        NewtonOptions {
-            max_iterations: NEWTON_STEPS,
-            grad_tolerance: 1e-9,
-            stall_tolerance: 1e-6,
-        },
-    );
+    let newton = optim::minimize(&evaluate, to_eta(&x0), &lower, DUAL_NEWTON);
     let (newton_iterations, newton_evaluations) = match newton {
         Ok(r) => {
             return Ok(DualMinimum {
@@ -293,17 +289,7 @@ fn minimize_dual(
     // L-BFGS over log-temperatures stops on the log-space gradient, eta (epsilon - KL),
     // which is small whenever eta is, KL bound violated or not; Newton from its result
     // (near the optimum, where its model fits) restores the tolerance on epsilon - KL.
-    let polish = optim::minimize(
-        &evaluate,
-        to_eta(&r.x),
-        &lower,
-        NewtonOptions {
-            max_iterations: NEWTON_STEPS,
-            grad_tolerance: 1e-9,
-            stall_tolerance: 1e-6,
-        },
-    )
-    .or_else(|f| {
+    let polish = optim::minimize(&evaluate, to_eta(&r.x), &lower, DUAL_NEWTON).or_else(|f| {
         // Where even Newton cannot get below 1e-6 (a dual of magnitude 1e4 to 1e5 at large
         // alpha: its gradient is not exact to more digits), accept its last point at the
         // tolerance L-BFGS itself accepts on a stall, 1e-5; fail otherwise.
