@@ -1,39 +1,16 @@
 //! `sprl bag info` and `sprl bag recover` on a bag whose last chunk was cut: info fails naming
 //! the file and byte offset, recover rebuilds it, info then succeeds with the topics listed.
 
-use std::path::PathBuf;
-use std::process::Command;
-
 use sprl_rosbag::qos::{Durability, QosProfile, Reliability, offered_qos_yaml};
 use sprl_rosbag::{BagWriter, BagWriterOptions, MessageTimes, TopicSpec};
 
-fn scratch(name: &str) -> PathBuf {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap()
-        .as_nanos();
-    std::env::temp_dir()
-        .join("sprl-bag-cli-tests")
-        .join(format!("{}-{nanos}", std::process::id()))
-        .join(name)
-}
-
-fn sprl(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sprl"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod bag_support;
+use bag_support::{scratch, sprl};
 
 #[test]
 fn info_names_damage_and_recover_repairs_it() {
-    let dir = scratch("clirun");
+    let cwd = scratch("bag-cli");
+    let dir = cwd.join("clirun");
     let mut bag = BagWriter::create(
         &dir,
         BagWriterOptions {
@@ -72,7 +49,7 @@ fn info_names_damage_and_recover_repairs_it() {
     bag.finish().unwrap();
     let bag_arg = dir.to_str().unwrap();
 
-    let (ok, out, _) = sprl(&["bag", "info", bag_arg]);
+    let (ok, out, _) = sprl(&cwd, &["bag", "info", bag_arg]);
     assert!(ok);
     assert!(
         out.contains("Topic: /counter | Type: std_msgs/msg/Int32 | Count: 400"),
@@ -89,7 +66,7 @@ fn info_names_damage_and_recover_repairs_it() {
         .set_len(cut)
         .unwrap();
 
-    let (ok, out, err) = sprl(&["bag", "info", bag_arg]);
+    let (ok, out, err) = sprl(&cwd, &["bag", "info", bag_arg]);
     assert!(!ok, "info must fail on a cut file:\n{out}");
     assert!(
         err.contains("clirun_0.mcap") && err.contains("at byte offset"),
@@ -97,12 +74,12 @@ fn info_names_damage_and_recover_repairs_it() {
     );
     assert!(out.contains("INCOMPLETE"), "{out}");
 
-    let (ok, out, err) = sprl(&["bag", "recover", bag_arg]);
+    let (ok, out, err) = sprl(&cwd, &["bag", "recover", bag_arg]);
     assert!(ok, "{err}");
     assert!(out.contains("rewritten with"), "{out}");
     assert!(dir.join("clirun_0.mcap.damaged").exists());
 
-    let (ok, out, err) = sprl(&["bag", "info", bag_arg]);
+    let (ok, out, err) = sprl(&cwd, &["bag", "info", bag_arg]);
     assert!(ok, "{out}\n{err}");
     assert!(out.contains("complete"), "{out}");
     let count: u64 = out

@@ -16,7 +16,7 @@ mod support;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{Graph, episode_results, node_bin, read_bag, run_args, scratch};
+use support::{Graph, episode_results, read_bag, run_args, scratch, sprl};
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 
@@ -31,22 +31,6 @@ const RUN: &[(&str, &str)] = &[
 /// The in-process default run id of RUN with seed 1: the graph carries the same one, so that
 /// the messages are byte-identical.
 const RUN_ID: &str = "gate-precision-sprl-seed1";
-
-fn sprl(args: &[&str]) -> (bool, String) {
-    let out = Command::new(node_bin("sprl"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("running sprl");
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
-}
 
 fn wait_for_log(graph: &Graph, index: usize, needle: &str) {
     let start = Instant::now();

@@ -16,7 +16,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use support::{Bag, Graph, episode_results, node_bin, read_bag, scratch};
+use support::{Bag, Graph, episode_results, node_bin, read_bag, scratch, sprl};
 
 const TIMEOUT: Duration = Duration::from_secs(240);
 
@@ -200,25 +200,6 @@ fn options_that_need_the_in_process_transport_are_refused() {
     }
 }
 
-/// `sprl bag SUBCOMMAND BAG`: whether it succeeded, and its output.
-fn sprl_bag(subcommand: &str, bag: &Path) -> (bool, String) {
-    let out = Command::new(node_bin("sprl"))
-        .arg("bag")
-        .arg(subcommand)
-        .arg(bag)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("running sprl bag");
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
-}
-
 #[test]
 fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
     let dir = scratch("transport-record");
@@ -254,9 +235,10 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
     let errors: Vec<&str> = log.lines().filter(|l| l.contains("ERROR")).collect();
     assert!(errors.is_empty(), "errors logged:\n{}", errors.join("\n"));
 
-    let (ok, info) = sprl_bag("info", &bag);
+    let bag_arg = bag.to_str().expect("utf-8 path");
+    let (ok, info) = sprl(&["bag", "info", bag_arg]);
     assert!(ok, "sprl bag info:\n{info}");
-    let (ok, verified) = sprl_bag("verify", &bag);
+    let (ok, verified) = sprl(&["bag", "verify", bag_arg]);
     assert!(ok, "sprl bag verify:\n{verified}");
     assert!(
         verified.contains("4 of 4 updates recomputed bit for bit"),

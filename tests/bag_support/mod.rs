@@ -1,4 +1,4 @@
-//! Helpers shared by the `sprl train` recording tests (bag_record_*.rs).
+//! Helpers shared by the bag tests (bag_cli.rs, bag_play.rs, bag_record_*.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

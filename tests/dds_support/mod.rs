@@ -286,6 +286,23 @@ pub const SMALL: &[(&str, &str)] = &[
     ("update.iterations", "3"),
 ];
 
+/// Runs the `sprl` binary with `args`: whether it succeeded, and its stdout and stderr.
+pub fn sprl(args: &[&str]) -> (bool, String) {
+    let out = Command::new(node_bin("sprl"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("running sprl");
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
 /// A bag read whole: its information and every topic's messages (CDR bytes) in order.
 pub struct Bag {
     pub info: sprl_rosbag::BagInfo,
