@@ -25,13 +25,15 @@ if [ -z "${SPRL:-}" ]; then
     SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
 fi
 
-start=$(date +%s)
-for setting in "${SETTINGS[@]}"; do
+# run_setting SETTING SEEDS: runs the experiment (resumable), then copies its figures,
+# final.md and summary.csv to docs/figures/SETTING/ and prints the table. A failed run
+# (reported on stderr) stays unfinished; the finished ones are still summarised and drawn,
+# and the next setting goes on.
+run_setting() {
+    local setting="$1" seeds="$2" t0
     t0=$(date +%s)
-    # A failed run (reported on stderr) stays unfinished; the finished ones are still
-    # summarised and drawn, and the next setting goes on.
     if ! "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
-        --seeds "$SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
+        --seeds "$seeds" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
         echo "$setting: some runs failed (see above); the table counts the finished seeds"
     fi
     echo "$setting: $(( $(date +%s) - t0 )) s"
@@ -42,6 +44,11 @@ for setting in "${SETTINGS[@]}"; do
     echo
     cat "$RESULTS/$setting/final.md"
     echo
+}
+
+start=$(date +%s)
+for setting in "${SETTINGS[@]}"; do
+    run_setting "$setting" "$SEEDS"
 done
 echo "total: $(( $(date +%s) - start )) s for ${#SETTINGS[@]} settings x 2 algorithms x $SEEDS seeds on $JOBS jobs"
 
@@ -52,19 +59,7 @@ REACHER_SEEDS="${REACHER_SEEDS:-$SEEDS}"
 REACHER_SETTINGS=(${REACHER_SETTINGS:-reacher reacher-obstacle reacher-obstacle-authors})
 start=$(date +%s)
 for setting in "${REACHER_SETTINGS[@]}"; do
-    t0=$(date +%s)
-    if ! "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
-        --seeds "$REACHER_SEEDS" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
-        echo "$setting: some runs failed (see above); the table counts the finished seeds"
-    fi
-    echo "$setting: $(( $(date +%s) - t0 )) s"
-    mkdir -p "docs/figures/$setting"
-    cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"
-    cp "$RESULTS/$setting/final.md" "docs/figures/$setting/final.md"
-    cp "$RESULTS/$setting/summary.csv" "docs/figures/$setting/summary.csv"
-    echo
-    cat "$RESULTS/$setting/final.md"
-    echo
+    run_setting "$setting" "$REACHER_SEEDS"
 done
 echo "total: $(( $(date +%s) - start )) s for ${#REACHER_SETTINGS[@]} reacher settings x 2 algorithms x $REACHER_SEEDS seeds on $JOBS jobs"
 cargo bench -p sprl-envs --bench reacher
