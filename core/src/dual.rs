@@ -867,8 +867,8 @@ mod tests {
     fn a_warm_start_from_other_samples_still_solves_both_bounds() {
         // The previous iteration's solution on other samples, at a small alpha: the context
         // weights start collapsed onto few samples, where Newton stalls and L-BFGS takes over.
-        let (r0, phi0, ratio0) = problem(300, 4, 22);
-        let (r, phi, ratio) = problem(300, 4, 1022);
+        let (r0, phi0, ratio0) = problem(300, 4, 45);
+        let (r, phi, ratio) = problem(300, 4, 1045);
         let mut lbfgs = 0;
         for alpha in [1e-6, 1e-3, 0.5] {
             let d0 = SprlDual::new(&r0, &phi0, &ratio0, alpha, 0.4, 1e-5).expect("dual");

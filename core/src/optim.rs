@@ -109,6 +109,21 @@ fn newton_step(hess: &DMatrix<f64>, grad: &DVector<f64>, free: &[usize]) -> Opti
     }
 }
 
+/// Puts each variable `x_i > lower_i` whose gradient pushes it towards its bound onto the
+/// bound when the first-order change of `f`, `g_i (x_i - lower_i)`, is below `f`'s rounding
+/// (`8 eps (1 + |f|)`). Returns whether any moved.
+fn put_on_bounds(x: &mut DVector<f64>, current: &Evaluation, lower: &[f64]) -> bool {
+    let rounding = 8.0 * f64::EPSILON * (1.0 + current.value.abs());
+    let mut moved = false;
+    for ((xi, gi), lo) in x.iter_mut().zip(current.grad.iter()).zip(lower) {
+        if lo.is_finite() && *xi > *lo && *gi > 0.0 && gi * (*xi - lo) <= rounding {
+            *xi = *lo;
+            moved = true;
+        }
+    }
+    moved
+}
+
 /// Minimises `f` subject to `x >= lower` (use `-inf` for free variables) from `x0`.
 ///
 /// `f(x, true)` must return the Hessian as well; `f(x, false)` may omit it (line search).
@@ -155,6 +170,14 @@ pub fn minimize_scaled(
                 reason: "non-finite dual value or gradient".into(),
                 last: result(&x, &current, iteration, evaluations),
             });
+        }
+        // A variable whose move onto its bound changes f by less than f's rounding is put
+        // there: otherwise every step is cut to the room left above the bound (as L-BFGS over
+        // ln x leaves it, e.g. 2e-16 above 1e-10), which the line search cannot tell from
+        // no move, and Newton crawls.
+        if put_on_bounds(&mut x, &current, lower) {
+            evaluations += 1;
+            current = f(&x, false);
         }
         let pg = projected_grad_norm(&x, &current.grad, lower);
         if pg < options.grad_tolerance {
@@ -433,6 +456,33 @@ mod tests {
         assert_relative_eq!(r.x[0], 1.0, epsilon = 1e-12);
         assert_eq!(r.x[1], 0.0);
         assert!(r.iterations <= 3, "{} steps", r.iterations);
+    }
+
+    #[test]
+    fn puts_a_variable_within_the_values_rounding_of_its_bound_onto_it() {
+        // f = 1e3 + 0.06 x0 + x0^2 + (x1 - 1)^2 with x0 >= 1e-10, started 2.2e-16 above the
+        // bound (as L-BFGS over ln x0 leaves it): the optimum is on the bound, but moving x0
+        // there lowers f by 1.3e-17, below f's rounding. It is put on the bound before the
+        // first step, so one Newton step solves the rest. Before, every step was cut to the
+        // room left (2.2e-16); where the value's rounding noise (a sum over 500 samples)
+        // then refused or shortened those steps, Newton crawled towards the bound for all
+        // its 100 steps: an SPRL dual of a reacher-obstacle run failed so.
+        let f = |x: &DVector<f64>, h: bool| Evaluation {
+            value: 1e3 + 0.06 * x[0] + x[0] * x[0] + (x[1] - 1.0).powi(2),
+            grad: DVector::from_vec(vec![0.06 + 2.0 * x[0], 2.0 * (x[1] - 1.0)]),
+            hess: h.then(|| DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 2.0])),
+        };
+        let lo = 1e-10;
+        let r = minimize(
+            f,
+            DVector::from_vec(vec![lo * (1.0 + 2.2e-6), 3.0]),
+            &[lo, f64::NEG_INFINITY],
+            NewtonOptions::default(),
+        )
+        .expect("converges");
+        assert_eq!(r.x[0], lo);
+        assert_relative_eq!(r.x[1], 1.0, epsilon = 1e-12);
+        assert_eq!(r.iterations, 1);
     }
 
     #[test]
