@@ -85,10 +85,12 @@ fn reacher_reward_and_success_of_known_movements() {
         .unwrap();
     assert!((out.reward - 10.0 * (-d0).exp()).abs() < 1.0e-5, "{out:?}");
     assert!(!out.success);
-    // A straight constant-speed movement onto the goal: success, and the penalty is
+    // A straight constant-speed movement onto the goal (each step covers the follow
+    // fraction of the commanded 0.05 m per unit action): success, and the penalty is
     // nu * N * ||a||^2.
+    assert_eq!(cfg.follow_fraction, 0.66);
     let a: Vec<f64> = (0..3)
-        .map(|k| (goal[k] - start[k]) / (50.0 * 0.05))
+        .map(|k| (goal[k] - start[k]) / (50.0 * 0.05 * 0.66))
         .collect();
     let mut trace = Vec::new();
     let out = env
@@ -293,6 +295,20 @@ fn bad_configurations_are_build_errors() {
             "action_scale",
             ReacherConfig {
                 action_scale: 0.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "follow_fraction",
+            ReacherConfig {
+                follow_fraction: 0.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "follow_fraction",
+            ReacherConfig {
+                follow_fraction: 1.5,
                 ..base.clone()
             },
         ),

@@ -152,18 +152,21 @@ fn free_space_never_collides_and_walls_hold_the_gripper() {
     assert!(d < 1.0e-3);
 }
 
-/// Drives the arm through `waypoints` (xy, m) in straight segments of at most 4 cm per step,
-/// with one basis function per step so theta is the list of per-step actions.
+/// Drives the arm through `waypoints` (xy, m) in straight segments of at most 3 cm per step,
+/// with one basis function per step so theta is the list of per-step actions (a step covers
+/// the follow fraction of the commanded 0.05 m per unit action).
 fn drive_through(c: [f64; 2], waypoints: &[[f64; 2]]) -> (sprl_core::env::Outcome, bool) {
-    let env = ReacherObstacle::new(&ObstacleConfig::thesis()).unwrap();
+    let base = ObstacleConfig::thesis();
+    let per_unit = base.action_scale * base.follow_fraction;
+    let env = ReacherObstacle::new(&base).unwrap();
     let start = env.start();
     let mut pos = [start[0], start[1]];
     let mut steps: Vec<[f64; 2]> = Vec::new();
     for w in waypoints {
         let (dx, dy) = (w[0] - pos[0], w[1] - pos[1]);
-        let n = ((dx.abs().max(dy.abs())) / 0.04).ceil() as usize;
+        let n = ((dx.abs().max(dy.abs())) / 0.03).ceil() as usize;
         for _ in 0..n {
-            steps.push([dx / n as f64 / 0.05, dy / n as f64 / 0.05]);
+            steps.push([dx / n as f64, dy / n as f64]);
         }
         pos = *w;
     }
@@ -172,7 +175,7 @@ fn drive_through(c: [f64; 2], waypoints: &[[f64; 2]]) -> (sprl_core::env::Outcom
     let rects = obstacle_rects(c);
     let mut p = [start[0], start[1]];
     for s in &steps {
-        p = [p[0] + 0.05 * s[0], p[1] + 0.05 * s[1]];
+        p = [p[0] + s[0], p[1] + s[1]];
         assert!(
             !rects
                 .iter()
@@ -185,10 +188,17 @@ fn drive_through(c: [f64; 2], waypoints: &[[f64; 2]]) -> (sprl_core::env::Outcom
         basis_functions: steps.len(),
         basis_offset: 0.0,
         basis_width: 1.0e-6,
-        ..ObstacleConfig::thesis()
+        ..base
     };
     let env = ReacherObstacle::new(&config).unwrap();
-    let theta: Vec<f64> = steps.iter().flat_map(|s| *s).collect();
+    let theta: Vec<f64> = steps
+        .iter()
+        .flat_map(|s| [s[0] / per_unit, s[1] / per_unit])
+        .collect();
+    assert!(
+        theta.iter().all(|a| a.abs() <= 1.0),
+        "actions are not clipped"
+    );
     env.rollout_detailed(&c, &theta, None).unwrap()
 }
 

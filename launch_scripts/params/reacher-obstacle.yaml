@@ -43,6 +43,8 @@ environment:
     kappa: 20.0
     nu: 0.01
     action_scale: 0.05
+    # share of the commanded displacement MuJoCo's lagging gripper covers per step (REACH_AVOID_FOLLOW: the authors' reach-avoid model, measured; see envs/src/reacher/mod.rs)
+    follow_fraction: 0.68
     success_distance: 0.05
     hold_height: 0.5
     hold_gain: 2.0

@@ -42,6 +42,8 @@ environment:
     kappa: 10.0
     nu: 0.01
     action_scale: 0.05
+    # share of the commanded displacement MuJoCo's lagging gripper covers per step (FETCH_REACH_FOLLOW: gym FetchReach, measured; see envs/src/reacher/mod.rs)
+    follow_fraction: 0.66
     success_distance: 0.05
     ik:
       damping: 0.1

@@ -46,6 +46,25 @@ pub const OBSTACLE_GOAL: [f64; 3] = [1.30, 0.35, 0.50];
 /// plus the closed fingers' reach below the grip point (0.0185).
 pub const REACHER_GRIP_FLOOR: f64 = 0.4185;
 
+/// Share of a commanded displacement that MuJoCo's FetchReach gripper covers in one step.
+///
+/// Gym's Fetch moves a mocap body to the gripper's position plus the displacement and lets
+/// a soft weld (`solref 0.02 1`) pull the gripper after it for one step (20 substeps of
+/// 2 ms); every step starts over from the gripper, so the lag does not accumulate but cuts
+/// each step to a constant share. Measured by replaying constant actions in gym's Fetch model
+/// (the authors' copy, psclklnk/self-paced-rl `sprl/util/gym_envs/assets/fetch`, in a
+/// FetchReach scene) with the `mujoco` Python bindings 4.0.1: 0.653 to 0.663 along
+/// +-x, +-y, +-z for actions 0.2 and 1 (steps 8 to 20), 0.60 in the first step. A kinematic
+/// gripper that reaches its target moved 1.5 times as far per action as the thesis' arm:
+/// with this share, final positions of 60 random 50-step episodes (theta ~ N(0, 0.01 I))
+/// agree with MuJoCo's within 4.5 mm (median; 42 mm without).
+pub const FETCH_REACH_FOLLOW: f64 = 0.66;
+
+/// [`FETCH_REACH_FOLLOW`] for the authors' reach-avoid model (5 substeps of 8 ms per step):
+/// 0.65 to 0.68 measured along +-x and +-y for actions 0.05 to 1 (steps 10 to 20). With it, whether an obstacle is touched agreed with MuJoCo's in 113 of
+/// 120 random episodes (theta ~ N(0, s^2 I), s = 0.3, 1, 2), without it in 101.
+pub const REACH_AVOID_FOLLOW: f64 = 0.68;
+
 /// The `environment` section of the `reacher` setting (thesis 5.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -65,6 +84,9 @@ pub struct ReacherConfig {
     /// Gripper displacement per unit action and step (m; gym Fetch: 0.05). Actions are
     /// clipped to `[-1, 1]` first.
     pub action_scale: f64,
+    /// Share of the commanded displacement the gripper covers in one step ([`FETCH_REACH_FOLLOW`]
+    /// for MuJoCo's FetchReach; 1 for a gripper that reaches its target).
+    pub follow_fraction: f64,
     /// Success when the final distance is below this (m; thesis/gym: 0.05).
     pub success_distance: f64,
     /// Inverse kinematics per step.
@@ -73,7 +95,7 @@ pub struct ReacherConfig {
 
 impl ReacherConfig {
     /// The thesis' setting (5.2): 50 steps, L = 10, kappa 10, nu 1e-2; the authors' basis
-    /// (offset 0.2, variance 1.2 / (2 L)).
+    /// (offset 0.2, variance 1.2 / (2 L)); MuJoCo's follow fraction.
     pub fn thesis() -> ReacherConfig {
         ReacherConfig {
             steps: 50,
@@ -83,6 +105,7 @@ impl ReacherConfig {
             kappa: 10.0,
             nu: 1.0e-2,
             action_scale: 0.05,
+            follow_fraction: FETCH_REACH_FOLLOW,
             success_distance: 0.05,
             ik: IkConfig::default(),
         }
@@ -112,6 +135,7 @@ impl ObstacleConfig {
             kappa: 20.0,
             nu: 1.0e-2,
             action_scale: 0.05,
+            follow_fraction: REACH_AVOID_FOLLOW,
             success_distance: 0.05,
             hold_height: 0.5,
             hold_gain: 2.0,
@@ -147,6 +171,10 @@ pub struct ObstacleConfig {
     pub nu: f64,
     /// Gripper displacement per unit action and step (m; 0.05).
     pub action_scale: f64,
+    /// Share of the commanded displacement the gripper covers in one step
+    /// ([`REACH_AVOID_FOLLOW`] for the authors' MuJoCo model; 1 for a gripper that reaches
+    /// its target).
+    pub follow_fraction: f64,
     /// Success distance (m; 0.05), and no obstacle contact.
     pub success_distance: f64,
     /// Height the grip point is held at (m; authors: 0.5).
@@ -205,6 +233,7 @@ struct Movement<'a> {
     kappa: f64,
     nu: f64,
     action_scale: f64,
+    follow_fraction: f64,
     success_distance: f64,
     ik: &'a IkConfig,
 }
@@ -219,6 +248,7 @@ fn movement(m: Movement<'_>) -> Result<(TimeBasis, IkSettings), BuildError> {
         kappa,
         nu,
         action_scale,
+        follow_fraction,
         success_distance,
         ik,
     } = m;
@@ -235,6 +265,9 @@ fn movement(m: Movement<'_>) -> Result<(TimeBasis, IkSettings), BuildError> {
     }
     non_negative("nu", nu)?;
     positive("action_scale", action_scale)?;
+    if !(follow_fraction > 0.0 && follow_fraction <= 1.0) {
+        return Err(bad("follow_fraction", follow_fraction, "must be in (0, 1]"));
+    }
     positive("success_distance", success_distance)?;
     positive("ik.damping", ik.damping)?;
     positive("ik.tolerance", ik.tolerance)?;
@@ -279,12 +312,13 @@ fn finish(reward: f64, success: bool, final_pos: Point) -> Result<Outcome, EnvEr
 ///
 /// Context: the goal position (m, world frame, FetchReach's box
 /// `[1.19, 1.49] x [0.60, 0.90] x [0.38, 0.68]`). `theta`: `L x 3` (row-major) basis weights.
-/// Each step the gripper's target is its current position plus `action_scale` times the
-/// clipped action; the grip point is kept above FetchReach's table top
+/// Each step the gripper's target is its current position plus `follow_fraction` times
+/// `action_scale` times the clipped action; the grip point is kept above FetchReach's table top
 /// ([`REACHER_GRIP_FLOOR`]), the one contact of the original task that matters here.
 ///
-/// Deviation from MuJoCo's FetchReach: the gripper follows its target kinematically (the
-/// mocap weld is soft and lags a little); the arm never touches the table otherwise.
+/// Deviation from MuJoCo's FetchReach: the gripper goes kinematically to its target, which
+/// [`FETCH_REACH_FOLLOW`] places where MuJoCo's lagging weld takes it; on the table top it
+/// slides without friction; the arm never touches the table otherwise.
 #[derive(Debug)]
 pub struct Reacher {
     config: ReacherConfig,
@@ -304,6 +338,7 @@ impl Reacher {
             kappa: c.kappa,
             nu: c.nu,
             action_scale: c.action_scale,
+            follow_fraction: c.follow_fraction,
             success_distance: c.success_distance,
             ik: &c.ik,
         })?;
@@ -346,7 +381,7 @@ impl Environment for Reacher {
         self.check_inputs(context, theta)?;
         let goal = [context[0], context[1], context[2]];
         let actions = self.basis.actions::<3>(theta);
-        let scale = self.config.action_scale;
+        let scale = self.config.follow_fraction * self.config.action_scale;
         let mut arm = self.arm.clone();
         let mut p = to_point(arm.grip());
         if let Some(t) = trace.as_deref_mut() {
@@ -386,8 +421,8 @@ impl Environment for Reacher {
 /// so does reaching the goal (authors' code). On contact the gripper is put back to where its
 /// fingers first touched the obstacle within the step, as the obstacle would stop it.
 ///
-/// Deviations from the authors' MuJoCo model: kinematic motion instead of a mocap weld; the
-/// table's walls clamp the gripper's target into [`obstacles::grip_region`] instead of
+/// Deviations from the authors' MuJoCo model: kinematic motion instead of a mocap weld (its
+/// lag is modelled by [`REACH_AVOID_FOLLOW`]); the table's walls clamp the gripper's target into [`obstacles::grip_region`] instead of
 /// pushing the arm back physically; collision shapes are boxes and capsules instead of
 /// meshes; contacts are tested once per step (fingers: swept over the step) rather than at
 /// MuJoCo's 5 substeps.
@@ -428,6 +463,7 @@ impl ReacherObstacle {
             kappa: c.kappa,
             nu: c.nu,
             action_scale: c.action_scale,
+            follow_fraction: c.follow_fraction,
             success_distance: c.success_distance,
             ik: &c.ik,
         })?;
@@ -502,13 +538,14 @@ impl ReacherObstacle {
         }
         let mut frozen = false;
         let mut collided = false;
+        let scale = cfg.follow_fraction * cfg.action_scale;
         for a in &actions {
             if !frozen {
                 let dz = (cfg.hold_gain * (cfg.hold_height - p[2])).clamp(-1.0, 1.0);
                 let target = [
-                    (p[0] + cfg.action_scale * a[0].clamp(-1.0, 1.0)).clamp(x_min, x_max),
-                    (p[1] + cfg.action_scale * a[1].clamp(-1.0, 1.0)).min(y_max),
-                    p[2] + cfg.action_scale * dz,
+                    (p[0] + scale * a[0].clamp(-1.0, 1.0)).clamp(x_min, x_max),
+                    (p[1] + scale * a[1].clamp(-1.0, 1.0)).min(y_max),
+                    p[2] + scale * dz,
                 ];
                 let fingers_before: Pose = *arm.colliders[arm.finger_collider].position();
                 arm.move_grip_to(Vector::new(
