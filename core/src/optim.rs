@@ -109,15 +109,25 @@ fn newton_step(hess: &DMatrix<f64>, grad: &DVector<f64>, free: &[usize]) -> Opti
     }
 }
 
-/// Puts each variable `x_i > lower_i` whose gradient pushes it towards its bound onto the
-/// bound when the first-order change of `f`, `g_i (x_i - lower_i)`, is below `f`'s rounding
+/// Puts each variable `x_i > lower_i` that `step` carries across its bound onto the bound
+/// when the first-order change of `f`, `|g_i| (x_i - lower_i)`, is below `f`'s rounding
 /// (`8 eps (1 + |f|)`). Returns whether any moved.
-fn put_on_bounds(x: &mut DVector<f64>, current: &Evaluation, lower: &[f64]) -> bool {
+fn put_on_bounds(
+    x: &mut DVector<f64>,
+    step: &DVector<f64>,
+    current: &Evaluation,
+    lower: &[f64],
+) -> bool {
     let rounding = 8.0 * f64::EPSILON * (1.0 + current.value.abs());
     let mut moved = false;
-    for ((xi, gi), lo) in x.iter_mut().zip(current.grad.iter()).zip(lower) {
-        if lo.is_finite() && *xi > *lo && *gi > 0.0 && gi * (*xi - lo) <= rounding {
-            *xi = *lo;
+    for i in 0..x.len() {
+        let room = x[i] - lower[i];
+        if lower[i].is_finite()
+            && room > 0.0
+            && step[i] < -room
+            && current.grad[i].abs() * room <= rounding
+        {
+            x[i] = lower[i];
             moved = true;
         }
     }
@@ -171,14 +181,6 @@ pub fn minimize_scaled(
                 last: result(&x, &current, iteration, evaluations),
             });
         }
-        // A variable whose move onto its bound changes f by less than f's rounding is put
-        // there: otherwise every step is cut to the room left above the bound (as L-BFGS over
-        // ln x leaves it, e.g. 2e-16 above 1e-10), which the line search cannot tell from
-        // no move, and Newton crawls.
-        if put_on_bounds(&mut x, &current, lower) {
-            evaluations += 1;
-            current = f(&x, false);
-        }
         let pg = projected_grad_norm(&x, &current.grad, lower);
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
@@ -220,6 +222,16 @@ pub fn minimize_scaled(
             }
             free.retain(|i| !held.contains(i));
         };
+        // A variable a hair above its bound (as L-BFGS over ln x leaves it, e.g. 2e-16 above
+        // 1e-10) that the step carries across it: cutting the whole step to the room left
+        // gives a move the line search cannot tell from none, and Newton crawls. Where the
+        // move onto the bound changes f by less than its rounding, put the variable there
+        // and step again from there (the active set then holds it or frees it).
+        if put_on_bounds(&mut x, &step, &current, lower) {
+            evaluations += 1;
+            current = f(&x, false);
+            continue;
+        }
         let slope = current.grad.dot(&step);
         if slope >= 0.0 {
             return Err(NewtonFailure {
@@ -462,8 +474,8 @@ mod tests {
     fn puts_a_variable_within_the_values_rounding_of_its_bound_onto_it() {
         // f = 1e3 + 0.06 x0 + x0^2 + (x1 - 1)^2 with x0 >= 1e-10, started 2.2e-16 above the
         // bound (as L-BFGS over ln x0 leaves it): the optimum is on the bound, but moving x0
-        // there lowers f by 1.3e-17, below f's rounding. It is put on the bound before the
-        // first step, so one Newton step solves the rest. Before, every step was cut to the
+        // there lowers f by 1.3e-17, below f's rounding. It is put on the bound, where the
+        // active set holds it, and one Newton step solves the rest. Before, every step was cut to the
         // room left (2.2e-16); where the value's rounding noise (a sum over 500 samples)
         // then refused or shortened those steps, Newton crawled towards the bound for all
         // its 100 steps: an SPRL dual of a reacher-obstacle run failed so.
@@ -482,7 +494,36 @@ mod tests {
         .expect("converges");
         assert_eq!(r.x[0], lo);
         assert_relative_eq!(r.x[1], 1.0, epsilon = 1e-12);
-        assert_eq!(r.iterations, 1);
+        assert!(r.iterations <= 2, "{} steps", r.iterations);
+    }
+
+    #[test]
+    fn holds_a_variable_a_hair_above_its_bound_whose_step_pushes_out() {
+        // f = x^T H x / 2 - b^T x, H = [[1, 0.9], [0.9, 1]], b = (0.5, 5), x0 >= 0, from
+        // (1e-17, 0): df/dx0 = -0.5 < 0, yet the Newton step (-21, 24) pushes x0 out (the
+        // coupling). The optimum is (0, 5) with df/dx0 = 4 > 0. Before, x0 was not on its
+        // bound, so not held, and every step was cut to the 1e-17 left (an SPRL dual of a
+        // reacher-obstacle run failed so, eta_mu 1.6e-19 above 1e-10, d/d eta_mu = -1.7).
+        let f = |x: &DVector<f64>, _: bool| {
+            let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
+            let b = DVector::from_vec(vec![0.5, 5.0]);
+            let hx = &h * x;
+            Evaluation {
+                value: 0.5 * x.dot(&hx) - b.dot(x),
+                grad: hx - b,
+                hess: Some(h),
+            }
+        };
+        let r = minimize(
+            f,
+            DVector::from_vec(vec![1e-17, 0.0]),
+            &[0.0, f64::NEG_INFINITY],
+            NewtonOptions::default(),
+        )
+        .expect("converges");
+        assert_eq!(r.x[0], 0.0);
+        assert_relative_eq!(r.x[1], 5.0, epsilon = 1e-12);
+        assert!(r.iterations <= 3, "{} steps", r.iterations);
     }
 
     #[test]
