@@ -25,24 +25,28 @@ if [ -z "${SPRL:-}" ]; then
     SPRL="${CARGO_TARGET_DIR:-target}/release/sprl"
 fi
 
-# run_setting SETTING SEEDS: runs the experiment (resumable), then copies its figures,
-# final.md and summary.csv to docs/figures/SETTING/ and prints the table. A failed run
-# (reported on stderr) stays unfinished; the finished ones are still summarised and drawn,
-# and the next setting goes on.
+# run_setting NAME SEEDS [ARGS...]: runs the experiment (resumable) into $RESULTS/NAME, on
+# the built-in setting NAME unless ARGS name one with --setting (a variant: the setting with
+# -p overrides), then copies its figures, final.md and summary.csv to docs/figures/NAME/ and
+# prints the table. A failed run (reported on stderr) stays unfinished; the finished ones are
+# still summarised and drawn, and the next setting goes on.
 run_setting() {
-    local setting="$1" seeds="$2" t0
+    local name="$1" seeds="$2" t0
+    shift 2
+    local args=("$@")
+    [[ " ${args[*]} " == *" --setting "* ]] || args=(--setting "$name" "${args[@]}")
     t0=$(date +%s)
-    if ! "$SPRL" experiment --setting "$setting" --algorithms sprl,creps \
-        --seeds "$seeds" --jobs "$JOBS" --out "$RESULTS/$setting" >/dev/null; then
-        echo "$setting: some runs failed (see above); the table counts the finished seeds"
+    if ! "$SPRL" experiment "${args[@]}" --algorithms sprl,creps \
+        --seeds "$seeds" --jobs "$JOBS" --out "$RESULTS/$name" >/dev/null; then
+        echo "$name: some runs failed (see above); the table counts the finished seeds"
     fi
-    echo "$setting: $(( $(date +%s) - t0 )) s"
-    mkdir -p "docs/figures/$setting"
-    cp "$RESULTS/$setting"/figures/*.png "$RESULTS/$setting"/figures/*.svg "docs/figures/$setting/"
-    cp "$RESULTS/$setting/final.md" "docs/figures/$setting/final.md"
-    cp "$RESULTS/$setting/summary.csv" "docs/figures/$setting/summary.csv"
+    echo "$name: $(( $(date +%s) - t0 )) s"
+    mkdir -p "docs/figures/$name"
+    cp "$RESULTS/$name"/figures/*.png "$RESULTS/$name"/figures/*.svg "docs/figures/$name/"
+    cp "$RESULTS/$name/final.md" "docs/figures/$name/final.md"
+    cp "$RESULTS/$name/summary.csv" "docs/figures/$name/summary.csv"
     echo
-    cat "$RESULTS/$setting/final.md"
+    cat "$RESULTS/$name/final.md"
     echo
 }
 
@@ -61,5 +65,11 @@ start=$(date +%s)
 for setting in "${REACHER_SETTINGS[@]}"; do
     run_setting "$setting" "$REACHER_SEEDS"
 done
-echo "total: $(( $(date +%s) - start )) s for ${#REACHER_SETTINGS[@]} reacher settings x 2 algorithms x $REACHER_SEEDS seeds on $JOBS jobs"
+# The 3-D reacher with chapter 7's automatic alpha instead of table A.1 (REACHER_VARIANTS=""
+# skips it).
+if [ "${REACHER_VARIANTS-reacher-auto}" = reacher-auto ]; then
+    run_setting reacher-auto "$REACHER_SEEDS" --setting reacher \
+        -p 'update.alpha:={mode: auto, share: 0.15, offset: 0, cap: 5.0}'
+fi
+echo "total: $(( $(date +%s) - start )) s for the reacher settings x 2 algorithms x $REACHER_SEEDS seeds on $JOBS jobs"
 cargo bench -p sprl-envs --bench reacher
