@@ -61,8 +61,9 @@ pub const REACHER_GRIP_FLOOR: f64 = 0.4185;
 pub const FETCH_REACH_FOLLOW: f64 = 0.66;
 
 /// [`FETCH_REACH_FOLLOW`] for the authors' reach-avoid model (5 substeps of 8 ms per step):
-/// 0.65 to 0.68 measured along +-x and +-y for actions 0.05 to 1 (steps 10 to 20). With it, whether an obstacle is touched agreed with MuJoCo's in 113 of
-/// 120 random episodes (theta ~ N(0, s^2 I), s = 0.3, 1, 2), without it in 101.
+/// 0.65 to 0.68 measured along +-x and +-y for actions 0.05 to 1 (steps 10 to 20). With it,
+/// whether an obstacle is touched agreed with MuJoCo's in 113 of 120 random episodes
+/// (theta ~ N(0, s^2 I), s = 0.3, 1, 2), without it in 101.
 pub const REACH_AVOID_FOLLOW: f64 = 0.68;
 
 /// The `environment` section of the `reacher` setting (thesis 5.2).
@@ -84,8 +85,9 @@ pub struct ReacherConfig {
     /// Gripper displacement per unit action and step (m; gym Fetch: 0.05). Actions are
     /// clipped to `[-1, 1]` first.
     pub action_scale: f64,
-    /// Share of the commanded displacement the gripper covers in one step ([`FETCH_REACH_FOLLOW`]
-    /// for MuJoCo's FetchReach; 1 for a gripper that reaches its target).
+    /// Share of the commanded displacement the gripper covers in one step
+    /// ([`FETCH_REACH_FOLLOW`] for MuJoCo's FetchReach; 1 for a gripper that reaches its
+    /// target).
     pub follow_fraction: f64,
     /// Success when the final distance is below this (m; thesis/gym: 0.05).
     pub success_distance: f64,
@@ -313,8 +315,8 @@ fn finish(reward: f64, success: bool, final_pos: Point) -> Result<Outcome, EnvEr
 /// Context: the goal position (m, world frame, FetchReach's box
 /// `[1.19, 1.49] x [0.60, 0.90] x [0.38, 0.68]`). `theta`: `L x 3` (row-major) basis weights.
 /// Each step the gripper's target is its current position plus `follow_fraction` times
-/// `action_scale` times the clipped action; the grip point is kept above FetchReach's table top
-/// ([`REACHER_GRIP_FLOOR`]), the one contact of the original task that matters here.
+/// `action_scale` times the clipped action; the grip point is kept above FetchReach's table
+/// top ([`REACHER_GRIP_FLOOR`]), the one contact of the original task that matters here.
 ///
 /// Deviation from MuJoCo's FetchReach: the gripper goes kinematically to its target, which
 /// [`FETCH_REACH_FOLLOW`] places where MuJoCo's lagging weld takes it; on the table top it
@@ -422,8 +424,8 @@ impl Environment for Reacher {
 /// fingers first touched the obstacle within the step, as the obstacle would stop it.
 ///
 /// Deviations from the authors' MuJoCo model: kinematic motion instead of a mocap weld (its
-/// lag is modelled by [`REACH_AVOID_FOLLOW`]); the table's walls clamp the gripper's target into [`obstacles::grip_region`] instead of
-/// pushing the arm back physically; collision shapes are boxes and capsules instead of
+/// lag is modelled by [`REACH_AVOID_FOLLOW`]); the table's walls clamp the gripper's target
+/// into [`obstacles::grip_region`] instead of pushing the arm back physically; collision shapes are boxes and capsules instead of
 /// meshes; contacts are tested once per step (fingers: swept over the step) rather than at
 /// MuJoCo's 5 substeps.
 #[derive(Debug)]
