@@ -475,10 +475,10 @@ mod tests {
         // f = 1e3 + 0.06 x0 + x0^2 + (x1 - 1)^2 with x0 >= 1e-10, started 2.2e-16 above the
         // bound (as L-BFGS over ln x0 leaves it): the optimum is on the bound, but moving x0
         // there lowers f by 1.3e-17, below f's rounding. It is put on the bound, where the
-        // active set holds it, and one Newton step solves the rest. Before, every step was cut to the
-        // room left (2.2e-16); where the value's rounding noise (a sum over 500 samples)
-        // then refused or shortened those steps, Newton crawled towards the bound for all
-        // its 100 steps: an SPRL dual of a reacher-obstacle run failed so.
+        // active set holds it, and one Newton step solves the rest. Before, every step was
+        // cut to the room left (2.2e-16); where the value's rounding noise (a sum over 500
+        // samples) then refused or shortened those steps, Newton crawled towards the bound
+        // for all its 100 steps: an SPRL dual of a reacher-obstacle run failed so.
         let f = |x: &DVector<f64>, h: bool| Evaluation {
             value: 1e3 + 0.06 * x[0] + x[0] * x[0] + (x[1] - 1.0).powi(2),
             grad: DVector::from_vec(vec![0.06 + 2.0 * x[0], 2.0 * (x[1] - 1.0)]),

@@ -425,9 +425,9 @@ impl Environment for Reacher {
 ///
 /// Deviations from the authors' MuJoCo model: kinematic motion instead of a mocap weld (its
 /// lag is modelled by [`REACH_AVOID_FOLLOW`]); the table's walls clamp the gripper's target
-/// into [`obstacles::grip_region`] instead of pushing the arm back physically; collision shapes are boxes and capsules instead of
-/// meshes; contacts are tested once per step (fingers: swept over the step) rather than at
-/// MuJoCo's 5 substeps.
+/// into [`obstacles::grip_region`] instead of pushing the arm back physically; collision
+/// shapes are boxes and capsules instead of meshes; contacts are tested once per step
+/// (fingers: swept over the step) rather than at MuJoCo's 5 substeps.
 #[derive(Debug)]
 pub struct ReacherObstacle {
     config: ObstacleConfig,
