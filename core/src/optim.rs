@@ -442,24 +442,28 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
+    /// `f = x^T H x / 2 - b^T x` with `H = [[1, 0.9], [0.9, 1]]`: the coupling makes a Newton
+    /// step push a variable one way while its gradient points the other.
+    fn coupled_quadratic(b: [f64; 2]) -> impl Fn(&DVector<f64>, bool) -> Evaluation {
+        move |x: &DVector<f64>, _: bool| {
+            let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
+            let hx = &h * x;
+            Evaluation {
+                value: 0.5 * x.dot(&hx) - DVector::from_row_slice(&b).dot(x),
+                grad: hx - DVector::from_row_slice(&b),
+                hess: Some(h),
+            }
+        }
+    }
+
     #[test]
     fn holds_a_variable_on_its_bound_that_the_newton_step_pushes_out() {
         // f = x^T H x / 2 - b^T x with H = [[1, 0.9], [0.9, 1]], b = (1, 0.5), x1 >= 0. From
         // (-3, 0) the gradient (-4, -3.2) leaves x1 free, but the Newton step heads for the
         // unconstrained optimum (2.89, -2.11), out of the box. The constrained optimum is
         // (1, 0), where df/dx1 = 0.4 > 0 (KKT).
-        let f = |x: &DVector<f64>, _: bool| {
-            let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
-            let b = DVector::from_vec(vec![1.0, 0.5]);
-            let hx = &h * x;
-            Evaluation {
-                value: 0.5 * x.dot(&hx) - b.dot(x),
-                grad: hx - b,
-                hess: Some(h),
-            }
-        };
         let r = minimize(
-            f,
+            coupled_quadratic([1.0, 0.5]),
             DVector::from_vec(vec![-3.0, 0.0]),
             &[f64::NEG_INFINITY, 0.0],
             NewtonOptions::default(),
@@ -504,18 +508,8 @@ mod tests {
         // coupling). The optimum is (0, 5) with df/dx0 = 4 > 0. Before, x0 was not on its
         // bound, so not held, and every step was cut to the 1e-17 left (an SPRL dual of a
         // reacher-obstacle run failed so, eta_mu 1.6e-19 above 1e-10, d/d eta_mu = -1.7).
-        let f = |x: &DVector<f64>, _: bool| {
-            let h = DMatrix::from_row_slice(2, 2, &[1.0, 0.9, 0.9, 1.0]);
-            let b = DVector::from_vec(vec![0.5, 5.0]);
-            let hx = &h * x;
-            Evaluation {
-                value: 0.5 * x.dot(&hx) - b.dot(x),
-                grad: hx - b,
-                hess: Some(h),
-            }
-        };
         let r = minimize(
-            f,
+            coupled_quadratic([0.5, 5.0]),
             DVector::from_vec(vec![1e-17, 0.0]),
             &[0.0, f64::NEG_INFINITY],
             NewtonOptions::default(),
