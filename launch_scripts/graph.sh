@@ -107,13 +107,17 @@ trap stop_all EXIT
 
 start update update -p "out:=$out"
 subscribers=$((envs + 1))
+env_subscribers=1
 if [[ -n "$record" ]]; then
-  # The policy node waits for the recorder too, so that no episode request goes unrecorded.
+  # The policy and environment nodes wait for the recorder too, so that no episode request
+  # or result goes unrecorded.
   start recorder recorder -p "bag:=$record"
   subscribers=$((subscribers + 1))
+  env_subscribers=$((env_subscribers + 1))
 fi
 for ((k = 0; k < envs; k++)); do
-  start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs"
+  start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs" \
+    -p "wait_for_subscribers:=$env_subscribers"
 done
 start policy policy -p "wait_for_subscribers:=$subscribers"
 start curriculum curriculum

@@ -67,13 +67,21 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     wait_for_log(&graph, full, "recording");
     wait_for_log(&graph, cut, "recording");
     // The graph of `Graph::standard`, except that the policy node also waits for the two
-    // recorders' subscriptions before its first (volatile) episode request.
+    // recorders' subscriptions before its first (volatile) episode request, the environment
+    // node before its first result.
     let update = graph.node("update", "update", &args, &[]);
     graph.node(
         "environment",
         "environment_0",
         &args,
-        &["-p", "worker_index:=0", "-p", "workers:=1"],
+        &[
+            "-p",
+            "worker_index:=0",
+            "-p",
+            "workers:=1",
+            "-p",
+            "wait_for_subscribers:=3",
+        ],
     );
     graph.node(
         "policy",

@@ -96,6 +96,9 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
         Role::Environment => {
             p.push(("worker_index", Value::from(0u64)));
             p.push(("workers", Value::from(1u64)));
+            // The update node; one more for each recorder.
+            p.push(("wait_for_subscribers", Value::from(1u64)));
+            p.push(("discovery_timeout", Value::from(10.0)));
         }
         Role::Update => {
             p.push(("episode_timeout", Value::from(2.0)));
@@ -175,6 +178,34 @@ impl Common {
         Ok(self.finished)
     }
 
+    /// Waits until `publisher` has the node's `wait_for_subscribers` matched subscriptions, at
+    /// most `discovery_timeout`: a volatile sample published before a subscription matched
+    /// never reaches it (the update node asks again for missing episodes, a recorder cannot).
+    /// After the timeout it warns and goes on.
+    fn wait_for_subscribers<T: SprlMessage>(
+        &self,
+        startup: &Startup,
+        publisher: &Pub<T>,
+    ) -> Result<(), NodeError> {
+        let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
+        let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
+        match self
+            .transport
+            .wait_for_subscriptions(publisher, wanted, discovery, &|| self.stop_requested())
+        {
+            transport::MatchWait::Matched => Ok(()),
+            transport::MatchWait::TimedOut => {
+                tracing::warn!(
+                    topic = publisher.topic(),
+                    "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway \
+                     (retries fill gaps)"
+                );
+                Ok(())
+            }
+            transport::MatchWait::Stopped => Err(NodeError::Stopped),
+        }
+    }
+
     /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
     fn stop_requested(&self) -> bool {
         self.stop
@@ -240,19 +271,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let batches = c.transport.subscription(&transport::CONTEXTS)?;
     let policies = c.transport.subscription(&transport::POLICY)?;
     let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
-    let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
-    let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
-    match c
-        .transport
-        .wait_for_subscriptions(&requests, wanted, discovery, &|| c.stop_requested())
-    {
-        transport::MatchWait::Matched => {}
-        transport::MatchWait::TimedOut => tracing::warn!(
-            topic = requests.topic(),
-            "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway (retries fill gaps)"
-        ),
-        transport::MatchWait::Stopped => return Err(NodeError::Stopped),
-    }
+    c.wait_for_subscribers(&startup, &requests)?;
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
     let mut pending_policies = BTreeMap::new();
     let mut sent: BTreeMap<i64, Vec<msg::EpisodeRequest>> = BTreeMap::new();
@@ -354,6 +373,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let workers = startup.shell.u64("workers")?.max(1);
     let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
+    c.wait_for_subscribers(&startup, &results)?;
     let worker = c.transport.fully_qualified_name();
     let mut served = 0u64;
     while !c.poll_finished()? {

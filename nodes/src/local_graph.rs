@@ -425,18 +425,20 @@ impl LocalGraph {
                 nodes: self.run_id().to_string(),
             });
         }
-        // The policy node waits for one more subscription to its requests: the recorder's.
+        // The policy node waits for one more subscription to its requests, each environment
+        // node for one more to its results: the recorder's.
         let domain = Some(self.domain_id());
         let stop = Arc::clone(&self.stop);
-        let wanted = self.envs + 2;
         for (line, startup) in self.startups.iter_mut() {
-            if startup.role != Role::Policy {
-                continue;
-            }
+            let wanted = match startup.role {
+                Role::Policy => self.envs + 2,
+                Role::Environment => 2,
+                Role::Update | Role::Curriculum => continue,
+            };
             let mut again = line.clone();
             again.extend(["-p".to_string(), format!("wait_for_subscribers:={wanted}")]);
             let name = startup.node.name.clone();
-            (*line, *startup) = start_node(&name, Role::Policy, again, domain, &stop)?;
+            (*line, *startup) = start_node(&name, startup.role, again, domain, &stop)?;
         }
         self.recorder = Some((args, spec));
         Ok(())
@@ -706,6 +708,10 @@ mod tests {
             })
             .collect();
         assert_eq!(shares, [(0, 3), (1, 3), (2, 3)]);
+        // Without a recorder each environment node waits for the update node only.
+        for (_, env) in &g.startups[1..4] {
+            assert_eq!(env.shell.u64("wait_for_subscribers").unwrap(), 1);
+        }
         assert_eq!(
             g.startups[4].1.shell.u64("wait_for_subscribers").unwrap(),
             4
@@ -750,6 +756,15 @@ mod tests {
         // Two environment nodes, the update node and the recorder.
         assert_eq!(policy.shell.u64("wait_for_subscribers").unwrap(), 4);
         assert!(policy.stop.is_some());
+        // Each environment node waits for the update node and the recorder.
+        for (_, env) in g
+            .startups
+            .iter()
+            .filter(|(_, s)| s.role == Role::Environment)
+        {
+            assert_eq!(env.shell.u64("wait_for_subscribers").unwrap(), 2);
+            assert!(env.stop.is_some());
+        }
 
         let full =
             std::env::temp_dir().join(format!("sprl-local-graph-full-{}", std::process::id()));
