@@ -231,13 +231,13 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
         &reference,
     );
     assert!(expected.ends_with("messages recorded in BAG"), "{expected}");
-    assert_eq!(line, expected);
-    let errors: Vec<&str> = log.lines().filter(|l| l.contains("ERROR")).collect();
-    assert!(errors.is_empty(), "errors logged:\n{}", errors.join("\n"));
-
     let bag_arg = bag.to_str().expect("utf-8 path");
     let (ok, info) = sprl(&["bag", "info", bag_arg]);
     assert!(ok, "sprl bag info:\n{info}");
+    assert_eq!(line, expected, "the DDS run's bag:\n{info}");
+    let errors: Vec<&str> = log.lines().filter(|l| l.contains("ERROR")).collect();
+    assert!(errors.is_empty(), "errors logged:\n{}", errors.join("\n"));
+
     let (ok, verified) = sprl(&["bag", "verify", bag_arg]);
     assert!(ok, "sprl bag verify:\n{verified}");
     assert!(
