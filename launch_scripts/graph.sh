@@ -107,20 +107,21 @@ trap stop_all EXIT
 
 start update update -p "out:=$out"
 subscribers=$((envs + 1))
-env_subscribers=1
+# Environment and curriculum nodes: the one node that takes their output (update, policy).
+next_subscribers=1
 if [[ -n "$record" ]]; then
-  # The policy and environment nodes wait for the recorder too, so that no episode request
-  # or result goes unrecorded.
+  # The policy, environment and curriculum nodes wait for the recorder too, so that no
+  # episode request, result or context batch goes unrecorded.
   start recorder recorder -p "bag:=$record"
   subscribers=$((subscribers + 1))
-  env_subscribers=$((env_subscribers + 1))
+  next_subscribers=$((next_subscribers + 1))
 fi
 for ((k = 0; k < envs; k++)); do
   start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs" \
-    -p "wait_for_subscribers:=$env_subscribers"
+    -p "wait_for_subscribers:=$next_subscribers"
 done
 start policy policy -p "wait_for_subscribers:=$subscribers"
-start curriculum curriculum
+start curriculum curriculum -p "wait_for_subscribers:=$next_subscribers"
 
 echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
 for i in "${!pids[@]}"; do echo "graph.sh:   ${names[$i]} pid ${pids[$i]}"; done

@@ -5,10 +5,12 @@
 //! summaries' mean reward and success rate against the results), and it receives exactly as
 //! many distinct results and summaries as the bag holds. DDS domain 127; every wait is bounded.
 //!
-//! Without the pre-fill: its 900 results are recorded within a few milliseconds, so play
-//! sends them as one burst, and in 1 of 3 clean-clone CI runs the Cyclone reader ended with 8
-//! of them missing (never repaired; every later iteration complete). That loss is open (README,
-//! "Not done yet"); this test checks the paced part of a replay.
+//! Without the pre-fill (its 900 results are one burst, in which the subscriber's checks of a
+//! summary against its results could run before a flow-controlled results writer delivered
+//! them). A block of results lost at the start of a burst for good (8 of 900 in a CI run;
+//! here 2 of 300 once) was the Cyclone reader's start-up with a RustDDS writer, which play now
+//! avoids by sending each topic's first sample alone ([`sprl_nodes::play`]); the subscriber's
+//! report lists missing results and Cyclone's lost and rejected counts.
 //!
 //! The interpreter is `$SPRL_PYTHON` (default `python3`) with `.ci/python-requirements.txt`
 //! installed (`.ci/test` creates it).

@@ -68,7 +68,7 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     wait_for_log(&graph, cut, "recording");
     // The graph of `Graph::standard`, except that the policy node also waits for the two
     // recorders' subscriptions before its first (volatile) episode request, the environment
-    // node before its first result.
+    // node before its first result, the curriculum node before its first context batch.
     let update = graph.node("update", "update", &args, &[]);
     graph.node(
         "environment",
@@ -89,7 +89,12 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
         &args,
         &["-p", "wait_for_subscribers:=4"],
     );
-    graph.node("curriculum", "curriculum", &args, &[]);
+    graph.node(
+        "curriculum",
+        "curriculum",
+        &args,
+        &["-p", "wait_for_subscribers:=3"],
+    );
     wait_for_log(&graph, update, "updated");
     let status = Command::new("kill")
         .args(["-TERM", &graph.procs[cut].child.id().to_string()])

@@ -88,7 +88,11 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     use crate::shell::Role;
     let mut p = vec![("max_seconds", Value::from(0.0))];
     match role {
-        Role::Curriculum => {}
+        Role::Curriculum => {
+            // The policy node; one more for each recorder.
+            p.push(("wait_for_subscribers", Value::from(1u64)));
+            p.push(("discovery_timeout", Value::from(10.0)));
+        }
         Role::Policy => {
             p.push(("wait_for_subscribers", Value::from(2u64)));
             p.push(("discovery_timeout", Value::from(10.0)));
@@ -180,12 +184,15 @@ impl Common {
 
     /// Waits until `publisher` has the node's `wait_for_subscribers` matched subscriptions, at
     /// most `discovery_timeout`: a volatile sample published before a subscription matched
-    /// never reaches it (the update node asks again for missing episodes, a recorder cannot).
-    /// After the timeout it warns and goes on.
+    /// never reaches it (the update node asks again for missing episodes, a recorder cannot),
+    /// and a transient-local one reaches it only through the writer's history, which once
+    /// left a context batch undelivered (RustDDS 0.15). After the timeout it warns, saying how
+    /// gaps are filled (`fallback`), and goes on.
     fn wait_for_subscribers<T: SprlMessage>(
         &self,
         startup: &Startup,
         publisher: &Pub<T>,
+        fallback: &str,
     ) -> Result<(), NodeError> {
         let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
         let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
@@ -198,7 +205,7 @@ impl Common {
                 tracing::warn!(
                     topic = publisher.topic(),
                     "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway \
-                     (retries fill gaps)"
+                     ({fallback})"
                 );
                 Ok(())
             }
@@ -225,6 +232,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
     let mut role = Curriculum::new(&startup.setting, startup.seed);
     let contexts: Pub<msg::ContextBatch> = c.transport.publisher(&transport::CONTEXTS)?;
     let distributions = c.transport.subscription(&transport::CONTEXT_DISTRIBUTION)?;
+    c.wait_for_subscribers(&startup, &contexts, "late subscribers get the kept batches")?;
     let mut next = c.shapes.iterations.start;
     let mut pending: BTreeMap<i64, sprl_core::gaussian::Gaussian> = BTreeMap::new();
     while !c.poll_finished()? {
@@ -271,7 +279,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let batches = c.transport.subscription(&transport::CONTEXTS)?;
     let policies = c.transport.subscription(&transport::POLICY)?;
     let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
-    c.wait_for_subscribers(&startup, &requests)?;
+    c.wait_for_subscribers(&startup, &requests, "retries fill gaps")?;
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
     let mut pending_policies = BTreeMap::new();
     let mut sent: BTreeMap<i64, Vec<msg::EpisodeRequest>> = BTreeMap::new();
@@ -373,7 +381,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let workers = startup.shell.u64("workers")?.max(1);
     let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
-    c.wait_for_subscribers(&startup, &results)?;
+    c.wait_for_subscribers(&startup, &results, "retries fill gaps")?;
     let worker = c.transport.fully_qualified_name();
     let mut served = 0u64;
     while !c.poll_finished()? {

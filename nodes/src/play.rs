@@ -13,6 +13,14 @@
 //! `unknown`, depth 0: e.g. a writer found by DDS discovery, which does not carry the history)
 //! gets [`DEFAULT_DEPTH`].
 //!
+//! The first sample of each reliable topic goes out alone: the player waits until every matched
+//! subscription acknowledged it (at most [`FIRST_ACK_TIMEOUT`]) before the next message. A
+//! Cyclone DDS reader (rmw_cyclonedds, PyPI `cyclonedds`) that has not yet had a heartbeat of a
+//! RustDDS writer, which sends none before its first sample, lost a block of samples at the
+//! start of a burst for good (the writer saw them acknowledged): 8 of 24 replays of a
+//! 1200-result bag, 6 to 20 results from about the 10th on, under load. After an acknowledged
+//! first sample the reader is in step with the writer and a later loss is repaired.
+//!
 //! With a namespace, topics recorded under the graph's namespace `/sprl` are republished under
 //! that namespace instead (`/sprl/policy` becomes `/run2/policy`, which a graph started with
 //! `-r __ns:=/run2` subscribes to); topics outside `/sprl` keep their names.
@@ -43,6 +51,8 @@ const PUBLISH_WAIT: Duration = Duration::from_millis(200);
 /// How long the player waits, after the last message, for reliable subscriptions to
 /// acknowledge everything.
 const ACK_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the player waits for the acknowledgment of a reliable topic's first sample.
+pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long the writers stay after the last sample and its acknowledgments.
 const LINGER: Duration = Duration::from_secs(1);
 
@@ -599,6 +609,11 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         ..PlayReport::default()
     };
     let started = Instant::now();
+    // Per topic: whether its first sample still has to be published and acknowledged alone.
+    let mut first_alone: Vec<bool> = topics
+        .iter()
+        .map(|t| matches!(t.qos.reliability, Reliability::Reliable { .. }))
+        .collect();
     'passes: loop {
         report.passes += 1;
         let pass_start = Instant::now();
@@ -613,6 +628,14 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
             };
             p.publish(RawSample(m.data.clone()))?;
             *report.published.entry(t.published.clone()).or_default() += 1;
+            if std::mem::take(&mut first_alone[m.topic])
+                && !p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)?
+            {
+                tracing::warn!(
+                    topic = %p.topic(),
+                    "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
+                );
+            }
         }
         if !options.looped || options.stop.load(Ordering::SeqCst) {
             report.interrupted |= options.stop.load(Ordering::SeqCst);

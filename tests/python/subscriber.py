@@ -72,6 +72,11 @@ def main() -> int:
         qos=summary_qos,
     )
     print("subscriber: following", args.namespace, flush=True)
+    started = time.monotonic()
+    # When the results reader first matched a writer, and when the first result came (seconds
+    # after "following"): a sample that a writer sends before this reader matched it is lost.
+    matched_at = None
+    first_result_at = None
 
     seen: dict[tuple[int, int], tuple[float, bool]] = {}
     duplicates = 0
@@ -85,8 +90,12 @@ def main() -> int:
         while not done:
             check(time.monotonic() < deadline, f"timeout after {args.timeout} s at summary {last_summary}")
             got = False
+            if matched_at is None and results.get_subscription_matched_status().current_count > 0:
+                matched_at = time.monotonic() - started
             for r in sprl_dds.take_valid(results, 512):
                 got = True
+                if first_result_at is None:
+                    first_result_at = time.monotonic() - started
                 check(r.run_id == args.run_id, f"episode_results: run_id {r.run_id!r}")
                 check(0 <= r.episode < args.episodes, f"episode_results: episode {r.episode}")
                 check(math.isfinite(r.reward), f"episode_results: reward {r.reward} (iteration {r.iteration})")
@@ -140,6 +149,19 @@ def main() -> int:
         duplicates=duplicates,
         last_summary=last_summary,
         checked_iterations=checked,
+        # The results not seen of every iteration up to the last summary, as
+        # [iteration, episode] pairs (at most 20 listed).
+        missing=[
+            [i, e]
+            for i in range(min([0] + [k[0] for k in seen]), last_summary + 1)
+            for e in range(args.episodes)
+            if (i, e) not in seen
+        ][:20],
+        results_matched_at=matched_at,
+        first_result_at=first_result_at,
+        # Cyclone's own counts for the results reader.
+        sample_lost=results.get_sample_lost_status().total_count,
+        sample_rejected=results.get_sample_rejected_status().total_count,
     )
     if args.report:
         with open(args.report, "w") as f:
