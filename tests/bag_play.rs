@@ -2,7 +2,8 @@
 //! subscriber in this process (raw subscriptions of `sprl_nodes::transport`, which hand out the
 //! received CDR bytes) receives exactly the recorded messages of the chosen topics, byte for
 //! byte (plus RTPS's zero padding to a multiple of 4) and in order, with the recorded timing scaled by `--rate`; `--loop` plays it again
-//! until SIGTERM; a bad `--rate` and unknown `--topics` are errors. Domains 130 and 131.
+//! until SIGTERM; a bag split into several files streams in order; a bad `--rate` and unknown
+//! `--topics` are errors. Domains 130, 131 and 133.
 
 #[path = "bag_support/mod.rs"]
 mod bag_support;
@@ -67,6 +68,7 @@ fn play(bag: &Path, domain: u16, args: &[&str]) -> Child {
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("RUST_BACKTRACE", "0")
+        .env("RUST_LOG", "info")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -339,5 +341,71 @@ fn bad_rates_and_unknown_topics_are_errors() {
         "/sprl/summary",
     ] {
         assert!(err.contains(t), "the error does not list {t}: {err}");
+    }
+}
+
+#[test]
+fn a_bag_split_into_files_streams_in_order() {
+    let dir = bag_support::scratch("play-split");
+    let (ok, out, err) = bag_support::sprl(
+        &dir,
+        &[
+            "train",
+            "--iterations",
+            "3",
+            "--quiet",
+            "--bag-split-size",
+            "40000",
+        ],
+    );
+    assert!(ok, "sprl train failed:\n{out}\n{err}");
+    let bag = dir.join("bags/gate-precision-sprl-seed1");
+    let files = std::fs::read_dir(&bag)
+        .expect("bag directory")
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+        })
+        .count();
+    assert!(files >= 3, "{files} files in {}", bag.display());
+    let topic = "/sprl/episode_results";
+    let want = recorded(&bag, &[topic]);
+    let want = &want[topic];
+    assert_eq!(want.len(), 1200);
+
+    let domain = 133;
+    let (_node, subs) = subscriber(domain, &[(topic, "sprl_msgs/msg/EpisodeResult")]);
+    let child = play(
+        &bag,
+        domain,
+        &[
+            "--topics",
+            "episode_results",
+            "--wait-for-subscribers",
+            "1",
+            "--wait-timeout",
+            "30",
+            "--delay",
+            "2",
+        ],
+    );
+    let mut got = BTreeMap::new();
+    collect(&subs, &mut got, TIMEOUT, |g| {
+        g.get(topic).map_or(0, Vec::len) >= want.len()
+    });
+    let (ok, out, err) = finish(child);
+    assert!(ok, "sprl bag play failed:\n{out}\n{err}");
+    // Streamed file by file: the files hold log-time order, so nothing was sorted in memory.
+    assert!(err.contains("publishing"), "no info log to check:\n{err}");
+    assert!(!err.contains("sorted from memory"), "{err}");
+    collect(&subs, &mut got, Duration::from_millis(500), |_| false);
+    let got = got.get(topic).map(Vec::as_slice).unwrap_or_default();
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{topic}: message count\n{out}\n{err}"
+    );
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert_same_message(g, w, &format!("{topic}: message {i}"));
     }
 }

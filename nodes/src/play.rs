@@ -13,6 +13,10 @@
 //! `unknown`, depth 0: e.g. a writer found by DDS discovery, which does not carry the history)
 //! gets [`DEFAULT_DEPTH`].
 //!
+//! Each pass streams the bag's files in order, one chunk at a time
+//! ([`BagInfo::stream_messages`]); only a bag whose files are not in log-time order is held in
+//! memory and sorted (stably), as the first pass over it finds.
+//!
 //! The first sample of each reliable topic goes out alone: the player waits until every matched
 //! subscription acknowledged it (at most [`FIRST_ACK_TIMEOUT`]) before the next message. A
 //! Cyclone DDS reader (rmw_cyclonedds, PyPI `cyclonedds`) that has not yet had a heartbeat of a
@@ -27,6 +31,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -440,11 +445,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         bag: bag_path.clone(),
         source: Box::new(source),
     };
-    let mut raw: Vec<(String, u64, Vec<u8>)> = Vec::new();
-    let info = BagInfo::read_with_messages(bag, |m| {
-        raw.push((m.topic.to_string(), m.log_time, m.data.to_vec()));
-    })
-    .map_err(bag_error)?;
+    let info = BagInfo::read(bag).map_err(bag_error)?;
     info.check().map_err(|source| PlayError::Damaged {
         bag: bag_path.clone(),
         source: Box::new(source),
@@ -509,47 +510,73 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         });
     }
 
-    let mut messages = Vec::new();
+    // Every selected message's encapsulation header, and whether the files give them in
+    // log-time order (then each pass streams them; otherwise they are sorted in memory).
     let mut per_topic = vec![0u64; topics.len()];
-    for (topic, log_time, data) in raw {
-        let Some(&i) = index_of.get(&topic) else {
-            continue;
-        };
-        let Some(order) = CdrByteOrder::of(&data).filter(|_| data.len() >= 4) else {
-            return Err(PlayError::Header {
-                bag: bag_path,
-                topic,
-                index: per_topic[i],
-                log_time,
-                head: data.iter().take(4).copied().collect(),
-            });
+    let mut span: Option<(u64, u64)> = None;
+    let mut in_order = true;
+    let mut bad_header = None;
+    // A `Break` comes with `bad_header` set.
+    let _ = BagInfo::stream_messages(bag, |m| {
+        let Some(&i) = index_of.get(m.topic) else {
+            return ControlFlow::Continue(());
         };
         let t = &mut topics[i];
-        if t.order.is_some_and(|o| o != order) {
-            return Err(PlayError::Header {
-                bag: bag_path,
-                topic,
+        let order = CdrByteOrder::of(m.data).filter(|_| m.data.len() >= 4);
+        if order.is_none() || t.order.is_some_and(|o| Some(o) != order) {
+            bad_header = Some(PlayError::Header {
+                bag: bag_path.clone(),
+                topic: m.topic.to_string(),
                 index: per_topic[i],
-                log_time,
-                head: data[..4].to_vec(),
+                log_time: m.log_time,
+                head: m.data.iter().take(4).copied().collect(),
             });
+            return ControlFlow::Break(());
         }
-        t.order = Some(order);
+        t.order = order;
         per_topic[i] += 1;
-        messages.push(PlayMessage {
-            log_time,
-            topic: i,
-            data,
+        span = Some(match span {
+            None => (m.log_time, m.log_time),
+            Some((first, last)) => {
+                in_order &= m.log_time >= last;
+                (first.min(m.log_time), last.max(m.log_time))
+            }
         });
+        ControlFlow::Continue(())
+    })
+    .map_err(bag_error)?;
+    if let Some(e) = bad_header {
+        return Err(e);
     }
-    if messages.is_empty() {
+    let Some((first, last)) = span else {
         return Err(PlayError::Empty {
             bag: bag_path,
             topics: selected,
         });
-    }
-    // Files hold log-time order; across split files and recorders, sort (stably).
-    messages.sort_by_key(|m| m.log_time);
+    };
+    let held = if in_order {
+        None
+    } else {
+        // Split files or merged recordings out of log-time order: sort (stably).
+        tracing::info!(
+            bag = %bag.display(),
+            "messages are not in log-time order across the files; playing them sorted from memory"
+        );
+        let mut messages = Vec::new();
+        let _ = BagInfo::stream_messages(bag, |m| {
+            if let Some(&topic) = index_of.get(m.topic) {
+                messages.push(PlayMessage {
+                    log_time: m.log_time,
+                    topic,
+                    data: m.data.to_vec(),
+                });
+            }
+            ControlFlow::Continue(())
+        })
+        .map_err(bag_error)?;
+        messages.sort_by_key(|m| m.log_time);
+        Some(messages)
+    };
 
     let namespace = options
         .namespace
@@ -602,10 +629,8 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         });
     }
 
-    let first = messages[0].log_time;
-    let span_ns = messages[messages.len() - 1].log_time - first;
     let mut report = PlayReport {
-        recorded_span: Duration::from_nanos(span_ns),
+        recorded_span: Duration::from_nanos(last - first),
         ..PlayReport::default()
     };
     let started = Instant::now();
@@ -614,30 +639,61 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         .iter()
         .map(|t| matches!(t.qos.reliability, Reliability::Reliable { .. }))
         .collect();
-    'passes: loop {
+    loop {
         report.passes += 1;
         let pass_start = Instant::now();
-        for m in &messages {
-            let offset = Duration::from_secs_f64((m.log_time - first) as f64 / 1e9 / options.rate);
+        let mut failed = None;
+        // Publishes one message at its time; `Break` once stopped or failed.
+        let mut send = |topic: usize, log_time: u64, data: &[u8]| -> ControlFlow<()> {
+            let offset = Duration::from_secs_f64((log_time - first) as f64 / 1e9 / options.rate);
             if !sleep_until(pass_start + offset, &options.stop) {
                 report.interrupted = true;
-                break 'passes;
+                return ControlFlow::Break(());
             }
-            let (Some(p), t) = (&publishers[m.topic], &topics[m.topic]) else {
-                continue;
+            let (Some(p), t) = (&publishers[topic], &topics[topic]) else {
+                return ControlFlow::Continue(());
             };
-            p.publish(RawSample(m.data.clone()))?;
-            *report.published.entry(t.published.clone()).or_default() += 1;
-            if std::mem::take(&mut first_alone[m.topic])
-                && !p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)?
-            {
-                tracing::warn!(
-                    topic = %p.topic(),
-                    "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
-                );
+            let sent = p.publish(RawSample(data.to_vec())).and_then(|()| {
+                *report.published.entry(t.published.clone()).or_default() += 1;
+                if std::mem::take(&mut first_alone[topic])
+                    && !p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)?
+                {
+                    tracing::warn!(
+                        topic = %p.topic(),
+                        "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
+                    );
+                }
+                Ok(())
+            });
+            match sent {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
+                    failed = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        };
+        match &held {
+            Some(messages) => {
+                for m in messages {
+                    if send(m.topic, m.log_time, &m.data).is_break() {
+                        break;
+                    }
+                }
+            }
+            None => {
+                // A `Break` comes with `report.interrupted` or `failed` set.
+                let _ = BagInfo::stream_messages(bag, |m| match index_of.get(m.topic) {
+                    Some(&topic) => send(topic, m.log_time, m.data),
+                    None => ControlFlow::Continue(()),
+                })
+                .map_err(bag_error)?;
             }
         }
-        if !options.looped || options.stop.load(Ordering::SeqCst) {
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        if report.interrupted || !options.looped || options.stop.load(Ordering::SeqCst) {
             report.interrupted |= options.stop.load(Ordering::SeqCst);
             break;
         }

@@ -138,6 +138,11 @@ pub(crate) fn opcode_name(opcode: u8) -> String {
 /// Everything that can go wrong writing, reading or recovering a bag.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
+    /// Internal: a message callback of [`crate::BagInfo::stream_messages`] asked to stop;
+    /// that function turns it into its `ControlFlow::Break` result, so no caller sees it.
+    #[doc(hidden)]
+    #[error("reading stopped by the caller")]
+    StoppedByCaller,
     /// An operating-system I/O error on a path.
     #[error("{path}: {source}")]
     Io {

@@ -3,12 +3,13 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use crate::BagError;
 use crate::error::Damage;
 use crate::metadata::{BagMetadata, METADATA_FILE, Span};
-use crate::scan::{FileScan, scan_path};
+use crate::scan::{FileScan, MessageRec, scan_path};
 
 /// The state of a bag's metadata.yaml.
 #[derive(Debug, Clone, PartialEq)]
@@ -194,6 +195,22 @@ pub struct BagInfo {
     pub problems: Vec<String>,
 }
 
+/// A scanned message as handed out, with its channel's topic and schema name.
+fn bag_message<'a>(scan: &'a FileScan, m: &'a MessageRec) -> BagMessage<'a> {
+    let channel = &scan.channels[&m.channel_id];
+    BagMessage {
+        topic: &channel.topic,
+        type_name: scan
+            .schemas
+            .get(&channel.schema_id)
+            .map_or("", |x| x.name.as_str()),
+        sequence: m.sequence,
+        log_time: m.log_time,
+        publish_time: m.publish_time,
+        data: &m.data,
+    }
+}
+
 impl BagInfo {
     /// Reads every file of the bag at `path` (a bag directory or one `.mcap` file), verifying
     /// chunk and data CRCs. Damage does not make this fail: it is reported in
@@ -213,22 +230,34 @@ impl BagInfo {
         let mut scans = Vec::new();
         for f in &located.files {
             scans.push(scan_path(f, |scan, m| {
-                let channel = &scan.channels[&m.channel_id];
-                on_message(BagMessage {
-                    topic: &channel.topic,
-                    type_name: scan
-                        .schemas
-                        .get(&channel.schema_id)
-                        .map_or("", |x| x.name.as_str()),
-                    sequence: m.sequence,
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                    data: &m.data,
-                });
+                on_message(bag_message(scan, m));
                 Ok(())
             })?);
         }
         Ok(Self::from_scans(path.as_ref(), located, &scans))
+    }
+
+    /// Hands every verified message of the bag at `path` to `on_message` as
+    /// [`BagInfo::read_with_messages`] does (file by file, in file order; a damaged chunk's
+    /// messages never), without building the bag's summary, until `on_message` returns
+    /// `ControlFlow::Break`, which this returns then. Holds one chunk at a time.
+    pub fn stream_messages(
+        path: impl AsRef<Path>,
+        mut on_message: impl FnMut(BagMessage<'_>) -> ControlFlow<()>,
+    ) -> Result<ControlFlow<()>, BagError> {
+        let located = locate(path.as_ref())?;
+        for f in &located.files {
+            let scanned = scan_path(f, |scan, m| match on_message(bag_message(scan, m)) {
+                ControlFlow::Continue(()) => Ok(()),
+                ControlFlow::Break(()) => Err(BagError::StoppedByCaller),
+            });
+            match scanned {
+                Ok(_) => {}
+                Err(BagError::StoppedByCaller) => return Ok(ControlFlow::Break(())),
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(ControlFlow::Continue(()))
     }
 
     pub(crate) fn from_scans(path: &Path, located: BagFiles, scans: &[FileScan]) -> Self {

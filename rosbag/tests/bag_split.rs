@@ -125,3 +125,35 @@ fn cut_last_split_file_recovers_alone() {
     assert_eq!(rebuilt.relative_file_paths, m.relative_file_paths);
     assert_eq!(rebuilt.message_count, got.len() as u64);
 }
+
+#[test]
+fn streaming_gives_the_messages_of_every_file_in_order_and_stops_when_asked() {
+    use std::ops::ControlFlow;
+    let dir = split_bag("split-stream");
+    let want = expected_messages(ITERATIONS);
+    let mut got: Vec<(String, u64, Vec<u8>)> = Vec::new();
+    let flow = BagInfo::stream_messages(&dir, |m| {
+        got.push((m.topic.to_string(), m.log_time, m.data.to_vec()));
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert_eq!(flow, ControlFlow::Continue(()));
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!((g.0.as_str(), g.1, &g.2), (w.0, w.1, &w.2));
+    }
+    // Stopping inside a later file: nothing after the message that asked.
+    let stop_at = want.len() * 2 / 3;
+    let mut seen = 0usize;
+    let flow = BagInfo::stream_messages(&dir, |_| {
+        seen += 1;
+        if seen == stop_at {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert_eq!(flow, ControlFlow::Break(()));
+    assert_eq!(seen, stop_at);
+}
