@@ -510,73 +510,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         });
     }
 
-    // Every selected message's encapsulation header, and whether the files give them in
-    // log-time order (then each pass streams them; otherwise they are sorted in memory).
-    let mut per_topic = vec![0u64; topics.len()];
-    let mut span: Option<(u64, u64)> = None;
-    let mut in_order = true;
-    let mut bad_header = None;
-    // A `Break` comes with `bad_header` set.
-    let _ = BagInfo::stream_messages(bag, |m| {
-        let Some(&i) = index_of.get(m.topic) else {
-            return ControlFlow::Continue(());
-        };
-        let t = &mut topics[i];
-        let order = CdrByteOrder::of(m.data).filter(|_| m.data.len() >= 4);
-        if order.is_none() || t.order.is_some_and(|o| Some(o) != order) {
-            bad_header = Some(PlayError::Header {
-                bag: bag_path.clone(),
-                topic: m.topic.to_string(),
-                index: per_topic[i],
-                log_time: m.log_time,
-                head: m.data.iter().take(4).copied().collect(),
-            });
-            return ControlFlow::Break(());
-        }
-        t.order = order;
-        per_topic[i] += 1;
-        span = Some(match span {
-            None => (m.log_time, m.log_time),
-            Some((first, last)) => {
-                in_order &= m.log_time >= last;
-                (first.min(m.log_time), last.max(m.log_time))
-            }
-        });
-        ControlFlow::Continue(())
-    })
-    .map_err(bag_error)?;
-    if let Some(e) = bad_header {
-        return Err(e);
-    }
-    let Some((first, last)) = span else {
-        return Err(PlayError::Empty {
-            bag: bag_path,
-            topics: selected,
-        });
-    };
-    let held = if in_order {
-        None
-    } else {
-        // Split files or merged recordings out of log-time order: sort (stably).
-        tracing::info!(
-            bag = %bag.display(),
-            "messages are not in log-time order across the files; playing them sorted from memory"
-        );
-        let mut messages = Vec::new();
-        let _ = BagInfo::stream_messages(bag, |m| {
-            if let Some(&topic) = index_of.get(m.topic) {
-                messages.push(PlayMessage {
-                    log_time: m.log_time,
-                    topic,
-                    data: m.data.to_vec(),
-                });
-            }
-            ControlFlow::Continue(())
-        })
-        .map_err(bag_error)?;
-        messages.sort_by_key(|m| m.log_time);
-        Some(messages)
-    };
+    let Survey { first, last, held } = survey(bag, &index_of, &mut topics, selected)?;
 
     let namespace = options
         .namespace
@@ -717,6 +651,102 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
     Ok(report)
 }
 
+/// What the first pass over a bag found for the selected topics.
+#[derive(Debug)]
+struct Survey {
+    /// First log time.
+    first: u64,
+    /// Last log time.
+    last: u64,
+    /// The messages in log-time order when the files do not give them so (else each pass
+    /// streams them).
+    held: Option<Vec<PlayMessage>>,
+}
+
+/// Streams the bag once: checks every selected message's encapsulation header (sets each
+/// topic's byte order) and whether the files give the messages in log-time order; if not,
+/// reads them into memory, sorted stably by log time.
+fn survey(
+    bag: &Path,
+    index_of: &BTreeMap<String, usize>,
+    topics: &mut [PlayTopic],
+    selected: Vec<String>,
+) -> Result<Survey, PlayError> {
+    let bag_path = bag.to_path_buf();
+    let bag_error = |source| PlayError::Bag {
+        bag: bag_path.clone(),
+        source: Box::new(source),
+    };
+    // Every selected message's encapsulation header, and whether the files give them in
+    // log-time order (then each pass streams them; otherwise they are sorted in memory).
+    let mut per_topic = vec![0u64; topics.len()];
+    let mut span: Option<(u64, u64)> = None;
+    let mut in_order = true;
+    let mut bad_header = None;
+    // A `Break` comes with `bad_header` set.
+    let _ = BagInfo::stream_messages(bag, |m| {
+        let Some(&i) = index_of.get(m.topic) else {
+            return ControlFlow::Continue(());
+        };
+        let t = &mut topics[i];
+        let order = CdrByteOrder::of(m.data).filter(|_| m.data.len() >= 4);
+        if order.is_none() || t.order.is_some_and(|o| Some(o) != order) {
+            bad_header = Some(PlayError::Header {
+                bag: bag_path.clone(),
+                topic: m.topic.to_string(),
+                index: per_topic[i],
+                log_time: m.log_time,
+                head: m.data.iter().take(4).copied().collect(),
+            });
+            return ControlFlow::Break(());
+        }
+        t.order = order;
+        per_topic[i] += 1;
+        span = Some(match span {
+            None => (m.log_time, m.log_time),
+            Some((first, last)) => {
+                in_order &= m.log_time >= last;
+                (first.min(m.log_time), last.max(m.log_time))
+            }
+        });
+        ControlFlow::Continue(())
+    })
+    .map_err(bag_error)?;
+    if let Some(e) = bad_header {
+        return Err(e);
+    }
+    let Some((first, last)) = span else {
+        return Err(PlayError::Empty {
+            bag: bag_path,
+            topics: selected,
+        });
+    };
+    let held = if in_order {
+        None
+    } else {
+        // Split files or merged recordings out of log-time order: sort (stably).
+        tracing::info!(
+            bag = %bag.display(),
+            "messages are not in log-time order across the files; playing them sorted from memory"
+        );
+        let mut messages = Vec::new();
+        let _ = BagInfo::stream_messages(bag, |m| {
+            if let Some(&topic) = index_of.get(m.topic) {
+                messages.push(PlayMessage {
+                    log_time: m.log_time,
+                    topic,
+                    data: m.data.to_vec(),
+                });
+            }
+            ControlFlow::Continue(())
+        })
+        .map_err(bag_error)?;
+        messages.sort_by_key(|m| m.log_time);
+        Some(messages)
+    };
+    Ok(Survey { first, last, held })
+}
+
 /// Sleeps until `deadline` in short steps; false if `stop` was set meanwhile.
 fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
     loop {
@@ -734,6 +764,102 @@ fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A one-topic bag in a fresh directory whose messages have `log_times`, in this order
+    /// (each message: a CDR header, its log time and its index, little-endian), each file at
+    /// most `max_file_size` bytes; returns its directory.
+    fn bag_with_times(name: &str, log_times: &[u64], max_file_size: Option<u64>) -> PathBuf {
+        use sprl_rosbag::{BagWriter, BagWriterOptions, MessageTimes, TopicSpec, qos};
+        let dir = std::env::temp_dir().join(format!("sprl-play-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut w = BagWriter::create(
+            &dir,
+            BagWriterOptions {
+                chunk_size: 256,
+                max_file_size,
+                ..BagWriterOptions::default()
+            },
+        )
+        .unwrap();
+        let id = w
+            .add_topic(TopicSpec {
+                name: "/sprl/x".into(),
+                type_name: "sprl_msgs/msg/X".into(),
+                definition: "uint64 t\n".into(),
+                offered_qos_profiles: qos::offered_qos_yaml(&[qos::QosProfile::keep_last(
+                    10,
+                    qos::Reliability::Reliable,
+                    qos::Durability::Volatile,
+                )]),
+                type_description_hash: String::new(),
+            })
+            .unwrap();
+        for (k, &t) in log_times.iter().enumerate() {
+            let mut data = vec![0, 1, 0, 0];
+            data.extend_from_slice(&t.to_le_bytes());
+            data.extend_from_slice(&(k as u64).to_le_bytes());
+            let times = MessageTimes {
+                log_time: t,
+                publish_time: t,
+            };
+            w.write(id, times, &data).unwrap();
+        }
+        w.finish().unwrap();
+        dir
+    }
+
+    fn surveyed(bag: &Path) -> Result<(Survey, Vec<PlayTopic>), PlayError> {
+        let mut topics = vec![PlayTopic {
+            recorded: "/sprl/x".into(),
+            published: "/sprl/x".into(),
+            type_name: "sprl_msgs/msg/X".into(),
+            qos: transport::per_episode_qos(),
+            order: None,
+        }];
+        let index_of = BTreeMap::from([("/sprl/x".to_string(), 0)]);
+        let s = survey(bag, &index_of, &mut topics, vec!["/sprl/x".into()])?;
+        Ok((s, topics))
+    }
+
+    #[test]
+    fn a_bag_in_log_time_order_is_streamed_and_one_out_of_order_is_sorted_in_memory() {
+        let times: Vec<u64> = (1..=200).map(|i| 1_000 * i).collect();
+        let bag = bag_with_times("ordered", &times, Some(1024));
+        let files = std::fs::read_dir(&bag).unwrap().count();
+        assert!(files >= 3, "{files} entries in {}", bag.display());
+        let (s, topics) = surveyed(&bag).unwrap();
+        assert_eq!((s.first, s.last), (1_000, 200_000));
+        assert!(s.held.is_none(), "an ordered bag is streamed");
+        assert_eq!(topics[0].order, Some(CdrByteOrder::Little));
+
+        // Later files earlier than the first one, and a second message at an existing time.
+        let mut shuffled: Vec<u64> = (101..=200).chain(1..=100).map(|i| 1_000 * i).collect();
+        shuffled.insert(150, 1_000 * 50);
+        let bag = bag_with_times("unordered", &shuffled, Some(1024));
+        let (s, _) = surveyed(&bag).unwrap();
+        assert_eq!((s.first, s.last), (1_000, 200_000));
+        let held = s.held.expect("an unordered bag is held and sorted");
+        let got: Vec<u64> = held.iter().map(|m| m.log_time).collect();
+        let mut want = shuffled.clone();
+        want.sort();
+        assert_eq!(got, want);
+        assert!(
+            held.iter()
+                .all(|m| m.data[4..12] == m.log_time.to_le_bytes())
+        );
+        // Stable: the two messages at t = 50 000 keep their file order (written as messages
+        // 149 and 150, counting from 0).
+        let written = |m: &PlayMessage| u64::from_le_bytes(m.data[12..20].try_into().unwrap());
+        let at_50: Vec<u64> = held
+            .iter()
+            .filter(|m| m.log_time == 50_000)
+            .map(written)
+            .collect();
+        assert_eq!(at_50, [149, 150]);
+
+        let e = surveyed(&bag_with_times("empty", &[], None)).unwrap_err();
+        assert!(matches!(e, PlayError::Empty { .. }), "{e}");
+    }
 
     #[test]
     fn names_move_to_the_namespace() {
