@@ -185,9 +185,10 @@ impl Common {
     /// Waits until `publisher` has the node's `wait_for_subscribers` matched subscriptions, at
     /// most `discovery_timeout`: a volatile sample published before a subscription matched
     /// never reaches it (the update node asks again for missing episodes, a recorder cannot),
-    /// and a transient-local one reaches it only through the writer's history, which once
-    /// left a context batch undelivered (RustDDS 0.15). After the timeout it warns, saying how
-    /// gaps are filled (`fallback`), and goes on.
+    /// and a transient-local one only through the writer's history (before the curriculum
+    /// node waited, a three-environment run once stalled with the policy node lacking the
+    /// first context batch). After the timeout it warns, saying how gaps are filled
+    /// (`fallback`), and goes on.
     fn wait_for_subscribers<T: SprlMessage>(
         &self,
         startup: &Startup,
