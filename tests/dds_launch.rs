@@ -1,6 +1,7 @@
 //! `launch_scripts/gate.sh` starts the graph as separate processes with a parameter file,
 //! prints where the logs go, finishes a run with the in-process metrics, and stops every node
-//! on Ctrl-C (SIGINT to the script).
+//! on Ctrl-C (SIGINT to the script); with `--record` its recorder has every message of the run.
+//! Domains 77, 78 and 134.
 
 #[path = "dds_support/mod.rs"]
 mod support;
@@ -9,7 +10,7 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use support::{SMALL, in_process, node_bin, scratch};
+use support::{SMALL, in_process, node_bin, read_bag, scratch, sprl};
 
 fn script() -> String {
     format!("{}/launch_scripts/gate.sh", env!("CARGO_MANIFEST_DIR"))
@@ -117,4 +118,55 @@ fn ctrl_c_stops_every_node() {
     for pid in pids {
         assert!(!alive(pid), "node pid {pid} survived Ctrl-C");
     }
+}
+
+#[test]
+fn with_record_the_script_records_every_message_of_the_run() {
+    let dir = scratch("launch-record");
+    let bag = dir.join("bag");
+    let output = Command::new("bash")
+        .arg(script())
+        .args(["--envs", "2", "--domain", "134", "--record"])
+        .arg(&bag)
+        .args(["--out", &dir.join("run").display().to_string(), "--"])
+        .args(["-p", "update.algorithm:=sprl", "-p", "update.iterations:=3"])
+        .env("SPRL_BIN_DIR", bin_dir())
+        .stdin(Stdio::null())
+        .output()
+        .expect("gate.sh --record");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    // The same run in process, recorded by `sprl train`: the recorder of the separate
+    // processes, which the policy, environment and curriculum nodes waited for, has every
+    // message of every topic it records.
+    let reference = dir.join("reference-bag");
+    let (ok, log) = sprl(&[
+        "train",
+        "-p",
+        "update.algorithm:=sprl",
+        "-p",
+        "update.iterations:=3",
+        "--seed",
+        "1",
+        "--quiet",
+        "--out",
+        dir.join("reference").to_str().expect("utf-8"),
+        "--bag",
+        reference.to_str().expect("utf-8"),
+    ]);
+    assert!(ok, "{log}");
+    let (want, got) = (read_bag(&reference).info, read_bag(&bag).info);
+    assert!(got.is_sound(), "{got}");
+    for t in &want.topics {
+        let g = got
+            .topic(&t.name)
+            .unwrap_or_else(|| panic!("{} is not in the bag of gate.sh --record\n{got}", t.name));
+        assert_eq!(g.message_count, t.message_count, "{}\n{got}", t.name);
+    }
+    let (ok, verified) = sprl(&["bag", "verify", bag.to_str().expect("utf-8")]);
+    assert!(ok, "sprl bag verify:\n{verified}");
 }
