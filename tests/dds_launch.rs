@@ -24,32 +24,33 @@ fn alive(pid: u32) -> bool {
     std::path::Path::new(&format!("/proc/{pid}")).exists()
 }
 
-#[test]
-fn the_gate_script_runs_a_graph_to_the_end() {
-    let expected = in_process(SMALL, 1, &scratch("launch-end-inproc").join("run"));
-    let out = scratch("launch-end").join("run");
+/// Runs `gate.sh --envs 2 ARGS --out OUT -- ` with SPRL for 3 iterations to its end; returns
+/// its stdout (panics with both streams if it failed).
+fn small_run(args: &[&str], out: &std::path::Path) -> String {
     let output = Command::new("bash")
         .arg(script())
-        .args([
-            "--setting",
-            "gate-precision",
-            "--envs",
-            "2",
-            "--domain",
-            "78",
-        ])
+        .args(["--envs", "2"])
+        .args(args)
         .args(["--out", &out.display().to_string(), "--"])
         .args(["-p", "update.algorithm:=sprl", "-p", "update.iterations:=3"])
         .env("SPRL_BIN_DIR", bin_dir())
         .stdin(Stdio::null())
         .output()
         .expect("gate.sh");
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
     assert!(
         output.status.success(),
         "{stdout}\n{}",
         String::from_utf8_lossy(&output.stderr)
     );
+    stdout
+}
+
+#[test]
+fn the_gate_script_runs_a_graph_to_the_end() {
+    let expected = in_process(SMALL, 1, &scratch("launch-end-inproc").join("run"));
+    let out = scratch("launch-end").join("run");
+    let stdout = small_run(&["--setting", "gate-precision", "--domain", "78"], &out);
     assert!(
         stdout.contains(&format!("logs in {}", out.join("logs").display())),
         "{stdout}"
@@ -124,21 +125,9 @@ fn ctrl_c_stops_every_node() {
 fn with_record_the_script_records_every_message_of_the_run() {
     let dir = scratch("launch-record");
     let bag = dir.join("bag");
-    let output = Command::new("bash")
-        .arg(script())
-        .args(["--envs", "2", "--domain", "134", "--record"])
-        .arg(&bag)
-        .args(["--out", &dir.join("run").display().to_string(), "--"])
-        .args(["-p", "update.algorithm:=sprl", "-p", "update.iterations:=3"])
-        .env("SPRL_BIN_DIR", bin_dir())
-        .stdin(Stdio::null())
-        .output()
-        .expect("gate.sh --record");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
+    small_run(
+        &["--domain", "134", "--record", bag.to_str().expect("utf-8")],
+        &dir.join("run"),
     );
     // The same run in process, recorded by `sprl train`: the recorder of the separate
     // processes, which the policy, environment and curriculum nodes waited for, has every
