@@ -1,6 +1,7 @@
 //! The in-process training loop end to end on the gate: a seeded short run improves its
-//! reward, identical seeds give bit-identical metrics whatever the worker count, and bad
-//! input stops `sprl train` with an error naming the parameter and its file.
+//! reward, identical seeds give bit-identical metrics whatever the worker count, a large dual
+//! polished to its relative precision does not stop a run, and bad input stops `sprl train`
+//! with an error naming the parameter and its file.
 
 use std::process::Command;
 use std::sync::Arc;
@@ -54,6 +55,16 @@ fn sprl_and_creps_improve_the_reward_on_the_gate() {
             );
         }
     }
+}
+
+/// A dual of magnitude 6.6e4 (large automatic alpha) whose Newton polish ended at a projected
+/// gradient of 2.0e-5, above the absolute 1e-5 it used to accept: the run stopped at
+/// iteration 452 (50-seed gate-global-authors experiment). Relative to the dual's magnitude
+/// the point is converged, and the run goes on (in this build profile as in release).
+#[test]
+fn a_large_dual_polished_to_its_relative_precision_does_not_stop_the_run() {
+    let rows = run(&short("gate-global-authors", "sprl", 453), 34, 1);
+    assert_eq!(rows.last().map(|r| r.iteration), Some(452));
 }
 
 #[test]

@@ -234,8 +234,8 @@ struct DualMinimum {
 /// meeting new samples) the dual is nearly piecewise linear on the scale of the step and
 /// Newton's line search stalls; then L-BFGS over `(ln eta, omega)` ([`optim::lbfgs`]),
 /// which copes with that at the price of many more iterations, restarts from `x0`, and
-/// Newton polishes its result to the tolerance above (to `1e-5` where the dual's magnitude,
-/// `1e4` and more at large alpha, leaves its gradient too few exact digits). The L-BFGS iterations are reported
+/// Newton polishes its result to the tolerance above (to [`polish_tolerance`] where the
+/// dual's magnitude, `1e4` and more at large alpha, leaves its gradient too few exact digits). The L-BFGS iterations are reported
 /// ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the error carries
 /// the numbers.
 fn minimize_dual(
@@ -291,9 +291,9 @@ fn minimize_dual(
     // (near the optimum, where its model fits) restores the tolerance on epsilon - KL.
     let polish = optim::minimize(&evaluate, to_eta(&r.x), &lower, DUAL_NEWTON).or_else(|f| {
         // Where even Newton cannot get below 1e-6 (a dual of magnitude 1e4 to 1e5 at large
-        // alpha: its gradient is not exact to more digits), accept its last point at the
-        // tolerance L-BFGS itself accepts on a stall, 1e-5; fail otherwise.
-        if f.last.grad_norm < 1e-5 {
+        // alpha: its gradient is not exact to more digits), accept its last point at
+        // `polish_tolerance`; fail otherwise.
+        if f.last.grad_norm < polish_tolerance(f.last.value) {
             Ok(f.last)
         } else {
             Err(dual_failed(f, k == 2))
@@ -306,6 +306,17 @@ fn minimize_dual(
         evaluations: newton_evaluations + r.evaluations + polish.evaluations,
         lbfgs_iterations: r.iterations,
     })
+}
+
+/// The projected gradient at which [`minimize_dual`] accepts the last point of a Newton
+/// polish that did not converge, for a dual of value `value`: the tolerance L-BFGS itself
+/// accepts on a stall, `1e-5`, or `1e-9` relative to the dual's magnitude where that is
+/// larger. A dual of magnitude `1e4` and more (large alpha) has too few exact digits in its
+/// gradient for an absolute tolerance: SPRL on gate-global-authors, seed 34, iteration 452
+/// ended with a dual of 6.6e4 and a projected gradient of 2.0e-5 after 100 Newton steps, its
+/// context temperature on the floor.
+fn polish_tolerance(value: f64) -> f64 {
+    1e-5_f64.max(1e-9 * value.abs())
 }
 
 /// [`dual_failed`] for a minimisation over log-temperatures: reports `eta`, not `ln eta`.
@@ -764,6 +775,18 @@ impl<'a> SprlDual<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_polish_tolerance_is_absolute_for_small_duals_and_relative_for_large_ones() {
+        assert_eq!(polish_tolerance(0.0), 1e-5);
+        assert_eq!(polish_tolerance(-3.0e3), 1e-5);
+        assert_eq!(polish_tolerance(1.0e4), 1e-5);
+        // The dual of gate-global-authors, seed 34, iteration 452: its last gradient passes.
+        let t = polish_tolerance(6.595948255804376e4);
+        assert!((t - 6.595948255804376e-5).abs() < 1e-18, "{t}");
+        assert!(1.9813746121144504e-5 < t);
+        assert_eq!(polish_tolerance(-2.0e5), 2.0e-4);
+    }
     use crate::lse::weights_kl;
     use crate::seed::{Stream, stream};
     use approx::assert_relative_eq;
