@@ -87,22 +87,23 @@ pub enum NodeError {
 pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     use crate::shell::Role;
     let mut p = vec![("max_seconds", Value::from(0.0))];
+    // Subscriptions to wait for before the first sample (`Common::wait_for_subscribers`), one
+    // more for each recorder: the policy node (curriculum), every environment node and the
+    // update node (policy), the update node (environment).
+    let subscribers = match role {
+        Role::Curriculum | Role::Environment => Some(1u64),
+        Role::Policy => Some(2),
+        Role::Update => None,
+    };
+    if let Some(n) = subscribers {
+        p.push(("wait_for_subscribers", Value::from(n)));
+        p.push(("discovery_timeout", Value::from(10.0)));
+    }
     match role {
-        Role::Curriculum => {
-            // The policy node; one more for each recorder.
-            p.push(("wait_for_subscribers", Value::from(1u64)));
-            p.push(("discovery_timeout", Value::from(10.0)));
-        }
-        Role::Policy => {
-            p.push(("wait_for_subscribers", Value::from(2u64)));
-            p.push(("discovery_timeout", Value::from(10.0)));
-        }
+        Role::Curriculum | Role::Policy => {}
         Role::Environment => {
             p.push(("worker_index", Value::from(0u64)));
             p.push(("workers", Value::from(1u64)));
-            // The update node; one more for each recorder.
-            p.push(("wait_for_subscribers", Value::from(1u64)));
-            p.push(("discovery_timeout", Value::from(10.0)));
         }
         Role::Update => {
             p.push(("episode_timeout", Value::from(2.0)));

@@ -445,7 +445,20 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         bag: bag_path.clone(),
         source: Box::new(source),
     };
-    let info = BagInfo::read(bag).map_err(bag_error)?;
+    // The chosen topics by their recorded names (relative ones under `/sprl`).
+    let resolved: Option<Vec<String>> = options.topics.as_ref().map(|wanted| {
+        wanted
+            .iter()
+            .map(|w| {
+                if w.starts_with('/') {
+                    w.clone()
+                } else {
+                    format!("{DEFAULT_NAMESPACE}/{w}")
+                }
+            })
+            .collect()
+    });
+    let (info, seen) = first_pass(bag, resolved.as_deref()).map_err(bag_error)?;
     info.check().map_err(|source| PlayError::Damaged {
         bag: bag_path.clone(),
         source: Box::new(source),
@@ -455,19 +468,8 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
     }
 
     let available: Vec<String> = info.topics.iter().map(|t| t.name.clone()).collect();
-    let selected: Vec<String> = match &options.topics {
-        None => available.clone(),
-        Some(wanted) => {
-            let resolved: Vec<String> = wanted
-                .iter()
-                .map(|w| {
-                    if w.starts_with('/') {
-                        w.clone()
-                    } else {
-                        format!("{DEFAULT_NAMESPACE}/{w}")
-                    }
-                })
-                .collect();
+    let selected: Vec<String> = match (&options.topics, resolved) {
+        (Some(wanted), Some(resolved)) => {
             let unknown: Vec<String> = wanted
                 .iter()
                 .zip(&resolved)
@@ -483,6 +485,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
             }
             resolved
         }
+        _ => available.clone(),
     };
 
     let mut topics: Vec<PlayTopic> = Vec::new();
@@ -510,7 +513,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         });
     }
 
-    let Survey { first, last, held } = survey(bag, &index_of, &mut topics, selected)?;
+    let Survey { first, last, held } = survey(bag, seen, &index_of, &mut topics, selected)?;
 
     let namespace = options
         .namespace
@@ -663,11 +666,76 @@ struct Survey {
     held: Option<Vec<PlayMessage>>,
 }
 
-/// Streams the bag once: checks every selected message's encapsulation header (sets each
-/// topic's byte order) and whether the files give the messages in log-time order; if not,
-/// reads them into memory, sorted stably by log time.
+/// What the first pass over a bag saw of the messages of the chosen topics, in file order.
+#[derive(Debug)]
+struct Seen {
+    /// Each topic's byte order (of its first message).
+    orders: BTreeMap<String, CdrByteOrder>,
+    /// Each topic's messages so far.
+    counts: BTreeMap<String, u64>,
+    /// The first message whose encapsulation header is missing or differs from its topic's:
+    /// topic, index on the topic, log time, first bytes. Nothing after it is looked at.
+    bad: Option<(String, u64, u64, Vec<u8>)>,
+    /// First and last log time.
+    span: Option<(u64, u64)>,
+    /// Whether the log times never decrease.
+    in_order: bool,
+}
+
+impl Seen {
+    /// Takes the next message of a chosen topic.
+    fn add(&mut self, m: &sprl_rosbag::BagMessage<'_>) {
+        if self.bad.is_some() {
+            return;
+        }
+        let count = self.counts.entry(m.topic.to_string()).or_default();
+        let order = CdrByteOrder::of(m.data).filter(|_| m.data.len() >= 4);
+        let known = self.orders.get(m.topic).copied();
+        match order {
+            Some(o) if known.is_none_or(|k| k == o) => {
+                self.orders.insert(m.topic.to_string(), o);
+            }
+            _ => {
+                let head = m.data.iter().take(4).copied().collect();
+                self.bad = Some((m.topic.to_string(), *count, m.log_time, head));
+                return;
+            }
+        }
+        *count += 1;
+        self.span = Some(match self.span {
+            None => (m.log_time, m.log_time),
+            Some((first, last)) => {
+                self.in_order &= m.log_time >= last;
+                (first.min(m.log_time), last.max(m.log_time))
+            }
+        });
+    }
+}
+
+/// Reads the bag once ([`BagInfo::read_with_messages`]): its summary, and what [`Seen`] needs
+/// of the messages of `chosen` (every topic if `None`).
+fn first_pass(bag: &Path, chosen: Option<&[String]>) -> Result<(BagInfo, Seen), BagError> {
+    let mut seen = Seen {
+        orders: BTreeMap::new(),
+        counts: BTreeMap::new(),
+        bad: None,
+        span: None,
+        in_order: true,
+    };
+    let info = BagInfo::read_with_messages(bag, |m| {
+        if chosen.is_none_or(|c| c.iter().any(|t| t == m.topic)) {
+            seen.add(&m);
+        }
+    })?;
+    Ok((info, seen))
+}
+
+/// From what the first pass saw: the header error if any, each topic's byte order, the time
+/// span, and, if the files do not give the messages in log-time order, the messages read
+/// into memory and sorted stably by log time.
 fn survey(
     bag: &Path,
+    seen: Seen,
     index_of: &BTreeMap<String, usize>,
     topics: &mut [PlayTopic],
     selected: Vec<String>,
@@ -677,50 +745,25 @@ fn survey(
         bag: bag_path.clone(),
         source: Box::new(source),
     };
-    // Every selected message's encapsulation header, and whether the files give them in
-    // log-time order (then each pass streams them; otherwise they are sorted in memory).
-    let mut per_topic = vec![0u64; topics.len()];
-    let mut span: Option<(u64, u64)> = None;
-    let mut in_order = true;
-    let mut bad_header = None;
-    // A `Break` comes with `bad_header` set.
-    let _ = BagInfo::stream_messages(bag, |m| {
-        let Some(&i) = index_of.get(m.topic) else {
-            return ControlFlow::Continue(());
-        };
-        let t = &mut topics[i];
-        let order = CdrByteOrder::of(m.data).filter(|_| m.data.len() >= 4);
-        if order.is_none() || t.order.is_some_and(|o| Some(o) != order) {
-            bad_header = Some(PlayError::Header {
-                bag: bag_path.clone(),
-                topic: m.topic.to_string(),
-                index: per_topic[i],
-                log_time: m.log_time,
-                head: m.data.iter().take(4).copied().collect(),
-            });
-            return ControlFlow::Break(());
-        }
-        t.order = order;
-        per_topic[i] += 1;
-        span = Some(match span {
-            None => (m.log_time, m.log_time),
-            Some((first, last)) => {
-                in_order &= m.log_time >= last;
-                (first.min(m.log_time), last.max(m.log_time))
-            }
+    if let Some((topic, index, log_time, head)) = seen.bad {
+        return Err(PlayError::Header {
+            bag: bag_path,
+            topic,
+            index,
+            log_time,
+            head,
         });
-        ControlFlow::Continue(())
-    })
-    .map_err(bag_error)?;
-    if let Some(e) = bad_header {
-        return Err(e);
     }
-    let Some((first, last)) = span else {
+    for t in topics.iter_mut() {
+        t.order = seen.orders.get(&t.recorded).copied();
+    }
+    let Some((first, last)) = seen.span else {
         return Err(PlayError::Empty {
             bag: bag_path,
             topics: selected,
         });
     };
+    let in_order = seen.in_order;
     let held = if in_order {
         None
     } else {
@@ -769,6 +812,16 @@ mod tests {
     /// (each message: a CDR header, its log time and its index, little-endian), each file at
     /// most `max_file_size` bytes; returns its directory.
     fn bag_with_times(name: &str, log_times: &[u64], max_file_size: Option<u64>) -> PathBuf {
+        bag_with(name, log_times, max_file_size, &|_| [0, 1, 0, 0])
+    }
+
+    /// [`bag_with_times`], message `k` starting with the encapsulation header `head(k)`.
+    fn bag_with(
+        name: &str,
+        log_times: &[u64],
+        max_file_size: Option<u64>,
+        head: &dyn Fn(usize) -> [u8; 4],
+    ) -> PathBuf {
         use sprl_rosbag::{BagWriter, BagWriterOptions, MessageTimes, TopicSpec, qos};
         let dir = std::env::temp_dir().join(format!("sprl-play-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -795,7 +848,7 @@ mod tests {
             })
             .unwrap();
         for (k, &t) in log_times.iter().enumerate() {
-            let mut data = vec![0, 1, 0, 0];
+            let mut data = head(k).to_vec();
             data.extend_from_slice(&t.to_le_bytes());
             data.extend_from_slice(&(k as u64).to_le_bytes());
             let times = MessageTimes {
@@ -817,7 +870,9 @@ mod tests {
             order: None,
         }];
         let index_of = BTreeMap::from([("/sprl/x".to_string(), 0)]);
-        let s = survey(bag, &index_of, &mut topics, vec!["/sprl/x".into()])?;
+        let chosen = vec!["/sprl/x".to_string()];
+        let (_, seen) = first_pass(bag, Some(&chosen)).unwrap();
+        let s = survey(bag, seen, &index_of, &mut topics, chosen)?;
         Ok((s, topics))
     }
 
@@ -859,6 +914,26 @@ mod tests {
 
         let e = surveyed(&bag_with_times("empty", &[], None)).unwrap_err();
         assert!(matches!(e, PlayError::Empty { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_topic_whose_byte_order_changes_is_refused_naming_the_message() {
+        // Messages 0 to 2 little-endian, 3 on big-endian: named by its index and log time.
+        let heads = |k: usize| if k < 3 { [0, 1, 0, 0] } else { [0, 0, 0, 0] };
+        let bag = bag_with("byte-order", &[10, 20, 30, 40, 50], None, &heads);
+        match surveyed(&bag).unwrap_err() {
+            PlayError::Header {
+                topic,
+                index,
+                log_time,
+                head,
+                ..
+            } => assert_eq!(
+                (topic.as_str(), index, log_time, head),
+                ("/sprl/x", 3, 40, vec![0; 4])
+            ),
+            e => panic!("{e}"),
+        }
     }
 
     #[test]
