@@ -66,6 +66,10 @@ fn ctrl_c_stops_every_node() {
         .arg(script())
         .args(["--setting", "gate-global", "--envs", "2", "--domain", "77"])
         .args(["--out", &out.display().to_string()])
+        // Far more iterations than the run can reach before the SIGINT below, so that the
+        // signal, not the end of the run, stops it (the 350 iterations of gate-global take
+        // seconds now, and ended a CI run before its SIGINT came).
+        .args(["--", "-p", "update.iterations:=1000000"])
         .env("SPRL_BIN_DIR", bin_dir())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -83,7 +87,7 @@ fn ctrl_c_stops_every_node() {
         }
     }
     assert_eq!(pids.len(), 5, "update, 2 environments, policy, curriculum");
-    // Let the run get going (the full gate-global run takes minutes).
+    // Let the run get going.
     let metrics = out.join("metrics.csv");
     let start = Instant::now();
     while std::fs::read_to_string(&metrics).map_or(0, |m| m.lines().count()) < 2 {
