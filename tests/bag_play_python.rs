@@ -151,10 +151,11 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
             // more than 1 s for the keep-last-1 summary writer).
             "--delay".into(),
             "5".into(),
-            // Slow enough that the keep-last-1 summary writer never replaces a summary the
-            // reader has not taken yet, even on a loaded machine.
+            // Ten times the recorded pace: play waits for the reader's acknowledgments before
+            // a sample that would replace an unacknowledged one (the keep-last-1 summary), so
+            // the rate does not decide what arrives (it was 0.1, 312 s of CI, before).
             "--rate".into(),
-            "0.1".into(),
+            "10".into(),
         ],
     );
     graph.wait_all_ok(TIMEOUT);

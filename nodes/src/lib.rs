@@ -14,12 +14,14 @@
 //! - [`validate`]: the checks every received message passes before it reaches a role;
 //! - [`convert`]: between the core's messages and the wire types;
 //! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
-//! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`);
+//! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`), paced by
+//!   [`ack_window`] so that no reader misses a sample;
 //! - [`recorder`]: the `recorder` node, the DDS graph to a bag by discovery
 //!   (`src/bin/recorder.rs`);
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
+pub mod ack_window;
 pub mod args;
 pub mod convert;
 pub mod graph;

@@ -25,6 +25,13 @@
 //! 1200-result bag, 6 to 20 results from about the 10th on, under load. After an acknowledged
 //! first sample the reader is in step with the writer and a later loss is repaired.
 //!
+//! No sample is replaced before the readers have it: a reliable keep-last-`N` topic waits for
+//! every matched subscription's acknowledgments (at most [`REPLACE_ACK_TIMEOUT`]) before the
+//! sample that would replace one of its `N` unacknowledged ones ([`AckWindow`]). So a slow
+//! reader (an rclpy subscriber under load) receives every recorded sample of the keep-last-1
+//! topics (summary, policy, context distribution) at any `--rate`; when the readers do not
+//! acknowledge in time the topic is listed in the report and no longer paced.
+//!
 //! With a namespace, topics recorded under the graph's namespace `/sprl` are republished under
 //! that namespace instead (`/sprl/policy` becomes `/run2/policy`, which a graph started with
 //! `-r __ns:=/run2` subscribes to); topics outside `/sprl` keep their names.
@@ -42,6 +49,7 @@ use ros2_client::qos::{Durability, History, Liveliness, Reliability, WhenFull};
 use serde_yaml_ng::Value;
 use sprl_rosbag::{BagError, BagInfo};
 
+use crate::ack_window::AckWindow;
 use crate::names::{self, NameError};
 use crate::transport::{
     self, CdrByteOrder, DEFAULT_NAMESPACE, NodeSpec, RawPub, RawSample, Transport, TransportError,
@@ -58,6 +66,9 @@ const PUBLISH_WAIT: Duration = Duration::from_millis(200);
 const ACK_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the player waits for the acknowledgment of a reliable topic's first sample.
 pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
+/// How long the player waits, before a sample that would replace an unacknowledged one in a
+/// keep-last history ([`AckWindow`]), for the matched readers' acknowledgments.
+pub const REPLACE_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long the writers stay after the last sample and its acknowledgments.
 const LINGER: Duration = Duration::from_secs(1);
 
@@ -576,6 +587,8 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         .iter()
         .map(|t| matches!(t.qos.reliability, Reliability::Reliable { .. }))
         .collect();
+    // Per topic: the samples its keep-last history holds unacknowledged.
+    let mut windows: Vec<AckWindow> = topics.iter().map(|t| AckWindow::for_qos(&t.qos)).collect();
     loop {
         report.passes += 1;
         let pass_start = Instant::now();
@@ -590,18 +603,36 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
             let (Some(p), t) = (&publishers[topic], &topics[topic]) else {
                 return ControlFlow::Continue(());
             };
-            let sent = p.publish(RawSample(data.to_vec())).and_then(|()| {
-                *report.published.entry(t.published.clone()).or_default() += 1;
-                if std::mem::take(&mut first_alone[topic])
-                    && !p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)?
-                {
-                    tracing::warn!(
-                        topic = %p.topic(),
-                        "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
-                    );
+            let window = &mut windows[topic];
+            let sent = (|| {
+                if window.must_wait() {
+                    if p.wait_for_acknowledgments(REPLACE_ACK_TIMEOUT)? {
+                        window.acknowledged();
+                    } else {
+                        tracing::warn!(
+                            topic = %p.topic(),
+                            "samples not acknowledged within {REPLACE_ACK_TIMEOUT:?}; \
+                             no longer waiting for them on this topic"
+                        );
+                        window.give_up();
+                        report.unacknowledged.push(p.topic().to_string());
+                    }
                 }
-                Ok(())
-            });
+                p.publish(RawSample(data.to_vec()))?;
+                window.published();
+                *report.published.entry(t.published.clone()).or_default() += 1;
+                if std::mem::take(&mut first_alone[topic]) {
+                    if p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)? {
+                        window.acknowledged();
+                    } else {
+                        tracing::warn!(
+                            topic = %p.topic(),
+                            "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
+                        );
+                    }
+                }
+                Ok::<(), TransportError>(())
+            })();
             match sent {
                 Ok(()) => ControlFlow::Continue(()),
                 Err(e) => {
@@ -639,6 +670,7 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
     for (p, t) in publishers.iter().zip(&topics) {
         let Some(p) = p else { continue };
         if matches!(t.qos.reliability, Reliability::Reliable { .. })
+            && !report.unacknowledged.iter().any(|u| u == p.topic())
             && !p.wait_for_acknowledgments(ACK_TIMEOUT)?
         {
             tracing::warn!(topic = %p.topic(), "not every sample acknowledged within {ACK_TIMEOUT:?}");

@@ -2,15 +2,16 @@
 checks what it sees: every episode result and every iteration summary.
 
     python subscriber.py --run-id RUN --episodes 100 --iterations 5 [--namespace /sprl] \
-        [--timeout 300] [--report report.json]
+        [--timeout 300] [--settle 10] [--report report.json]
 
 Checks, failing (exit 1) on the first violation:
 - results: the run id is the run's, the episode index is below --episodes, the reward is finite;
 - summaries: the run id, iterations ascending, every float finite, rates in [0, 1], the run's
   iteration count as given;
 - for every summarised iteration whose results it saw from the start (all but the first it
-  heard of), all --episodes results arrived, and the summary's mean reward and success rate are
-  those of the distinct results (duplicates, from re-requests, are counted once).
+  heard of), all --episodes results arrive (within --settle seconds of the summary: the two
+  topics are not ordered against each other), and the summary's mean reward and success rate
+  are those of the distinct results (duplicates, from re-requests, are counted once).
 Exits 0 once the summary of the last iteration arrived and everything held; writes a JSON report.
 """
 
@@ -41,6 +42,7 @@ def main() -> int:
     parser.add_argument("--iterations", type=int, required=True)
     parser.add_argument("--namespace", default="/sprl")
     parser.add_argument("--timeout", type=float, default=300.0)
+    parser.add_argument("--settle", type=float, default=10.0, help="seconds a summary waits for its results")
     parser.add_argument("--report")
     args = parser.parse_args()
 
@@ -82,6 +84,8 @@ def main() -> int:
     duplicates = 0
     first_result_iteration = None
     checked = []
+    # Summaries whose results are not all in yet, with the time they arrived.
+    pending = []
     last_summary = -1
     deadline = time.monotonic() + args.timeout
     report = {"run_id": args.run_id, "ok": False}
@@ -121,22 +125,33 @@ def main() -> int:
                     check(0.0 <= getattr(s, field) <= 1.0, f"summary {s.iteration}: {field} out of [0, 1]")
                 last_summary = s.iteration
                 if first_result_iteration is not None and s.iteration > first_result_iteration:
-                    # Results of iteration i are all published before its summary.
-                    rewards = [seen[(s.iteration, e)] for e in range(args.episodes) if (s.iteration, e) in seen]
-                    check(
-                        len(rewards) == args.episodes,
-                        f"summary {s.iteration}: saw {len(rewards)} of {args.episodes} results",
-                    )
-                    mean = math.fsum(r for r, _ in rewards) / args.episodes
-                    rate = sum(1 for _, ok in rewards if ok) / args.episodes
-                    check(
-                        abs(mean - s.mean_reward) <= 1e-9 * max(1.0, abs(mean)),
-                        f"summary {s.iteration}: mean_reward {s.mean_reward} but results give {mean}",
-                    )
-                    check(abs(rate - s.success_rate) <= 1e-12, f"summary {s.iteration}: success_rate {s.success_rate} vs {rate}")
-                    checked.append(s.iteration)
+                    # Results of iteration i are all published before its summary, but on
+                    # another topic: DDS orders samples per writer only, so the check waits
+                    # until the iteration's results are in (at most --settle seconds).
+                    pending.append((s, time.monotonic()))
                 if s.iteration + 1 >= args.iterations:
                     done = True
+            still = []
+            for s, since in pending:
+                rewards = [seen[(s.iteration, e)] for e in range(args.episodes) if (s.iteration, e) in seen]
+                if len(rewards) < args.episodes:
+                    check(
+                        time.monotonic() - since < args.settle,
+                        f"summary {s.iteration}: saw {len(rewards)} of {args.episodes} results "
+                        f"{args.settle} s after the summary",
+                    )
+                    still.append((s, since))
+                    continue
+                mean = math.fsum(r for r, _ in rewards) / args.episodes
+                rate = sum(1 for _, ok in rewards if ok) / args.episodes
+                check(
+                    abs(mean - s.mean_reward) <= 1e-9 * max(1.0, abs(mean)),
+                    f"summary {s.iteration}: mean_reward {s.mean_reward} but results give {mean}",
+                )
+                check(abs(rate - s.success_rate) <= 1e-12, f"summary {s.iteration}: success_rate {s.success_rate} vs {rate}")
+                checked.append(s.iteration)
+            pending = still
+            done = done and not pending
             if not got:
                 time.sleep(0.001)
         check(len(checked) >= 1, "no iteration could be checked against its results")
