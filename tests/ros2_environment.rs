@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use sprl_core::env::Environment;
 use sprl_envs::gate::{Gate, GateConfig};
-use support::{Graph, Proc, SMALL, episode_results, read_bag, run_args, scratch, sprl};
+use support::{Graph, Proc, episode_results, read_bag, run_args, scratch, sprl};
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 /// Rewards of the Python gate must be the Rust gate's to this (absolute) precision.
@@ -163,7 +163,11 @@ fn assert_same_results(got: &[(i64, u32, u64, bool)], want: &[(i64, u32, u64, bo
         got.len(),
         "an episode has two different results (noise off: a result depends on the request only)"
     );
-    assert_eq!(got.len(), want.len(), "episode results: recorded vs in process");
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "episode results: recorded vs in process"
+    );
     let mut identical = 0;
     for (g, w) in got.iter().zip(want) {
         assert_eq!((g.0, g.1), (w.0, w.1), "episode keys differ");
@@ -244,7 +248,7 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
                 .as_array()
                 .expect("a list")
                 .iter()
-                .map(|v| v.as_f64().expect("a number"))
+                .map(|v| f64::from_bits(v.as_u64().expect("the bits of a double")))
                 .collect()
         };
         let (context, theta) = (floats("context"), floats("theta"));
@@ -256,7 +260,7 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
         let episode = gate
             .simulate(&context, &theta, &mut rng, None)
             .expect("a Rust episode");
-        let python = c["reward"].as_f64().expect("reward");
+        let python = f64::from_bits(c["reward"].as_u64().expect("the bits of the reward"));
         let python_success = c["success"].as_bool().expect("success");
         let diff = (python - rust.reward).abs();
         assert!(
@@ -267,7 +271,20 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
             rust.success
         );
         worst = worst.max(diff);
-        identical += usize::from(python.to_bits() == rust.reward.to_bits());
+        if python.to_bits() == rust.reward.to_bits() {
+            identical += 1;
+        } else if i - identical < 3 {
+            eprintln!(
+                "case {i} ({}): Python {python:e} vs Rust {:e}, crashed {}, diverged {}, final \
+                 state {:?}, action cost {:e}",
+                c["config"],
+                rust.reward,
+                episode.crashed,
+                episode.diverged,
+                episode.final_state,
+                episode.action_cost
+            );
+        }
         crashed += usize::from(episode.crashed);
         succeeded += usize::from(rust.success);
     }
@@ -290,7 +307,12 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
     let mut graph = Graph::new(180, &dir);
     let mut env = 0;
     recorded_graph(&mut graph, &args, &out, &bag, 3, |g| {
-        env = spawn_rclpy_env(g, "environment_py", &args, &["-p", "wait_for_subscribers:=2"]);
+        env = spawn_rclpy_env(
+            g,
+            "environment_py",
+            &args,
+            &["-p", "wait_for_subscribers:=2"],
+        );
         wait_for_log(g, env, "serving");
     });
     graph.wait_all_ok(TIMEOUT);
@@ -435,36 +457,45 @@ fn an_rclpy_and_a_rust_environment_node_serve_one_run_together() {
     );
 }
 
-/// The last row of a metrics.csv as (name, value) pairs.
-fn last_row(metrics: &str) -> BTreeMap<String, String> {
+/// The metrics.csv rows as maps from column to value.
+fn rows(metrics: &str) -> Vec<BTreeMap<String, f64>> {
     let mut lines = metrics.lines();
     let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
-    let last = lines.last().expect("a row");
-    header
-        .iter()
-        .map(|h| h.to_string())
-        .zip(last.split(',').map(str::to_string))
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .zip(l.split(','))
+                .filter_map(|(h, v)| Some((h.to_string(), v.parse().ok()?)))
+                .collect()
+        })
         .collect()
 }
 
-fn value(row: &BTreeMap<String, String>, column: &str) -> f64 {
-    row[column]
-        .parse()
-        .unwrap_or_else(|e| panic!("{column} = {:?}: {e}", row[column]))
+/// What a run learned: the means of eval success and eval reward over its last 20 iterations
+/// (one evaluation is 100 target contexts, a binomial spread of about 0.017 at success 0.97),
+/// and the first iteration whose eval success exceeds 0.5.
+fn learned(metrics: &str) -> (f64, f64, Option<usize>) {
+    let rows = rows(metrics);
+    let last = &rows[rows.len() - 20..];
+    let mean = |c: &str| last.iter().map(|r| r[c]).sum::<f64>() / last.len() as f64;
+    let first = rows.iter().position(|r| r["eval_success"] > 0.5);
+    (mean("eval_success"), mean("eval_reward"), first)
 }
 
 /// (3) A full gate-precision run (350 iterations, the thesis' noise) whose episodes the rclpy
 /// node serves alone learns as the Rust environment does: the Rust update node's evaluation on
-/// the target contexts (with the Rust gate) finds the same success as in the in-process run of
-/// the same seed, up to the spread between seeds (docs/results.md: target success 0.99 [0.97,
-/// 1.00] and reward 98.0 [95.9, 98.9] over 20 seeds). The Python gate's noise is its own, so the
-/// runs are two samples of the same learning process, not the same bits.
+/// the target contexts (with the Rust gate) finds the success and reward of the in-process run
+/// of the same seed, and crosses success 0.5 at about the same iteration, within the spread
+/// between seeds (docs/results.md, 20 seeds, 10 % to 90 %: target success 0.99 [0.97, 1.00],
+/// reward 98.0 [95.9, 98.9], first iteration above 0.5: 227 [198, 248]). The Python gate's noise
+/// is its own, so the runs are two samples of the same learning process, not the same bits.
 #[test]
 fn a_full_run_with_the_rclpy_environment_learns_as_the_rust_one_does() {
     let dir = scratch("ros2-env-full");
     let overrides: &[(&str, &str)] = &[("setting", "gate-precision")];
     let started = Instant::now();
-    let want = last_row(&in_process(overrides, &dir.join("reference"), None));
+    let want_metrics = in_process(overrides, &dir.join("reference"), None);
     let in_process_seconds = started.elapsed().as_secs_f64();
     let run_id = "rclpy-env-full";
     let args = run_args(run_id, overrides);
@@ -478,34 +509,44 @@ fn a_full_run_with_the_rclpy_environment_learns_as_the_rust_one_does() {
     );
     let env = spawn_rclpy_env(&mut graph, "environment_py", &args, &[]);
     wait_for_log(&graph, env, "serving");
-    graph.node("policy", "policy", &args, &["-p", "wait_for_subscribers:=2"]);
+    graph.node(
+        "policy",
+        "policy",
+        &args,
+        &["-p", "wait_for_subscribers:=2"],
+    );
     graph.node("curriculum", "curriculum", &args, &[]);
     graph.wait_all_ok(Duration::from_secs(900));
     let graph_seconds = started.elapsed().as_secs_f64() - in_process_seconds;
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
     assert_eq!(metrics.lines().count(), 351, "header and 350 iterations");
-    let got = last_row(&metrics);
+    let (success, reward, first) = learned(&metrics);
+    let (want_success, want_reward, want_first) = learned(&want_metrics);
     eprintln!(
-        "full run, iteration {}: eval success {} (rclpy) vs {} (in process), eval reward {} vs \
-         {}, training success {} vs {}; {graph_seconds:.0} s over DDS, {in_process_seconds:.0} s \
-         in process",
-        got["iteration"],
-        got["eval_success"],
-        want["eval_success"],
-        got["eval_reward"],
-        want["eval_reward"],
-        got["success_rate"],
-        want["success_rate"]
+        "full run, last 20 iterations: eval success {success:.3} (rclpy) vs {want_success:.3} \
+         (in process), eval reward {reward:.2} vs {want_reward:.2}; first iteration above 0.5: \
+         {first:?} vs {want_first:?}; {graph_seconds:.0} s over DDS, {in_process_seconds:.0} s \
+         in process"
     );
-    for (column, floor, spread) in [("eval_success", 0.9, 0.05), ("eval_reward", 90.0, 4.0)] {
-        let (g, w) = (value(&got, column), value(&want, column));
-        assert!(
-            w >= floor,
-            "the in-process run did not learn: {column} {w}"
-        );
-        assert!(
-            g >= floor && (g - w).abs() <= spread,
-            "{column}: {g} with the rclpy environment, {w} in process (spread allowed {spread})"
-        );
-    }
+    assert!(
+        want_success >= 0.9 && want_reward >= 90.0,
+        "the in-process run did not learn: success {want_success}, reward {want_reward}"
+    );
+    assert!(
+        success >= 0.9 && (success - want_success).abs() <= 0.03,
+        "eval success {success} with the rclpy environment, {want_success} in process"
+    );
+    assert!(
+        (reward - want_reward).abs() <= 2.0,
+        "eval reward {reward} with the rclpy environment, {want_reward} in process"
+    );
+    let (first, want_first) = (
+        first.expect("the rclpy run never exceeded success 0.5"),
+        want_first.expect("the in-process run never exceeded success 0.5"),
+    );
+    assert!(
+        first.abs_diff(want_first) <= 60,
+        "first iteration above success 0.5: {first} with the rclpy environment, {want_first} in \
+         process"
+    );
 }

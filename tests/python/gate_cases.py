@@ -4,7 +4,7 @@ tests/ros2_environment.rs to recompute with the Rust gate (envs/src/gate.rs).
     python gate_cases.py --out cases.json [--n 6000] [--seed 7]
 
 Writes {"configs": {name: environment parameters}, "cases": [{config, context, theta, reward,
-success}]}: contexts uniform in the gate's bounds; thetas half near a working two-stage
+success}]}, every float as the integer of its IEEE bits: contexts uniform in the gate's bounds; thetas half near a working two-stage
 controller (crashes close to the gate and passes), half uniform in the authors' bounds +-10
 (crashes anywhere, diverging controllers); both rewards (thesis, authors).
 """
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 from pathlib import Path
 
@@ -27,6 +28,11 @@ CONFIGS = {
 }
 # The working two-stage controller of envs/src/gate.rs's tests (fn two_stage).
 TWO_STAGE = [2.0, 0.0, 0.0, 2.0, -5.0, 1.0, 0.0, 5.0, 0.0, 0.0, 5.0, -5.0, 1.0, 0.0]
+
+
+def bits(values: list[float]) -> list[int]:
+    """The IEEE bits of each double (a JSON number parser need not round decimals correctly)."""
+    return [struct.unpack("<Q", struct.pack("<d", v))[0] for v in values]
 
 
 def main() -> int:
@@ -50,7 +56,13 @@ def main() -> int:
             theta += [float(r.uniform(-10.0, 10.0)) for _ in range(2)]
         reward, success = gates[name].rollout(context, theta, None)
         cases.append(
-            {"config": name, "context": context, "theta": theta, "reward": reward, "success": success}
+            {
+                "config": name,
+                "context": bits(context),
+                "theta": bits(theta),
+                "reward": bits([reward])[0],
+                "success": success,
+            }
         )
     with open(args.out, "w") as f:
         json.dump({"configs": CONFIGS, "cases": cases}, f)
