@@ -293,6 +293,11 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
          {identical} rewards bit-identical, largest difference {worst:e}",
         list.len()
     );
+    assert_eq!(
+        identical,
+        list.len(),
+        "every noise-free reward is the Rust gate's bit for bit"
+    );
     assert!(
         crashed > list.len() / 4,
         "only {crashed} crashes: the wall cast is hardly exercised"
