@@ -12,8 +12,8 @@ are the Rust gate's bit for bit:
   in the same order of operations (Python floats are IEEE doubles; `math.exp` and libm's
   `hypot` are the functions Rust's `f64::exp` and `f64::hypot` call on Linux);
 - the wall: the Rust gate finds a downward crossing of `y = 2.5` by a Rapier ray cast in f32
-  against eight boxes (`GateWall`), whose time of impact carries f32 rounding (up to ~1e-7 of
-  the step, which moves the reward of a crash near the gate by up to ~1e-6). `_WallCast`
+  against eight boxes (`GateWall`), whose time of impact carries f32 rounding (about 1e-7 of
+  the step: far more than 1e-9 in the reward of a crash near the gate). `_WallCast`
   repeats parry3d 0.31's `clip_aabb_line` in numpy float32, with the same boxes, so the crash
   point is the same float. Python-only users can read it as the closed form
   `|x_cross - gate_x| > half_width` (`crossing_x`), which it agrees with except in the last f32
