@@ -91,6 +91,8 @@ def main() -> int:
     report = {"run_id": args.run_id, "ok": False}
     try:
         done = False
+        # The last iteration's summary arrived (done once its check is too).
+        last_arrived = False
         while not done:
             check(time.monotonic() < deadline, f"timeout after {args.timeout} s at summary {last_summary}")
             got = False
@@ -130,7 +132,7 @@ def main() -> int:
                     # until the iteration's results are in (at most --settle seconds).
                     pending.append((s, time.monotonic()))
                 if s.iteration + 1 >= args.iterations:
-                    done = True
+                    last_arrived = True
             still = []
             for s, since in pending:
                 rewards = [seen[(s.iteration, e)] for e in range(args.episodes) if (s.iteration, e) in seen]
@@ -151,7 +153,7 @@ def main() -> int:
                 check(abs(rate - s.success_rate) <= 1e-12, f"summary {s.iteration}: success_rate {s.success_rate} vs {rate}")
                 checked.append(s.iteration)
             pending = still
-            done = done and not pending
+            done = last_arrived and not pending
             if not got:
                 time.sleep(0.001)
         check(len(checked) >= 1, "no iteration could be checked against its results")
