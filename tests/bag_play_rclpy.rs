@@ -7,10 +7,10 @@
 //!
 //! Needs the ROS 2 venv and the colcon-built sprl_msgs of `.ci/test` (`tests/ros2_support`).
 
-#[path = "dds_support/mod.rs"]
-mod support;
 #[path = "ros2_support/mod.rs"]
 mod ros2;
+#[path = "dds_support/mod.rs"]
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -24,7 +24,15 @@ const DOMAIN: u16 = 140;
 fn record(dir: &Path) -> PathBuf {
     let bag = dir.join("bag");
     let output = std::process::Command::new(node_bin("sprl"))
-        .args(["train", "--iterations", "3", "--seed", "1", "--quiet", "--out"])
+        .args([
+            "train",
+            "--iterations",
+            "3",
+            "--seed",
+            "1",
+            "--quiet",
+            "--out",
+        ])
         .arg(dir.join("run"))
         .arg("--bag")
         .arg(&bag)

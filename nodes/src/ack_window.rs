@@ -26,9 +26,7 @@ impl AckWindow {
     /// The window of a writer with `qos`.
     pub fn for_qos(qos: &QosProfile) -> AckWindow {
         let capacity = match (&qos.reliability, &qos.history) {
-            (Reliability::Reliable { .. }, History::KeepLast { depth }) => {
-                Some((*depth).max(1))
-            }
+            (Reliability::Reliable { .. }, History::KeepLast { depth }) => Some((*depth).max(1)),
             _ => None,
         };
         AckWindow {

@@ -22,15 +22,16 @@ struct RosEnv {
 fn ros_env() -> &'static RosEnv {
     static ENV: OnceLock<RosEnv> = OnceLock::new();
     ENV.get_or_init(|| {
-        let var = |name: &str| {
-            std::env::var_os(name).map(PathBuf::from).unwrap_or_else(|| {
+        let var =
+            |name: &str| {
+                std::env::var_os(name).map(PathBuf::from).unwrap_or_else(|| {
                 panic!(
                     "{name} is not set: run the tests through .ci/test, which installs ROS 2 \
                      (rclpy) from PyPI into a venv, builds msgs/ with colcon and sets \
                      SPRL_ROS_VENV and SPRL_ROS_INSTALL"
                 )
             })
-        };
+            };
         let env = RosEnv {
             venv: var("SPRL_ROS_VENV"),
             install: var("SPRL_ROS_INSTALL"),
@@ -122,8 +123,8 @@ pub fn rosidl_type_hash(type_name: &str) -> String {
         .join(format!("{type_name}.json"));
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    let json: serde_json::Value = serde_json::from_str(&text)
-        .unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()));
+    let json: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()));
     let wanted = format!("sprl_msgs/msg/{type_name}");
     json["type_hashes"]
         .as_array()
