@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{Graph, node_bin, scratch};
+use support::{Graph, node_bin, record_in_process, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(240);
 const DOMAIN: u16 = 127;
@@ -43,27 +43,6 @@ fn python() -> PathBuf {
         python.display()
     );
     python
-}
-
-/// Records the run in process; returns the bag directory.
-fn record(dir: &Path) -> PathBuf {
-    let bag = dir.join("bag");
-    let output = Command::new(node_bin("sprl"))
-        .args(["train", "--iterations", &ITERATIONS.to_string()])
-        .args(["--seed", "1", "--quiet", "--out"])
-        .arg(dir.join("run"))
-        .args(["-p", "update.prefill_buffer:=false"])
-        .arg("--bag")
-        .arg(&bag)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("sprl train");
-    assert!(
-        output.status.success(),
-        "sprl train failed:\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    bag
 }
 
 /// Messages per topic in the bag.
@@ -102,7 +81,7 @@ fn number(report: &str, key: &str) -> u64 {
 fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
     let python = python();
     let dir = scratch("bag-play-python");
-    let bag = record(&dir);
+    let bag = record_in_process(&dir, ITERATIONS, &["-p", "update.prefill_buffer:=false"]);
     let recorded = counts(&bag);
     assert_eq!(
         recorded["/sprl/episode_results"],

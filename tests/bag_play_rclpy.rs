@@ -12,40 +12,12 @@ mod ros2;
 #[path = "dds_support/mod.rs"]
 mod support;
 
-use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use support::{Bag, node_bin, read_bag, scratch};
+use support::{Bag, node_bin, read_bag, record_in_process, scratch};
 
 const DOMAIN: u16 = 140;
-
-/// Records a 3-iteration gate-precision run in process; returns the bag directory.
-fn record(dir: &Path) -> PathBuf {
-    let bag = dir.join("bag");
-    let output = std::process::Command::new(node_bin("sprl"))
-        .args([
-            "train",
-            "--iterations",
-            "3",
-            "--seed",
-            "1",
-            "--quiet",
-            "--out",
-        ])
-        .arg(dir.join("run"))
-        .arg("--bag")
-        .arg(&bag)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("sprl train");
-    assert!(
-        output.status.success(),
-        "sprl train failed:\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    bag
-}
 
 /// The listener's argument for each recorded topic: `TOPIC=TYPE=RELIABILITY=COUNT`.
 fn listener_specs(bag: &Bag) -> Vec<String> {
@@ -78,7 +50,8 @@ fn hex(bytes: &[u8]) -> String {
 #[test]
 fn an_rclpy_subscriber_receives_every_replayed_message() {
     let dir = scratch("bag-play-rclpy");
-    let bag_dir = record(&dir);
+    // Gate-precision with its pre-fill: the 1200 results come as one burst.
+    let bag_dir = record_in_process(&dir, 3, &[]);
     let bag = read_bag(&bag_dir);
     assert!(bag.messages["/sprl/episode_results"].len() >= 1200);
     let report = dir.join("report.json");

@@ -303,6 +303,28 @@ pub fn sprl(args: &[&str]) -> (bool, String) {
     )
 }
 
+/// Records a `sprl train` run of `iterations` iterations (seed 1, default setting) in process
+/// with `extra` arguments to `<dir>/bag`, its run directory in `<dir>/run`; returns the bag.
+pub fn record_in_process(dir: &Path, iterations: u64, extra: &[&str]) -> PathBuf {
+    let bag = dir.join("bag");
+    let output = Command::new(node_bin("sprl"))
+        .args(["train", "--iterations", &iterations.to_string()])
+        .args(["--seed", "1", "--quiet", "--out"])
+        .arg(dir.join("run"))
+        .args(extra)
+        .arg("--bag")
+        .arg(&bag)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("sprl train");
+    assert!(
+        output.status.success(),
+        "sprl train failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    bag
+}
+
 /// A bag read whole: its information and every topic's messages (CDR bytes) in order.
 pub struct Bag {
     pub info: sprl_rosbag::BagInfo,
