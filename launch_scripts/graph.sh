@@ -105,23 +105,21 @@ on_signal() {
 trap on_signal INT TERM
 trap stop_all EXIT
 
-start update update -p "out:=$out"
-subscribers=$((envs + 1))
-# Environment and curriculum nodes: the one node that takes their output (update, policy).
-next_subscribers=1
-if [[ -n "$record" ]]; then
-  # The policy, environment and curriculum nodes wait for the recorder too, so that no
-  # episode request, result or context batch goes unrecorded.
-  start recorder recorder -p "bag:=$record"
-  subscribers=$((subscribers + 1))
-  next_subscribers=$((next_subscribers + 1))
-fi
+# Each node waits before its first sample for the nodes that read what it publishes
+# (-p wait_for_nodes:=[...]); with --record for the recorder too, so that nothing goes
+# unrecorded. The update node goes first (its pid is waited for below).
+also=""
+[[ -n "$record" ]] && also=", recorder"
+start update update -p "out:=$out" -p "wait_for_nodes:=[${also#, }]"
+[[ -n "$record" ]] && start recorder recorder -p "bag:=$record"
+readers="update"
+for ((k = 0; k < envs; k++)); do readers="$readers, environment_$k"; done
 for ((k = 0; k < envs; k++)); do
   start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs" \
-    -p "wait_for_subscribers:=$next_subscribers"
+    -p "wait_for_nodes:=[update$also]"
 done
-start policy policy -p "wait_for_subscribers:=$subscribers"
-start curriculum curriculum -p "wait_for_subscribers:=$next_subscribers"
+start policy policy -p "wait_for_nodes:=[$readers$also]"
+start curriculum curriculum -p "wait_for_nodes:=[policy$also]"
 
 echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
 for i in "${!pids[@]}"; do echo "graph.sh:   ${names[$i]} pid ${pids[$i]}"; done

@@ -66,10 +66,15 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
     );
     wait_for_log(&graph, full, "recording");
     wait_for_log(&graph, cut, "recording");
-    // The graph of `Graph::standard`, except that the policy node also waits for the two
-    // recorders' subscriptions before its first (volatile) episode request, the environment
-    // node before its first result, the curriculum node before its first context batch.
-    let update = graph.node("update", "update", &args, &[]);
+    // The graph of `Graph::standard`, except that every node also waits for the two
+    // recorders' subscriptions before its first sample (the policy node's volatile episode
+    // requests, the environment node's results, the curriculum node's context batches).
+    let update = graph.node(
+        "update",
+        "update",
+        &args,
+        &["-p", "wait_for_nodes:=[recorder, recorder_b]"],
+    );
     graph.node(
         "environment",
         "environment_0",
@@ -80,20 +85,23 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
             "-p",
             "workers:=1",
             "-p",
-            "wait_for_subscribers:=3",
+            "wait_for_nodes:=[update, recorder, recorder_b]",
         ],
     );
     graph.node(
         "policy",
         "policy",
         &args,
-        &["-p", "wait_for_subscribers:=4"],
+        &[
+            "-p",
+            "wait_for_nodes:=[update, environment_0, recorder, recorder_b]",
+        ],
     );
     graph.node(
         "curriculum",
         "curriculum",
         &args,
-        &["-p", "wait_for_subscribers:=3"],
+        &["-p", "wait_for_nodes:=[policy, recorder, recorder_b]"],
     );
     wait_for_log(&graph, update, "updated");
     let status = Command::new("kill")

@@ -26,6 +26,8 @@ use sprl_msgs::SprlMessage;
 use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
+use crate::discovery::{SettleParamError, SettleParams};
+use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
 use crate::transport::{self, Pub, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
@@ -36,6 +38,9 @@ pub enum NodeError {
     /// A node parameter is invalid.
     #[error(transparent)]
     Startup(#[from] crate::shell::StartupError),
+    /// A discovery parameter is out of range.
+    #[error(transparent)]
+    Settle(#[from] SettleParamError),
     /// DDS.
     #[error(transparent)]
     Transport(#[from] TransportError),
@@ -87,18 +92,23 @@ pub enum NodeError {
 pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     use crate::shell::Role;
     let mut p = vec![("max_seconds", Value::from(0.0))];
-    // Subscriptions to wait for before the first sample (`Common::wait_for_subscribers`), one
-    // more for each recorder: the policy node (curriculum), every environment node and the
-    // update node (policy), the update node (environment).
-    let subscribers = match role {
-        Role::Curriculum | Role::Environment => Some(1u64),
-        Role::Policy => Some(2),
-        Role::Update => None,
+    // The nodes (names relative to the node's namespace, or absolute) that must read what the
+    // node publishes before its first sample (`Common::settle`): the policy node
+    // (curriculum), the environment nodes and the update node (policy), the update node
+    // (environment); launchers add the recorder.
+    let wanted: &[&str] = match role {
+        Role::Curriculum => &["policy"],
+        Role::Policy => &["update", "environment_0"],
+        Role::Environment => &["update"],
+        Role::Update => &[],
     };
-    if let Some(n) = subscribers {
-        p.push(("wait_for_subscribers", Value::from(n)));
-        p.push(("discovery_timeout", Value::from(10.0)));
-    }
+    p.push((
+        WAIT_FOR_NODES,
+        Value::Sequence(wanted.iter().map(|n| Value::from(*n)).collect()),
+    ));
+    p.push(("discovery_quiet", Value::from(DISCOVERY_QUIET)));
+    p.push(("discovery_min", Value::from(DISCOVERY_MIN)));
+    p.push(("discovery_timeout", Value::from(10.0)));
     match role {
         Role::Curriculum | Role::Policy => {}
         Role::Environment => {
@@ -116,12 +126,78 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     p
 }
 
+/// The node parameter naming the nodes that must read what a node publishes.
+pub const WAIT_FOR_NODES: &str = "wait_for_nodes";
+
+/// Default `discovery_quiet`, seconds: how long the discovered endpoints must stay unchanged.
+pub const DISCOVERY_QUIET: f64 = 0.5;
+
+/// Default `discovery_min`, seconds after joining: longer than a Fast DDS participant takes to
+/// send its endpoints after it discovered a new one (1.2 to 1.6 s after the start of a
+/// node measured here, also with both cores busy).
+pub const DISCOVERY_MIN: f64 = 2.5;
+
+/// The `wait_for_nodes` parameter: node names, each qualified in `namespace`.
+fn wanted_nodes(startup: &Startup) -> Result<Vec<String>, NodeError> {
+    let value = startup
+        .shell
+        .0
+        .get(WAIT_FOR_NODES)
+        .cloned()
+        .unwrap_or(Value::Null);
+    let bad = |reason: &str| {
+        NodeError::Startup(crate::shell::StartupError::Parameter {
+            name: WAIT_FOR_NODES.to_string(),
+            value: serde_yaml_ng::to_string(&value)
+                .unwrap_or_default()
+                .trim()
+                .to_string(),
+            reason: reason.to_string(),
+        })
+    };
+    let Value::Sequence(items) = &value else {
+        return Err(bad("expected a list of node names, e.g. [update, recorder]"));
+    };
+    let mut names = Vec::new();
+    for item in items {
+        let Some(name) = item.as_str() else {
+            return Err(bad("every entry must be a node name"));
+        };
+        let base = name.rsplit('/').next().unwrap_or_default();
+        if crate::names::check_node_name(base).is_err() {
+            return Err(bad("every entry must be a valid node name"));
+        }
+        names.push(crate::discovery::qualify(name, &startup.node.namespace));
+    }
+    Ok(names)
+}
+
+/// What [`Common::settle`] needs of one of the node's publishers.
+struct Output<'a> {
+    topic: String,
+    type_name: String,
+    qos: ros2_client::QosProfile,
+    matched: Box<dyn Fn(&Transport) -> usize + 'a>,
+}
+
+fn output<'a, T: SprlMessage>(spec: &transport::TopicSpec<T>, publisher: &'a Pub<T>) -> Output<'a> {
+    Output {
+        topic: format!("rt{}", publisher.topic()),
+        type_name: T::dds_type_name(),
+        qos: spec.delivery.qos(),
+        matched: Box::new(move |t: &Transport| t.subscription_count(publisher)),
+    }
+}
+
 /// What every node keeps: its transport, the run's shapes and id, and the stop signal.
 struct Common {
     // Before `transport`: fields drop in order, and a subscription must go before its
     // participant (see `Transport`).
     summaries: Sub<msg::IterationSummary>,
+    watch: DiscoveryWatch,
     transport: Transport,
+    settle: SettleParams,
+    wanted: Vec<String>,
     shapes: Shapes,
     run_id: String,
     started: Instant,
@@ -132,7 +208,16 @@ struct Common {
 
 impl Common {
     fn new(startup: &Startup) -> Result<Common, NodeError> {
+        // Checked before the node joins the domain.
+        let settle = SettleParams::new(
+            startup.shell.f64("discovery_quiet")?,
+            startup.shell.f64("discovery_min")?,
+            startup.shell.f64("discovery_timeout")?,
+        )?;
+        let wanted = wanted_nodes(startup)?;
+        let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;
+        let watch = DiscoveryWatch::new(&transport)?;
         let summaries = transport.subscription(&transport::SUMMARY)?;
         let max = startup
             .shell
@@ -145,7 +230,10 @@ impl Common {
             shapes: Shapes::of(&startup.setting),
             run_id: startup.run_id.clone(),
             summaries,
-            started: Instant::now(),
+            watch,
+            settle,
+            wanted,
+            started,
             max,
             finished: false,
             stop: startup.stop.clone(),
@@ -183,35 +271,64 @@ impl Common {
         Ok(self.finished)
     }
 
-    /// Waits until `publisher` has the node's `wait_for_subscribers` matched subscriptions, at
-    /// most `discovery_timeout`: a volatile sample published before a subscription matched
-    /// never reaches it (the update node asks again for missing episodes, a recorder cannot),
-    /// and a transient-local one only through the writer's history (before the curriculum
-    /// node waited, a three-environment run once stalled with the policy node lacking the
-    /// first context batch). After the timeout it warns, saying how gaps are filled
-    /// (`fallback`), and goes on.
-    fn wait_for_subscribers<T: SprlMessage>(
-        &self,
-        startup: &Startup,
-        publisher: &Pub<T>,
-        fallback: &str,
-    ) -> Result<(), NodeError> {
-        let wanted = startup.shell.u64("wait_for_subscribers")? as usize;
-        let discovery = Duration::from_secs_f64(startup.shell.f64("discovery_timeout")?);
-        match self
-            .transport
-            .wait_for_subscriptions(publisher, wanted, discovery, &|| self.stop_requested())
-        {
-            transport::MatchWait::Matched => Ok(()),
-            transport::MatchWait::TimedOut => {
-                tracing::warn!(
-                    topic = publisher.topic(),
-                    "fewer than {wanted} subscriptions after {discovery:?}; publishing anyway \
-                     ({fallback})"
+    /// Waits before the node's first sample until discovery has settled for its `outputs`
+    /// ([`crate::discovery`]): each node of `wait_for_nodes` reads each output, every output
+    /// has matched every compatible reader discovery reports (a tool that was there first
+    /// gets every sample), every endpoint a ROS 2 participant announced is discovered, and
+    /// the discovered endpoints stayed unchanged for `discovery_quiet`, at least
+    /// `discovery_min` after joining. A volatile sample goes only to the readers matched when
+    /// it is written (the update node asks again for missing episodes, a recorder or a user's
+    /// tool cannot), a transient-local one to late readers only from the writer's history.
+    /// After `discovery_timeout` (since joining) it warns, saying what still blocks and how
+    /// gaps are filled (`fallback`), and goes on.
+    fn settle(&mut self, outputs: &[Output<'_>], fallback: &str) -> Result<(), NodeError> {
+        let Common {
+            watch,
+            transport,
+            settle,
+            wanted,
+            started,
+            stop,
+            ..
+        } = self;
+        let transport: &Transport = transport;
+        let writers: Vec<SettlingWriter<'_>> = outputs
+            .iter()
+            .map(|o| SettlingWriter {
+                topic: o.topic.clone(),
+                type_name: o.type_name.clone(),
+                qos: o.qos.clone(),
+                matched: Box::new(move || (o.matched)(transport)),
+                wanted: wanted.clone(),
+            })
+            .collect();
+        let stopped = || {
+            stop.as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+        };
+        match watch.settle(&writers, *settle, *started, &stopped) {
+            SettleOutcome::Settled(after) => {
+                tracing::info!(
+                    after_ms = after.as_millis() as u64,
+                    nodes = ?wanted,
+                    "discovery settled"
                 );
                 Ok(())
             }
-            transport::MatchWait::Stopped => Err(NodeError::Stopped),
+            SettleOutcome::TimedOut(blockers) => {
+                let what: Vec<String> = blockers.iter().map(ToString::to_string).collect();
+                tracing::warn!(
+                    "discovery did not settle within {:?} ({}); publishing anyway ({fallback})",
+                    settle.timeout,
+                    if what.is_empty() {
+                        "the endpoints kept changing".to_string()
+                    } else {
+                        what.join("; ")
+                    }
+                );
+                Ok(())
+            }
+            SettleOutcome::Stopped => Err(NodeError::Stopped),
         }
     }
 
@@ -234,7 +351,10 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
     let mut role = Curriculum::new(&startup.setting, startup.seed);
     let contexts: Pub<msg::ContextBatch> = c.transport.publisher(&transport::CONTEXTS)?;
     let distributions = c.transport.subscription(&transport::CONTEXT_DISTRIBUTION)?;
-    c.wait_for_subscribers(&startup, &contexts, "late subscribers get the kept batches")?;
+    c.settle(
+        &[output(&transport::CONTEXTS, &contexts)],
+        "late subscribers get the kept batches",
+    )?;
     let mut next = c.shapes.iterations.start;
     let mut pending: BTreeMap<i64, sprl_core::gaussian::Gaussian> = BTreeMap::new();
     while !c.poll_finished()? {
@@ -281,7 +401,10 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let batches = c.transport.subscription(&transport::CONTEXTS)?;
     let policies = c.transport.subscription(&transport::POLICY)?;
     let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
-    c.wait_for_subscribers(&startup, &requests, "retries fill gaps")?;
+    c.settle(
+        &[output(&transport::EPISODE_REQUESTS, &requests)],
+        "retries fill gaps",
+    )?;
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
     let mut pending_policies = BTreeMap::new();
     let mut sent: BTreeMap<i64, Vec<msg::EpisodeRequest>> = BTreeMap::new();
@@ -383,7 +506,10 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let workers = startup.shell.u64("workers")?.max(1);
     let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
-    c.wait_for_subscribers(&startup, &results, "retries fill gaps")?;
+    c.settle(
+        &[output(&transport::EPISODE_RESULTS, &results)],
+        "retries fill gaps",
+    )?;
     let worker = c.transport.fully_qualified_name();
     let mut served = 0u64;
     while !c.poll_finished()? {
@@ -554,6 +680,16 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         c.transport.publisher(&transport::CONTEXT_DISTRIBUTION)?;
     let summary_pub: Pub<msg::IterationSummary> = c.transport.publisher(&transport::SUMMARY)?;
     let weights_pub: Pub<msg::Weights> = c.transport.publisher(&transport::WEIGHTS)?;
+    c.settle(
+        &[
+            output(&transport::EPISODE_RETRIES, &retries),
+            output(&transport::POLICY, &policy_pub),
+            output(&transport::CONTEXT_DISTRIBUTION, &distribution_pub),
+            output(&transport::SUMMARY, &summary_pub),
+            output(&transport::WEIGHTS, &weights_pub),
+        ],
+        "late subscribers get the latest state",
+    )?;
 
     let episodes = c.shapes.episodes;
     let iterations = c.shapes.iterations.end;

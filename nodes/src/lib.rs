@@ -17,11 +17,14 @@
 //! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`);
 //! - [`recorder`]: the `recorder` node, the DDS graph to a bag by discovery
 //!   (`src/bin/recorder.rs`);
+//! - [`discovery`], [`settle`]: when discovery has settled enough for a node's first sample,
+//!   and the wait for it;
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
 pub mod args;
 pub mod convert;
+pub mod discovery;
 pub mod graph;
 pub mod local_graph;
 pub mod names;
@@ -30,6 +33,7 @@ pub mod play;
 pub mod record;
 pub mod recorder;
 pub mod replay;
+pub mod settle;
 pub mod shell;
 pub mod transport;
 pub mod validate;

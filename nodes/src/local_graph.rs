@@ -11,9 +11,9 @@
 //! graph, so the metrics are bit-identical to the in-process runner's with the same seed.
 //!
 //! [`LocalGraph::record_to`] adds the `recorder` node ([`crate::recorder`]) as one more thread
-//! (and participant), started before the others; the policy node then also waits for its
-//! subscription to the episode requests, so that no volatile message is published before the
-//! recorder subscribed. The recorder stops by itself after the run's last summary; when the
+//! (and participant), started before the others; every node then also waits for the
+//! recorder's subscriptions to what it publishes (`wait_for_nodes`, [`crate::discovery`]), so
+//! that no volatile message is published before the recorder subscribed. The recorder stops by itself after the run's last summary; when the
 //! nodes stopped early (a failure, [`LocalGraph::stop_handle`]) it is stopped once they have
 //! ended, so that the bag holds everything they published, and finishes the bag in every case.
 
@@ -264,9 +264,22 @@ fn role_args(
         ]
         .concat(),
         // Every environment node and the update node subscribe to the requests.
-        Role::Policy => p(format!("wait_for_subscribers:={}", options.envs + 1)).to_vec(),
+        Role::Policy => p(wait_for_nodes(&readers_of_requests(options.envs))).to_vec(),
         Role::Curriculum => Vec::new(),
     }
+}
+
+/// The nodes that read the policy node's episode requests in a graph of `envs` environment
+/// nodes: the update node and every environment node.
+fn readers_of_requests(envs: usize) -> Vec<String> {
+    std::iter::once("update".to_string())
+        .chain((0..envs).map(|k| format!("environment_{k}")))
+        .collect()
+}
+
+/// The `-p` rule setting a node's `wait_for_nodes` to `nodes`.
+fn wait_for_nodes(nodes: &[String]) -> String {
+    format!("{}:=[{}]", graph::WAIT_FOR_NODES, nodes.join(", "))
 }
 
 /// Runs a node's start-up from `args` in the graph's domain, with the graph's stop flag.
@@ -387,8 +400,8 @@ impl LocalGraph {
 
     /// Adds the `recorder` node, recording the graph to the bag directory `bag` (which must
     /// not hold files), with the nodes' setting, seed and run id as the bag's custom data (so
-    /// that `sprl bag verify` recomputes it); the policy node then waits for its subscription
-    /// too. The recorder's command line is checked here, like the nodes'.
+    /// that `sprl bag verify` recomputes it); every node then waits for its subscriptions too
+    /// (`wait_for_nodes`). The recorder's command line is checked here, like the nodes'.
     pub fn record_to(&mut self, bag: &Path) -> Result<(), LocalGraphError> {
         self.record_split(bag, None)
     }
@@ -425,18 +438,20 @@ impl LocalGraph {
                 nodes: self.run_id().to_string(),
             });
         }
-        // The policy node waits for one more subscription to its requests, each environment
-        // node for one more to its results: the recorder's.
+        // Every node waits for the recorder too, besides the nodes that read its output.
         let domain = Some(self.domain_id());
         let stop = Arc::clone(&self.stop);
+        let recorder = recorder::NODE_NAME.to_string();
         for (line, startup) in self.startups.iter_mut() {
-            let wanted = match startup.role {
-                Role::Policy => self.envs + 2,
-                Role::Environment => 2,
-                Role::Update | Role::Curriculum => continue,
+            let mut wanted = match startup.role {
+                Role::Policy => readers_of_requests(self.envs),
+                Role::Environment => vec!["update".to_string()],
+                Role::Curriculum => vec!["policy".to_string()],
+                Role::Update => Vec::new(),
             };
+            wanted.push(recorder.clone());
             let mut again = line.clone();
-            again.extend(["-p".to_string(), format!("wait_for_subscribers:={wanted}")]);
+            again.extend(["-p".to_string(), wait_for_nodes(&wanted)]);
             let name = startup.node.name.clone();
             (*line, *startup) = start_node(&name, startup.role, again, domain, &stop)?;
         }
@@ -670,6 +685,16 @@ mod tests {
         }
     }
 
+    /// A node's `wait_for_nodes`.
+    fn wanted(s: &Startup) -> Vec<String> {
+        s.shell.0[graph::WAIT_FOR_NODES]
+            .as_sequence()
+            .expect("a list")
+            .iter()
+            .map(|v| v.as_str().expect("a name").to_string())
+            .collect()
+    }
+
     #[test]
     fn every_node_gets_the_setting_seed_and_its_own_share() {
         let g = LocalGraph::prepare(&options(3)).unwrap();
@@ -710,12 +735,14 @@ mod tests {
         assert_eq!(shares, [(0, 3), (1, 3), (2, 3)]);
         // Without a recorder each environment node waits for the update node only.
         for (_, env) in &g.startups[1..4] {
-            assert_eq!(env.shell.u64("wait_for_subscribers").unwrap(), 1);
+            assert_eq!(wanted(env), ["update"]);
         }
         assert_eq!(
-            g.startups[4].1.shell.u64("wait_for_subscribers").unwrap(),
-            4
+            wanted(&g.startups[4].1),
+            ["update", "environment_0", "environment_1", "environment_2"]
         );
+        assert_eq!(wanted(&g.startups[5].1), ["policy"]);
+        assert!(wanted(&g.startups[0].1).is_empty());
     }
 
     #[test]
@@ -754,15 +781,22 @@ mod tests {
         let policy = &g.startups[3].1;
         assert_eq!(policy.role, Role::Policy);
         // Two environment nodes, the update node and the recorder.
-        assert_eq!(policy.shell.u64("wait_for_subscribers").unwrap(), 4);
+        assert_eq!(
+            wanted(policy),
+            ["update", "environment_0", "environment_1", "recorder"]
+        );
         assert!(policy.stop.is_some());
-        // Each environment node waits for the update node and the recorder.
+        // Each environment node waits for the update node and the recorder, the curriculum
+        // node for the policy node and the recorder, the update node for the recorder.
+        let curriculum = &g.startups[4].1;
+        assert_eq!(wanted(curriculum), ["policy", "recorder"]);
+        assert_eq!(wanted(&g.startups[0].1), ["recorder"]);
         for (_, env) in g
             .startups
             .iter()
             .filter(|(_, s)| s.role == Role::Environment)
         {
-            assert_eq!(env.shell.u64("wait_for_subscribers").unwrap(), 2);
+            assert_eq!(wanted(env), ["update", "recorder"]);
             assert!(env.stop.is_some());
         }
 

@@ -22,6 +22,10 @@
 //! - When the command line names the setting (`--params-file`, or `-p setting:=`), the bag's
 //!   custom data holds the setting, seed and run id like a bag of `sprl train`, so that
 //!   `sprl bag verify` recomputes it.
+//! - Given the run id (`-p run_id:=`, as every node of the graph gets it), it records only
+//!   that run's messages: what another run or a user's tool publishes on the same topics is
+//!   counted ([`RecordReport::foreign`]) and left out, so that a foreign participant changes
+//!   nothing in the bag.
 //! - It stops after the run's last iteration summary (`iteration + 1 == iterations`) and a
 //!   `linger` for messages still on their way, on SIGINT or SIGTERM, or after `max_seconds`;
 //!   in every case the bag is finished cleanly. The bag is flushed every second, so a kill
@@ -300,6 +304,8 @@ pub struct RecordReport {
     pub counts: BTreeMap<String, u64>,
     /// Messages the bag refused (logged).
     pub refused: u64,
+    /// Messages of another run (a run id other than the recorder's `run_id`), not recorded.
+    pub foreign: u64,
     /// Why it stopped.
     pub stopped_by: &'static str,
 }
@@ -556,6 +562,8 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
     let mut last_discovery: Option<Instant> = None;
     let mut last_summary: Option<Instant> = None;
     let mut refused = 0u64;
+    let mut foreign = 0u64;
+    let mut foreign_topics: BTreeSet<String> = BTreeSet::new();
     let started = Instant::now();
     let stopped_by = loop {
         if stop.load(Ordering::SeqCst) {
@@ -659,6 +667,20 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                     ..
                 } = received;
                 let data = without_padding(&t.type_name, &sample.0);
+                // A foreign participant changes nothing: what another run (or a user's tool)
+                // publishes on the graph's topics is not part of this run's record.
+                if let Some(run) = &spec.run_id
+                    && leading_run_id(&data).as_deref() != Some(run.as_str())
+                {
+                    foreign += 1;
+                    if foreign_topics.insert(name.clone()) {
+                        tracing::info!(
+                            topic = %name,
+                            "messages of another run than {run:?} are not recorded"
+                        );
+                    }
+                    continue;
+                }
                 if bag.is_none() {
                     let Some(id) = leading_run_id(&data) else {
                         tracing::warn!(
@@ -741,6 +763,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         bag: path,
         counts,
         refused,
+        foreign,
         stopped_by,
     };
     if stopped_by == "max_seconds" {
@@ -758,6 +781,7 @@ pub fn log_report(report: &RecordReport) {
             bag = %b.display(),
             messages = total,
             refused = report.refused,
+            foreign = report.foreign,
             stopped_by = report.stopped_by,
             "bag finished"
         ),

@@ -377,6 +377,11 @@ impl Transport {
         self.node().fully_qualified_name()
     }
 
+    /// The node's DDS participant (for discovery queries, [`crate::settle`]).
+    pub fn domain_participant(&self) -> rustdds::DomainParticipant {
+        self._context.domain_participant()
+    }
+
     /// The node's specification.
     pub fn spec(&self) -> &NodeSpec {
         &self.spec

@@ -199,11 +199,14 @@ impl Graph {
                 &["-p", &index, "-p", &workers],
             );
         }
+        let readers: Vec<String> = std::iter::once("update".to_string())
+            .chain((0..envs).map(|k| format!("environment_{k}")))
+            .collect();
         self.node(
             "policy",
             "policy",
             args,
-            &["-p", &format!("wait_for_subscribers:={}", envs + 1)],
+            &["-p", &format!("wait_for_nodes:=[{}]", readers.join(", "))],
         );
         self.node("curriculum", "curriculum", args, &[]);
     }
