@@ -9,12 +9,13 @@ messages (another run id) into every topic of the graph.
 The QoS is nodes/src/transport.rs's table: reliable everywhere; volatile for the per-episode
 topics (episode_requests, episode_results, episode_retries), transient-local for contexts (the
 writer keeps 64) and the latched topics (policy, context_distribution, summary, weights; the
-writer keeps 1). Reliability and durability are what decide matching; the reader's own history
-is deep (KEEP_ALL) so that it never replaces a sample it has not handed to the callback.
+writer keeps 1). Reliability and durability are what decide matching; the reader keeps the last
+4096 (as the per-episode writers do) so that it never replaces a sample it has not handed on.
 
 Prints `rclpy_subscriber: ready` once every subscription (and publisher) exists. With --run-id
 and --iterations it stops `--linger` seconds after the summary of the run's last iteration, else
-on SIGINT/SIGTERM or after --timeout. Then it writes DIR/report.json:
+on SIGINT/SIGTERM or after --timeout (the linger counts from the last sample received, so that
+what is still queued is taken). Then it writes DIR/report.json:
 
     {"ok": bool, "topics": {"/sprl/policy": {"received": n, "publishers": p, "bytes": b}, ...},
      "published": {"/sprl/policy": {"sent": n, "subscriptions": s}, ...}, "failure": "..."}
@@ -45,17 +46,21 @@ from rclpy.serialization import deserialize_message
 
 import sprl_msgs.msg as m
 
-# (relative name, type, transient-local): nodes/src/transport.rs's TopicSpec table.
+# (relative name, type, transient-local, the writer's depth): nodes/src/transport.rs's table.
 TOPICS = [
-    ("contexts", m.ContextBatch, True),
-    ("episode_requests", m.EpisodeRequest, False),
-    ("episode_results", m.EpisodeResult, False),
-    ("episode_retries", m.EpisodeRetry, False),
-    ("context_distribution", m.ContextDistribution, True),
-    ("policy", m.Policy, True),
-    ("summary", m.IterationSummary, True),
-    ("weights", m.Weights, True),
+    ("contexts", m.ContextBatch, True, 64),
+    ("episode_requests", m.EpisodeRequest, False, 4096),
+    ("episode_results", m.EpisodeResult, False, 4096),
+    ("episode_retries", m.EpisodeRetry, False, 4096),
+    ("context_distribution", m.ContextDistribution, True, 1),
+    ("policy", m.Policy, True, 1),
+    ("summary", m.IterationSummary, True, 1),
+    ("weights", m.Weights, True, 1),
 ]
+
+# The reader's own history: at least the writer's, and deep enough that the callback's lag
+# never replaces a sample.
+READER_DEPTH = 4096
 
 
 def qos(transient: bool, depth: int | None) -> QoSProfile:
@@ -119,9 +124,11 @@ class Listener:
         self.sent = {}
         self.subscriptions_seen = {}
         self.done_at = None
+        self.last_sample = time.monotonic()
         self.failure = None
         ns = args.namespace.rstrip("/")
-        for name, ty, transient in TOPICS:
+        for name, ty, transient, writer_depth in TOPICS:
+            depth = max(writer_depth, READER_DEPTH)
             topic = f"{ns}/{name}"
             self.files[topic] = open(self.out / f"{name}.bin", "wb")
             self.received[topic] = 0
@@ -129,7 +136,7 @@ class Listener:
             self.publishers_seen[topic] = 0
             self.foreign[topic] = 0
             self.subs[topic] = node.create_subscription(
-                ty, topic, self.callback(topic, ty), qos(transient, None), raw=True
+                ty, topic, self.callback(topic, ty), qos(transient, depth), raw=True
             )
             if args.publish:
                 self.pubs[topic] = (node.create_publisher(ty, topic, qos(transient, 64)), ty)
@@ -144,6 +151,7 @@ class Listener:
             self.files[topic].write(struct.pack("<I", len(data)))
             self.files[topic].write(data)
             self.received[topic] += 1
+            self.last_sample = time.monotonic()
             self.bytes[topic] += len(data)
             if ty is m.IterationSummary and self.args.run_id and self.done_at is None:
                 s = deserialize_message(data, m.IterationSummary)
@@ -228,7 +236,7 @@ def main() -> int:
             last_publish = now
         if stop["signal"] is not None:
             break
-        if listener.done_at is not None and now - listener.done_at >= args.linger:
+        if listener.done_at is not None and now - max(listener.done_at, listener.last_sample) >= args.linger:
             break
         if now - started > args.timeout:
             if args.run_id:
