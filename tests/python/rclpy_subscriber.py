@@ -227,10 +227,14 @@ def main() -> int:
     print("rclpy_subscriber: ready", flush=True)
     started = time.monotonic()
     last_publish = 0.0
+    last_counts = 0.0
     while True:
         executor.spin_once(timeout_sec=0.01)
         now = time.monotonic()
-        listener.poll_counts()
+        # Not every sample: asking rmw for the counts costs as much as taking one.
+        if now - last_counts >= 0.5:
+            listener.poll_counts()
+            last_counts = now
         if args.publish and now - last_publish >= args.publish_period:
             listener.publish_foreign()
             last_publish = now
@@ -242,9 +246,7 @@ def main() -> int:
             if args.run_id:
                 listener.failure = f"no last summary of {args.run_id} within {args.timeout} s"
             break
-    # What is already in the reader's queue still counts.
-    for _ in range(1000):
-        executor.spin_once(timeout_sec=0.0)
+    listener.poll_counts()
     report = listener.report()
     (pathlib.Path(args.out) / "report.json").write_text(json.dumps(report, indent=1))
     print("rclpy_subscriber:", json.dumps(report), flush=True)
