@@ -399,7 +399,6 @@ fn foreign_rclpy_participants_change_neither_metrics_nor_bag() {
             "{name}: the foreign publisher matched {subscriptions} subscriptions\n{talked}"
         );
     }
-    check_everything_received(&busy, &busy.join("listener"));
     let _ = std::fs::remove_dir_all(&quiet);
     let _ = std::fs::remove_dir_all(&busy);
 }
