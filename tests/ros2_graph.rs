@@ -119,13 +119,7 @@ fn cpu_hog(others: &mut Others, dir: &Path) {
 }
 
 /// Starts the rclpy node in `domain`, writing to `out`, and waits until it subscribed.
-fn rclpy_node(
-    others: &mut Others,
-    domain: u16,
-    out: &Path,
-    node: &str,
-    extra: &[&str],
-) -> usize {
+fn rclpy_node(others: &mut Others, domain: u16, out: &Path, node: &str, extra: &[&str]) -> usize {
     let mut c = ros2::rclpy();
     c.arg(ros2::script("rclpy_subscriber.py"))
         .args(["--out", out.to_str().expect("utf-8"), "--node", node])
@@ -190,8 +184,7 @@ fn received(out: &Path, topic: &str) -> Vec<Vec<u8>> {
 /// The rclpy node's report.
 fn report(out: &Path) -> serde_json::Value {
     let path = out.join("report.json");
-    let text =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
@@ -387,7 +380,10 @@ fn foreign_rclpy_participants_change_neither_metrics_nor_bag() {
     }
     // The foreign messages did reach the graph (the nodes rejected them), and both ways
     // matched: the talker's publishers reached the graph's subscriptions.
-    assert!(log.contains("foreign-run"), "no foreign message was rejected:\n{log}");
+    assert!(
+        log.contains("foreign-run"),
+        "no foreign message was rejected:\n{log}"
+    );
     let talked = report(&busy.join("talker"));
     for topic in TOPICS {
         let name = format!("/sprl/{topic}");

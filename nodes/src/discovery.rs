@@ -387,10 +387,7 @@ mod tests {
         // The update node (participant 1) and a foreign tool (3) read the results; the recorder
         // (2) has announced its node but its reader is not discovered yet.
         let s = Snapshot {
-            readers: vec![
-                reader(1, 1, RESULTS, true),
-                reader(3, 1, RESULTS, true),
-            ],
+            readers: vec![reader(1, 1, RESULTS, true), reader(3, 1, RESULTS, true)],
             participants: vec![
                 node(1, "/sprl/update", &[1]),
                 node(2, "/sprl/recorder", &[]),
@@ -536,7 +533,10 @@ mod tests {
     #[test]
     fn zero_quiet_and_minimum_settle_at_once() {
         let mut settle = Settle::new(params(0.0, 0.0));
-        assert_eq!(settle.observe(ms(0), &Snapshot::default()), Verdict::Settled);
+        assert_eq!(
+            settle.observe(ms(0), &Snapshot::default()),
+            Verdict::Settled
+        );
     }
 
     #[test]

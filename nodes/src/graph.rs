@@ -156,7 +156,9 @@ fn wanted_nodes(startup: &Startup) -> Result<Vec<String>, NodeError> {
         })
     };
     let Value::Sequence(items) = &value else {
-        return Err(bad("expected a list of node names, e.g. [update, recorder]"));
+        return Err(bad(
+            "expected a list of node names, e.g. [update, recorder]",
+        ));
     };
     let mut names = Vec::new();
     for item in items {
