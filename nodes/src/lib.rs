@@ -18,12 +18,15 @@
 //!   [`ack_window`] so that no reader misses a sample;
 //! - [`recorder`]: the `recorder` node, the DDS graph to a bag by discovery
 //!   (`src/bin/recorder.rs`);
+//! - [`discovery`], [`settle`]: when discovery has settled enough for a node's first sample,
+//!   and the wait for it;
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
 pub mod ack_window;
 pub mod args;
 pub mod convert;
+pub mod discovery;
 pub mod graph;
 pub mod local_graph;
 pub mod names;
@@ -32,6 +35,7 @@ pub mod play;
 pub mod record;
 pub mod recorder;
 pub mod replay;
+pub mod settle;
 pub mod shell;
 pub mod transport;
 pub mod validate;
