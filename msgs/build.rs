@@ -7,10 +7,16 @@
 //! subset of the .msg grammar this package uses is accepted (primitive types and unbounded
 //! sequences of them, no constants or defaults); anything else fails the build with the file and
 //! line, as does a field name that breaks the ROS 2 naming rules or a message without the
-//! `run_id` and `iteration` fields every message of a run must carry.
+//! `run_id` and `iteration` fields every message of a run must carry. Each type also gets its
+//! RIHS01 type hash (`TYPE_HASH`), computed from the file's fields as rosidl computes it.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+// The type hashes are computed here, by the same code the crate exports.
+#[allow(dead_code)]
+#[path = "src/type_description.rs"]
+mod type_description;
 
 struct Field {
     name: String,
@@ -195,9 +201,17 @@ fn doc_lines(out: &mut String, indent: &str, lines: &[String]) {
     }
 }
 
-fn generate(msg: &Msg) -> String {
+fn generate(msg: &Msg) -> Result<String, String> {
     let mut out = String::new();
     let name = &msg.name;
+    let type_hash = type_description::TypeDescription::of_flat_message(
+        &format!("sprl_msgs/msg/{name}"),
+        msg.fields
+            .iter()
+            .map(|f| (f.name.as_str(), f.ros_type.as_str())),
+    )
+    .map_err(|e| format!("{}: no type description: {e}", msg.file.display()))?
+    .type_hash();
     doc_lines(&mut out, "", &msg.doc);
     let _ = writeln!(
         out,
@@ -223,6 +237,14 @@ fn generate(msg: &Msg) -> String {
         "    pub const DEFINITION: &'static str = include_str!({:?});",
         msg.file.display().to_string()
     );
+    let _ = writeln!(
+        out,
+        "    /// The RIHS01 type hash of `sprl_msgs/msg/{name}` (REP 2011), as rosidl computes it."
+    );
+    let _ = writeln!(
+        out,
+        "    pub const TYPE_HASH: &'static str = {type_hash:?};"
+    );
     let _ = writeln!(out, "}}\n");
     let _ = writeln!(out, "impl ros2_client::Message for {name} {{}}\n");
     let _ = writeln!(out, "impl crate::SprlMessage for {name} {{");
@@ -231,6 +253,7 @@ fn generate(msg: &Msg) -> String {
         out,
         "    const DEFINITION: &'static str = Self::DEFINITION;"
     );
+    let _ = writeln!(out, "    const TYPE_HASH: &'static str = Self::TYPE_HASH;");
     let _ = writeln!(out, "    const FIELDS: &'static [crate::FieldSpec] = &[");
     for f in &msg.fields {
         let _ = writeln!(
@@ -268,13 +291,14 @@ fn generate(msg: &Msg) -> String {
         }
     }
     let _ = writeln!(out, "        None\n    }}\n}}\n");
-    out
+    Ok(out)
 }
 
 fn main() -> Result<(), String> {
     let dir =
         PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?).join("msg");
     println!("cargo::rerun-if-changed={}", dir.display());
+    println!("cargo::rerun-if-changed=src/type_description.rs");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
         .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -286,7 +310,7 @@ fn main() -> Result<(), String> {
     for file in &files {
         println!("cargo::rerun-if-changed={}", file.display());
         let msg = parse(file)?;
-        out.push_str(&generate(&msg));
+        out.push_str(&generate(&msg)?);
         names.push(msg.name);
     }
     let _ = writeln!(

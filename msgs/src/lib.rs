@@ -5,7 +5,9 @@
 //! truth: `build.rs` generates one struct per file, fields in the file's order (the order CDR
 //! puts them on the wire) and documented by the file's comments. Each type carries its `.msg`
 //! text as [`SprlMessage::DEFINITION`] (also an inherent `DEFINITION` constant), which is what
-//! ROS 2 tools and the MCAP recorder store as the schema.
+//! ROS 2 tools and the MCAP recorder store as the schema, and its RIHS01 type hash as
+//! [`SprlMessage::TYPE_HASH`] (computed at build time by [`type_description`], equal to the
+//! hash rosidl generates for the same file).
 //!
 //! On DDS a message `X` travels as type `sprl_msgs::msg::dds_::X_` ([`SprlMessage::dds_type_name`])
 //! in CDR little-endian with the 4-byte encapsulation header `00 01 00 00` ([`encode`], [`decode`]).
@@ -18,6 +20,7 @@
 //! assert_eq!(sprl_msgs::decode::<EpisodeResult>(&bytes).unwrap(), result);
 //! assert!(EpisodeResult::DEFINITION.contains("float64 reward"));
 //! assert_eq!(EpisodeResult::dds_type_name(), "sprl_msgs::msg::dds_::EpisodeResult_");
+//! assert!(EpisodeResult::TYPE_HASH.starts_with("RIHS01_"));
 //! ```
 
 use rustdds::{RepresentationIdentifier, serialization};
@@ -28,6 +31,8 @@ pub mod msg {
 }
 
 pub use msg::*;
+
+pub mod type_description;
 
 /// The ROS 2 package name of these interfaces.
 pub const PACKAGE: &str = "sprl_msgs";
@@ -60,6 +65,9 @@ pub trait SprlMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + '
     const DEFINITION: &'static str;
     /// The fields in declaration (and wire) order.
     const FIELDS: &'static [FieldSpec];
+    /// The RIHS01 type hash of the `.msg` file (REP 2011; [`type_description`]), the one
+    /// rosidl generates for it, which ROS 2 tools show and rosbag2 records per topic.
+    const TYPE_HASH: &'static str;
     /// The run this message belongs to.
     fn run_id(&self) -> &str;
     /// The iteration this message belongs to.
