@@ -25,13 +25,11 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    // stderr, and the /rosout of the nodes this process runs (train --transport dds, bag play).
+    sprl_nodes::shell::install_logging(
+        tracing_subscriber::EnvFilter::try_from_default_env()
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+    );
     match Cli::parse().command {
         Command::Train(args) => cli::train::run(args),
         Command::Experiment(args) => cli::experiment::run_experiment(args),

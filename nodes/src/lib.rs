@@ -10,6 +10,8 @@
 //! - [`params`]: ROS 2 parameter files and parameter trees;
 //! - [`names`]: name resolution and remapping;
 //! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions;
+//! - [`entities_info`]: raw endpoints listed under their node in the ROS graph information;
+//! - [`rosout`]: the nodes' log records on `/rosout`;
 //! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging);
 //! - [`validate`]: the checks every received message passes before it reaches a role;
 //! - [`convert`]: between the core's messages and the wire types;
@@ -22,6 +24,7 @@
 
 pub mod args;
 pub mod convert;
+pub mod entities_info;
 pub mod graph;
 pub mod local_graph;
 pub mod names;
@@ -30,6 +33,7 @@ pub mod play;
 pub mod record;
 pub mod recorder;
 pub mod replay;
+pub mod rosout;
 pub mod shell;
 pub mod transport;
 pub mod validate;

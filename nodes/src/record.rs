@@ -83,8 +83,28 @@ pub fn bag_topic<T: SprlMessage>(spec: &TopicSpec<T>) -> sprl_rosbag::TopicSpec 
         type_name: T::ros_type_name(),
         definition: sprl_rosbag::full_definition(T::DEFINITION, &[]),
         offered_qos_profiles: offered_qos(spec.delivery),
-        type_description_hash: String::new(),
+        type_description_hash: T::TYPE_HASH.to_string(),
     }
+}
+
+/// The RIHS01 type hash of a message type of the package (`sprl_msgs/msg/X`), if it is one.
+pub fn known_type_hash(type_name: &str) -> Option<&'static str> {
+    fn one<T: SprlMessage>() -> (String, &'static str) {
+        (T::ros_type_name(), T::TYPE_HASH)
+    }
+    [
+        one::<msg::ContextBatch>(),
+        one::<msg::EpisodeRequest>(),
+        one::<msg::EpisodeResult>(),
+        one::<msg::EpisodeRetry>(),
+        one::<msg::Weights>(),
+        one::<msg::Policy>(),
+        one::<msg::ContextDistribution>(),
+        one::<msg::IterationSummary>(),
+    ]
+    .into_iter()
+    .find(|(name, _)| name == type_name)
+    .map(|(_, hash)| hash)
 }
 
 /// (type name, full definition) of every message type, for

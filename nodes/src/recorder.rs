@@ -44,7 +44,8 @@ use sprl_rosbag::{BagError, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 use crate::args::{ArgsError, RosArgs};
 use crate::params::{self, ParamsError};
 use crate::record::{
-    CUSTOM_RUN_ID, CUSTOM_SEED, CUSTOM_SETTING, CUSTOM_SETTING_NAME, known_definitions, offered_qos,
+    CUSTOM_RUN_ID, CUSTOM_SEED, CUSTOM_SETTING, CUSTOM_SETTING_NAME, known_definitions,
+    known_type_hash, offered_qos,
 };
 use crate::transport::{
     self, DEFAULT_NAMESPACE, Delivery, DiscoveredWriter, NodeSpec, RawReceived, RawSub, Transport,
@@ -629,7 +630,9 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         &w.type_name,
                         &same,
                     ),
-                    type_description_hash: String::new(),
+                    type_description_hash: known_type_hash(&w.type_name)
+                        .unwrap_or_default()
+                        .to_string(),
                 };
                 let id = match bag.as_mut() {
                     Some(b) => Some(b.add(&bag_spec)?),

@@ -274,9 +274,9 @@ where
     })
 }
 
-/// Starts logging to stderr: `RUST_LOG` if set, else the `--log-level` of the command line
-/// (ROS 2 levels: debug, info, warn, error, fatal) for the sprl crates, else `info` for them;
-/// the DDS crates log warnings and errors only.
+/// Starts logging to stderr and `/rosout` ([`install_logging`]): `RUST_LOG` if set, else the
+/// `--log-level` of the command line (ROS 2 levels: debug, info, warn, error, fatal) for the
+/// sprl crates, else `info` for them; the DDS crates log warnings and errors only.
 pub fn init_logging(args: &[String]) {
     let level = args
         .iter()
@@ -292,9 +292,19 @@ pub fn init_logging(args: &[String]) {
             "warn,sprl_nodes={level},sprl_core={level},sprl_envs={level},ros2_client::distributions=error"
         ))
     });
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+    install_logging(filter);
+}
+
+/// Installs the process's logging: records that pass `filter` go to stderr and, on threads
+/// that work for a node, to that node's `/rosout` ([`crate::rosout`]). Does nothing if logging
+/// is installed already.
+pub fn install_logging(filter: tracing_subscriber::EnvFilter) {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(tracing_subscriber::fmt::layer().with_writer(std::io::stderr))
+        .with(crate::rosout::RosoutLayer)
         .try_init();
 }
 

@@ -20,7 +20,9 @@ use sprl_msgs::msg::*;
 use ros2_client::dds::rustdds;
 
 use crate::args::Remap;
+use crate::entities_info::{Announcer, Endpoint};
 use crate::names::{self, NameError};
+use crate::rosout::{self, RosoutSink};
 
 /// The namespace of the graph unless `-r __ns:=` says otherwise.
 pub const DEFAULT_NAMESPACE: &str = "/sprl";
@@ -242,6 +244,10 @@ const SPINNER_JOIN_TIMEOUT: Duration = Duration::from_secs(2);
 /// Disconnected`.) Publishers and subscriptions made from a transport must be dropped before
 /// it, as everywhere in this crate.
 pub struct Transport {
+    // Lists the raw endpoints under the node; made with the first of them; dropped first.
+    announcer: Option<Announcer>,
+    // The node's /rosout writer, attached to the creating thread; dropped before the node.
+    rosout: Option<(rosout::AttachGuard, Arc<RosoutSink>)>,
     // `None` only while dropping.
     node: Option<Node>,
     spinner: Option<std::thread::JoinHandle<()>>,
@@ -252,6 +258,8 @@ pub struct Transport {
 
 impl Drop for Transport {
     fn drop(&mut self) {
+        drop(self.announcer.take());
+        drop(self.rosout.take());
         // Node::drop signals the spinner to stop; it must still be listening, so the signal
         // goes first and the join after.
         let name = self.node.as_ref().map(Node::fully_qualified_name);
@@ -288,6 +296,26 @@ impl std::fmt::Debug for Transport {
     }
 }
 
+/// The node's `/rosout` writer ([`crate::rosout`]), an endpoint of the node.
+fn rosout_sink(node: &mut Node) -> Result<RosoutSink, TransportError> {
+    let name = Name::parse(rosout::ROSOUT_TOPIC).map_err(|_| NameError {
+        name: rosout::ROSOUT_TOPIC.to_string(),
+        reason: "rejected by ros2-client",
+    })?;
+    let qos = rosout::rosout_qos();
+    let topic = node
+        .create_topic(
+            &name,
+            ros2_client::MessageTypeName::new("rcl_interfaces", "Log"),
+            &qos,
+        )
+        .map_err(create_error("the /rosout topic"))?;
+    let publisher = node
+        .create_publisher(&topic, Some(qos))
+        .map_err(create_error("the /rosout writer"))?;
+    Ok(RosoutSink::new(publisher, &node.fully_qualified_name()))
+}
+
 fn create_error(
     what: impl Into<String>,
 ) -> impl FnOnce(ros2_client::CreateError) -> TransportError {
@@ -308,8 +336,9 @@ impl Transport {
             Context::with_options(ContextOptions::new().domain_id(spec.domain_id)).map_err(
                 create_error(format!("a DDS participant in domain {}", spec.domain_id)),
             )?;
+        // The node's /rosout writer is made below, with rcl's QoS (ros2-client's keeps 1 record).
         let mut options = NodeOptions::new()
-            .enable_rosout(true)
+            .enable_rosout(false)
             .start_parameter_services(true);
         for (name, value) in &spec.parameters {
             options = options.declare_parameter(name, value.clone());
@@ -334,11 +363,15 @@ impl Transport {
                     what: format!("node {}/{}", spec.namespace, spec.name),
                     reason: format!("{e:?}"),
                 })?;
+        let rosout = Arc::new(rosout_sink(&mut node)?);
+        let rosout_guard = rosout::attach(Arc::downgrade(&rosout));
+        let spinner_rosout = Arc::downgrade(&rosout);
         let spinner = node.spinner().map_err(create_error("the node's spinner"))?;
         let fqn = node.fully_qualified_name();
         let spinner = std::thread::Builder::new()
             .name("ros-spinner".into())
             .spawn(move || {
+                let _rosout = rosout::attach(spinner_rosout);
                 if let Err(e) = futures::executor::block_on(spinner.spin()) {
                     tracing::error!(node = %fqn, "spinner stopped: {e}");
                 }
@@ -353,6 +386,8 @@ impl Transport {
             "joined the graph"
         );
         Ok(Transport {
+            announcer: None,
+            rosout: Some((rosout_guard, rosout)),
             node: Some(node),
             spinner: Some(spinner),
             spec,
@@ -424,6 +459,7 @@ impl Transport {
             .node_mut()
             .create_publisher(&topic, Some(spec.delivery.qos()))
             .map_err(create_error(format!("a publisher on {resolved}")))?;
+        self.node_endpoints_changed();
         Ok(Pub {
             inner,
             topic: resolved,
@@ -440,6 +476,7 @@ impl Transport {
             .node_mut()
             .create_subscription(&topic, Some(spec.delivery.qos()))
             .map_err(create_error(format!("a subscription to {resolved}")))?;
+        self.node_endpoints_changed();
         Ok(Sub {
             inner,
             topic: resolved,
@@ -473,6 +510,7 @@ impl Transport {
                 qos,
             )
             .map_err(create_error(format!("a client of {service}")))?;
+        self.node_endpoints_changed();
         let request = SetParametersRequest {
             parameter: parameters
                 .into_iter()
@@ -1039,7 +1077,8 @@ impl Transport {
 
     /// A publisher of pre-serialized samples of `byte_order` on `topic` (resolved for this
     /// node) of ROS type `type_name` (`pkg/msg/Type`) with `qos`. It is a DDS writer of this
-    /// node's participant, not announced in the ROS graph information of the node.
+    /// node's participant, listed under the node in the ROS graph information
+    /// ([`crate::entities_info`]).
     pub fn raw_publisher(
         &mut self,
         topic: &str,
@@ -1073,6 +1112,10 @@ impl Transport {
                     .map_err(raw_error)?,
             ),
         };
+        self.list_under_node(Endpoint::Writer(ros2_client::Gid::from(match &writer {
+            RawWriter::Little(w) => rustdds::RTPSEntity::guid(w),
+            RawWriter::Big(w) => rustdds::RTPSEntity::guid(w),
+        })))?;
         Ok(RawPub {
             writer,
             topic: resolved,
@@ -1082,7 +1125,7 @@ impl Transport {
     }
 
     /// A subscription to `topic` (resolved for this node) of ROS type `type_name` with `qos`
-    /// that hands out the samples' bytes.
+    /// that hands out the samples' bytes; listed under the node like [`Self::raw_publisher`].
     pub fn raw_subscription(
         &mut self,
         topic: &str,
@@ -1102,10 +1145,39 @@ impl Transport {
             .map_err(raw_error)?
             .create_simple_datareader_no_key::<RawSample, RawAdapter>(&dds_topic, Some(policies))
             .map_err(raw_error)?;
+        self.list_under_node(Endpoint::Reader(ros2_client::Gid::from(
+            rustdds::RTPSEntity::guid(&reader),
+        )))?;
         Ok(RawSub {
             reader,
             topic: resolved,
         })
+    }
+
+    /// Lists a raw endpoint under this node in the ROS graph information
+    /// ([`crate::entities_info`]).
+    fn list_under_node(&mut self, endpoint: Endpoint) -> Result<(), TransportError> {
+        if self.announcer.is_none() {
+            let fqn = self.fully_qualified_name();
+            let announcer =
+                Announcer::new(&self._context, &fqn).map_err(|e| TransportError::Create {
+                    what: format!("the graph information of {fqn}"),
+                    reason: e.to_string(),
+                })?;
+            self.announcer = Some(announcer);
+        }
+        if let Some(a) = &self.announcer {
+            a.add(endpoint);
+        }
+        Ok(())
+    }
+
+    /// After ros2-client announced the node's endpoints (it does whenever the node makes one),
+    /// the raw endpoints are announced again.
+    fn node_endpoints_changed(&self) {
+        if let Some(a) = &self.announcer {
+            a.refresh();
+        }
     }
 
     /// The ROS topics' writers of other participants found by DDS discovery so far (DDS
