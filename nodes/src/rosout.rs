@@ -21,7 +21,7 @@
 
 use std::cell::{Cell, RefCell};
 use std::fmt::Write as _;
-use std::sync::{Arc, Weak};
+use std::sync::Weak;
 use std::time::Duration;
 
 use ros2_client::Publisher;
@@ -215,6 +215,7 @@ impl<S: Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
 
     #[test]
     fn logger_names_follow_rcl() {
