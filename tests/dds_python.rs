@@ -121,7 +121,15 @@ fn a_numpy_gate_node_serves_the_episodes_and_the_run_learns() {
         &args,
         &["-p", &format!("out:={}", out.display())],
     );
-    graph.node("policy", "policy", &args, &[]);
+    // The Cyclone DDS gate is no ROS 2 node (no ros_discovery_info): the policy node cannot
+    // wait for it by name, only for the update node; it is up before the policy node starts,
+    // and the policy node matches every compatible reader it discovered before it publishes.
+    graph.node(
+        "policy",
+        "policy",
+        &args,
+        &["-p", "wait_for_nodes:=[update]"],
+    );
     graph.node("curriculum", "curriculum", &args, &[]);
     graph.wait_all_ok(TIMEOUT);
     assert!(

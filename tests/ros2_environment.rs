@@ -93,15 +93,15 @@ fn in_process(overrides: &[(&str, &str)], dir: &Path, bag: Option<&Path>) -> Str
     std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv of the in-process run")
 }
 
-/// The graph of a recorded run whose environment nodes are started by `envs` (after the
-/// recorder and the update node, before the policy and curriculum nodes, which wait for
-/// `subscribers_of_requests` matched subscriptions: environments, update, recorder).
+/// The graph of a recorded run whose environment nodes, named `environments`, are started by
+/// `envs` (after the recorder and the update node, before the policy and curriculum nodes,
+/// which wait for the nodes that read them: environments, update, recorder; policy, recorder).
 fn recorded_graph(
     graph: &mut Graph,
     args: &[String],
     out: &Path,
     bag: &Path,
-    subscribers_of_requests: usize,
+    environments: &[&str],
     envs: impl FnOnce(&mut Graph),
 ) {
     let recorder = graph.node(
@@ -124,14 +124,17 @@ fn recorded_graph(
         args,
         &[
             "-p",
-            &format!("wait_for_subscribers:={subscribers_of_requests}"),
+            &format!(
+                "wait_for_nodes:=[update, recorder, {}]",
+                environments.join(", ")
+            ),
         ],
     );
     graph.node(
         "curriculum",
         "curriculum",
         args,
-        &["-p", "wait_for_subscribers:=2"],
+        &["-p", "wait_for_nodes:=[policy, recorder]"],
     );
 }
 
@@ -311,12 +314,12 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
     let (out, bag) = (dir.join("run"), dir.join("bag"));
     let mut graph = Graph::new(180, &dir);
     let mut env = 0;
-    recorded_graph(&mut graph, &args, &out, &bag, 3, |g| {
+    recorded_graph(&mut graph, &args, &out, &bag, &["environment_py"], |g| {
         env = spawn_rclpy_env(
             g,
             "environment_py",
             &args,
-            &["-p", "wait_for_subscribers:=2"],
+            &["-p", "wait_for_nodes:=[update, recorder]"],
         );
         wait_for_log(g, env, "serving");
     });
@@ -370,35 +373,42 @@ fn an_rclpy_and_a_rust_environment_node_serve_one_run_together() {
     let (out, bag) = (dir.join("run"), dir.join("bag"));
     let mut graph = Graph::new(181, &dir);
     let mut python = 0;
-    recorded_graph(&mut graph, &args, &out, &bag, 4, |g| {
-        g.node(
-            "environment",
-            "environment_0",
-            &args,
-            &[
-                "-p",
-                "worker_index:=0",
-                "-p",
-                "workers:=2",
-                "-p",
-                "wait_for_subscribers:=2",
-            ],
-        );
-        python = spawn_rclpy_env(
-            g,
-            "environment_1",
-            &args,
-            &[
-                "-p",
-                "worker_index:=1",
-                "-p",
-                "workers:=2",
-                "-p",
-                "wait_for_subscribers:=2",
-            ],
-        );
-        wait_for_log(g, python, "serving");
-    });
+    recorded_graph(
+        &mut graph,
+        &args,
+        &out,
+        &bag,
+        &["environment_0", "environment_1"],
+        |g| {
+            g.node(
+                "environment",
+                "environment_0",
+                &args,
+                &[
+                    "-p",
+                    "worker_index:=0",
+                    "-p",
+                    "workers:=2",
+                    "-p",
+                    "wait_for_nodes:=[update, recorder]",
+                ],
+            );
+            python = spawn_rclpy_env(
+                g,
+                "environment_1",
+                &args,
+                &[
+                    "-p",
+                    "worker_index:=1",
+                    "-p",
+                    "workers:=2",
+                    "-p",
+                    "wait_for_nodes:=[update, recorder]",
+                ],
+            );
+            wait_for_log(g, python, "serving");
+        },
+    );
     graph.wait_all_ok(TIMEOUT);
     for p in graph
         .procs
@@ -518,7 +528,7 @@ fn a_full_run_with_the_rclpy_environment_learns_as_the_rust_one_does() {
         "policy",
         "policy",
         &args,
-        &["-p", "wait_for_subscribers:=2"],
+        &["-p", "wait_for_nodes:=[update, environment_py]"],
     );
     graph.node("curriculum", "curriculum", &args, &[]);
     graph.wait_all_ok(Duration::from_secs(900));

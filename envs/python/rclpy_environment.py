@@ -46,15 +46,18 @@ node then asks again and, after `max_retries`, stops the run). An episode the si
 finish (a NaN reward) stops the node with an error naming the iteration and episode, as the
 Rust node does.
 
-Start-up: before serving, the node waits (at most `discovery_timeout` seconds) until its results
-publisher has matched `wait_for_subscribers` subscriptions (the update node; one more per
-recorder): a volatile result published before a subscription matched is lost to it.
+Start-up: before serving, the node waits (at most `discovery_timeout` seconds) until every node
+named in `wait_for_nodes` (the update node; add each recorder) has a subscription to its results
+that its publisher matched: a volatile result published before a subscription matched is lost
+to it. The nodes are found by name in the ROS graph, so a user's tool subscribed to the results
+never stands in for one of them.
 
 # Parameters (ROS 2 parameters; `ros2 param list /sprl/environment_0` shows them)
 
 - `seed` (1), `run_id` (required: the id the graph's messages carry; the Rust nodes default to
   `<setting>-<algorithm>-seed<seed>`, so give every node the same `-p run_id:=...`),
-  `worker_index` (0), `workers` (1), `wait_for_subscribers` (1), `discovery_timeout` (10.0 s),
+  `worker_index` (0), `workers` (1), `wait_for_nodes` (`[update]`: names relative to the
+  node's namespace, or absolute), `discovery_timeout` (10.0 s),
   `max_seconds` (0: no limit; else the node fails after that long without the last summary).
 - The simulation's parameters: the `environment` section of the setting. As with the Rust
   nodes, the first `--params-file` is the whole setting file and its `environment` section is
@@ -93,7 +96,7 @@ NODE_PARAMETERS = {
     "run_id": "",
     "setting": "gate-precision",
     "max_seconds": 0.0,
-    "wait_for_subscribers": 1,
+    "wait_for_nodes": ["update"],
     "discovery_timeout": 10.0,
     "worker_index": 0,
     "workers": 1,
@@ -233,7 +236,14 @@ def main(argv: list[str]) -> int:
         index = integer("worker_index", own["worker_index"])
         if index >= workers:
             raise StartupError(f"parameter `worker_index` = {index}: must be below workers = {workers}")
-        wanted = integer("wait_for_subscribers", own["wait_for_subscribers"])
+        wanted = own["wait_for_nodes"]
+        if not isinstance(wanted, list) or not all(isinstance(n, str) and n for n in wanted):
+            raise StartupError(
+                f"parameter `wait_for_nodes` = {wanted!r}: give a list of node names "
+                "(-p 'wait_for_nodes:=[update, recorder]')"
+            )
+        namespace = node.get_namespace().rstrip("/")
+        wanted = sorted({n if n.startswith("/") else f"{namespace}/{n}" for n in wanted})
         discovery = number("discovery_timeout", own["discovery_timeout"])
         max_seconds = number("max_seconds", own["max_seconds"])
     except StartupError as e:
@@ -305,12 +315,24 @@ def main(argv: list[str]) -> int:
     node.create_subscription(IterationSummary, "summary", on_summary, latched)
     log.info(f"{worker}: joined domain {os.environ.get('ROS_DOMAIN_ID', '0')}, run {run_id!r}, seed {seed}, worker {index} of {workers}, setting {source}")
 
+    def missing_readers() -> list[str]:
+        """The nodes of `wait_for_nodes` without a subscription to the results; all of them
+        while the publisher has matched fewer subscriptions than there are such nodes."""
+        have = {
+            f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in node.get_subscriptions_info_by_topic(results.topic_name)
+        }
+        missing = [n for n in wanted if n not in have]
+        if not missing and results.get_subscription_count() < len(wanted):
+            return wanted
+        return missing
+
     started = time.monotonic()
-    while results.get_subscription_count() < wanted:
+    while missing := missing_readers():
         if time.monotonic() - started > discovery:
             log.warning(
-                f"fewer than {wanted} subscriptions on {results.topic_name} after {discovery} s; "
-                "publishing anyway (retries fill gaps)"
+                f"no subscription to {results.topic_name} of {', '.join(missing)} after "
+                f"{discovery} s; publishing anyway (retries fill gaps)"
             )
             break
         time.sleep(0.02)

@@ -29,7 +29,7 @@ use crate::convert::{self, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
-use crate::transport::{self, Pub, Sub, Transport, TransportError};
+use crate::transport::{self, Acknowledged, Pub, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
 
 /// Why a node stopped before the run ended.
@@ -109,6 +109,7 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     p.push(("discovery_quiet", Value::from(DISCOVERY_QUIET)));
     p.push(("discovery_min", Value::from(DISCOVERY_MIN)));
     p.push(("discovery_timeout", Value::from(10.0)));
+    p.push((FLUSH_TIMEOUT, Value::from(60.0)));
     match role {
         Role::Curriculum | Role::Policy => {}
         Role::Environment => {
@@ -125,6 +126,10 @@ pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
     }
     p
 }
+
+/// The node parameter (seconds) bounding the wait, once the run is over, for every matched
+/// reader to acknowledge everything the node published ([`Common::flush`]).
+pub const FLUSH_TIMEOUT: &str = "flush_timeout";
 
 /// The node parameter naming the nodes that must read what a node publishes.
 pub const WAIT_FOR_NODES: &str = "wait_for_nodes";
@@ -199,6 +204,8 @@ struct Common {
     watch: DiscoveryWatch,
     transport: Transport,
     settle: SettleParams,
+    /// `flush_timeout`.
+    flush: Duration,
     wanted: Vec<String>,
     shapes: Shapes,
     run_id: String,
@@ -216,6 +223,16 @@ impl Common {
             startup.shell.f64("discovery_min")?,
             startup.shell.f64("discovery_timeout")?,
         )?;
+        let flush = startup.shell.f64(FLUSH_TIMEOUT)?;
+        if !flush.is_finite() || flush < 0.0 {
+            return Err(SettleParamError {
+                name: FLUSH_TIMEOUT,
+                value: flush,
+                reason: "must be a finite number of seconds, at least 0",
+            }
+            .into());
+        }
+        let flush = Duration::from_secs_f64(flush);
         let wanted = wanted_nodes(startup)?;
         let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;
@@ -234,6 +251,7 @@ impl Common {
             summaries,
             watch,
             settle,
+            flush,
             wanted,
             started,
             max,
@@ -334,6 +352,27 @@ impl Common {
         }
     }
 
+    /// Once the run is over: waits until every matched reader has acknowledged everything
+    /// `writers` published, at most `flush_timeout` for all of them together, so that a reader
+    /// that is behind (a user's tool slower than the graph) still gets the last samples before
+    /// the writers go away. A reliable writer holds what is not yet acknowledged; a reader
+    /// that has not acknowledged in time is warned about, naming the topic, and the node
+    /// exits anyway.
+    fn flush(&self, writers: &[&dyn Acknowledged]) -> Result<(), NodeError> {
+        let deadline = Instant::now() + self.flush;
+        for w in writers {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if !w.wait_for_acknowledgments(left)? {
+                tracing::warn!(
+                    topic = %w.topic(),
+                    "not every sample acknowledged within flush_timeout ({:?}); exiting anyway",
+                    self.flush
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
     fn stop_requested(&self) -> bool {
         self.stop
@@ -390,6 +429,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
             transport::idle();
         }
     }
+    c.flush(&[&contexts])?;
     tracing::info!("run finished");
     Ok(())
 }
@@ -495,6 +535,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             transport::idle();
         }
     }
+    c.flush(&[&requests])?;
     tracing::info!("run finished");
     Ok(())
 }
@@ -543,6 +584,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
             }
         }
     }
+    c.flush(&[&results])?;
     tracing::info!(served, "run finished");
     Ok(())
 }
@@ -815,6 +857,13 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         )?;
     }
     // Let reliable delivery of the last samples finish before the writers go away.
+    c.flush(&[
+        &summary_pub,
+        &weights_pub,
+        &policy_pub,
+        &distribution_pub,
+        &retries,
+    ])?;
     std::thread::sleep(linger);
     tracing::info!("run finished");
     Ok(())

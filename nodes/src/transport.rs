@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
-    QosProfile, Subscription,
+    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile,
+    Subscription,
 };
 use sprl_msgs::SprlMessage;
 use sprl_msgs::msg::*;
@@ -454,20 +454,26 @@ impl Transport {
         Ok((resolved, topic))
     }
 
-    /// A publisher on `spec`'s topic with `spec`'s QoS.
+    /// A publisher on `spec`'s topic with `spec`'s QoS: a DDS writer of this node's participant
+    /// that sends the message's CDR little-endian bytes ([`sprl_msgs::encode`]), listed under
+    /// the node like [`Self::raw_publisher`], with a send window of [`SEND_WINDOW`]. It is a rustdds writer rather than a ros2-client
+    /// publisher so that a node can wait for its readers' acknowledgments before it exits
+    /// ([`Pub::wait_for_acknowledgments`]); ros2-client's publisher does not offer that.
     pub fn publisher<T: SprlMessage>(
         &mut self,
         spec: &TopicSpec<T>,
     ) -> Result<Pub<T>, TransportError> {
-        let (resolved, topic) = self.topic(spec)?;
-        let inner = self
-            .node_mut()
-            .create_publisher(&topic, Some(spec.delivery.qos()))
-            .map_err(create_error(format!("a publisher on {resolved}")))?;
-        self.node_endpoints_changed();
+        let raw = self.raw_writer(
+            spec.name,
+            &T::ros_type_name(),
+            &spec.delivery.qos(),
+            CdrByteOrder::Little,
+            Some(SEND_WINDOW),
+        )?;
         Ok(Pub {
-            inner,
-            topic: resolved,
+            raw,
+            first: std::cell::Cell::new(true),
+            message: PhantomData,
         })
     }
 
@@ -558,18 +564,7 @@ impl Transport {
 
     /// Number of matched subscriptions of a publisher.
     pub fn subscription_count<T: SprlMessage>(&self, publisher: &Pub<T>) -> usize {
-        use futures::FutureExt;
-        // ros2-client logs an error when asked for the count of a writer that has never been
-        // matched; its wait future tells without a log whether one ever was.
-        if publisher
-            .inner
-            .wait_for_subscription(self.node())
-            .now_or_never()
-            .is_none()
-        {
-            return 0;
-        }
-        publisher.inner.get_subscription_count(self.node())
+        publisher.raw.subscription_count()
     }
 
     /// Number of matched publishers of a subscription.
@@ -621,15 +616,30 @@ pub enum MatchWait {
     Stopped,
 }
 
-/// A typed publisher that knows its topic.
+/// The unacknowledged samples a graph writer may hold before a write waits for
+/// acknowledgments (RESOURCE_LIMITS max_samples; rustdds's default is 8192). A reliable
+/// reader slower than the graph (an rclpy tool, about 2000 samples a second) falls behind by
+/// up to a whole run's per-episode samples (35,900 for gate-precision); the writer keeps them
+/// for it, so that it neither loses them nor slows the run. Acknowledged samples are dropped,
+/// so with readers that keep up the writer holds few.
+const SEND_WINDOW: i32 = 1 << 17;
+
+/// How long a [`Pub`] waits for the acknowledgments of its first sample.
+pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// A typed publisher that knows its topic (see [`Transport::publisher`]).
 pub struct Pub<T: SprlMessage> {
-    inner: Publisher<T>,
-    topic: String,
+    raw: RawPub,
+    /// Whether the first sample is still to be published (and acknowledged alone).
+    first: std::cell::Cell<bool>,
+    message: PhantomData<fn(T)>,
 }
 
 impl<T: SprlMessage> std::fmt::Debug for Pub<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Pub").field("topic", &self.topic).finish()
+        f.debug_struct("Pub")
+            .field("topic", &self.raw.topic)
+            .finish()
     }
 }
 
@@ -640,20 +650,61 @@ const PUBLISH_ATTEMPTS: usize = 50;
 impl<T: SprlMessage> Pub<T> {
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
-        &self.topic
+        self.raw.topic()
     }
 
-    /// Publishes `message`, waiting for room in a full reliable send window.
+    /// Publishes `message`, waiting for room in a full reliable send window. The first sample
+    /// goes alone: the publisher waits up to [`FIRST_ACK_TIMEOUT`] for every matched reader to
+    /// acknowledge it before it publishes more. A Cyclone DDS reader that has had no heartbeat
+    /// of the writer yet can otherwise lose a block of the first burst for good (README, "Not
+    /// done yet"); after the first acknowledged sample it is in step with the writer.
     pub fn publish(&self, message: T) -> Result<(), TransportError> {
-        publish_retrying(
-            &self.topic,
-            message,
-            |m| self.inner.publish(m),
-            |e| match e {
-                ros2_client::WriteError::WouldBlock { data } => Ok(data),
-                e => Err(e),
-            },
-        )
+        let bytes = sprl_msgs::encode(&message).map_err(|e| TransportError::Publish {
+            topic: self.raw.topic.clone(),
+            reason: format!("encoding the message: {e}"),
+        })?;
+        self.raw
+            .publish_stamped(RawSample(bytes), Some(rustdds::Timestamp::now()))?;
+        if self.first.replace(false) && !self.raw.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)? {
+            tracing::warn!(
+                topic = %self.raw.topic,
+                "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
+            );
+        }
+        Ok(())
+    }
+
+    /// Waits until every matched reliable subscription acknowledged everything published, at
+    /// most `timeout`; returns whether they did.
+    pub fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        self.raw.wait_for_acknowledgments(timeout)
+    }
+}
+
+/// A writer whose matched readers' acknowledgments can be awaited ([`Pub`], [`RawPub`]).
+pub trait Acknowledged {
+    /// The resolved topic name.
+    fn topic(&self) -> &str;
+    /// Waits until every matched reliable subscription acknowledged everything published, at
+    /// most `timeout`; returns whether they did.
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError>;
+}
+
+impl<T: SprlMessage> Acknowledged for Pub<T> {
+    fn topic(&self) -> &str {
+        Pub::topic(self)
+    }
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        Pub::wait_for_acknowledgments(self, timeout)
+    }
+}
+
+impl Acknowledged for RawPub {
+    fn topic(&self) -> &str {
+        RawPub::topic(self)
+    }
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        RawPub::wait_for_acknowledgments(self, timeout)
     }
 }
 
@@ -957,6 +1008,16 @@ impl RawPub {
     /// Publishes `sample` (header and body), waiting for room in a full reliable send window.
     /// The header must announce this publisher's byte order.
     pub fn publish(&self, sample: RawSample) -> Result<(), TransportError> {
+        self.publish_stamped(sample, None)
+    }
+
+    /// [`Self::publish`] with the sample's source timestamp (as ros2-client's publishers
+    /// send the time of writing), or none.
+    fn publish_stamped(
+        &self,
+        sample: RawSample,
+        source_timestamp: Option<rustdds::Timestamp>,
+    ) -> Result<(), TransportError> {
         if CdrByteOrder::of(&sample.0) != Some(self.order) || sample.0.len() < 4 {
             return Err(TransportError::RawHeader {
                 topic: self.topic.clone(),
@@ -968,8 +1029,8 @@ impl RawPub {
             &self.topic,
             sample,
             |sample| match &self.writer {
-                RawWriter::Little(w) => w.write(sample, None),
-                RawWriter::Big(w) => w.write(sample, None),
+                RawWriter::Little(w) => w.write(sample, source_timestamp),
+                RawWriter::Big(w) => w.write(sample, source_timestamp),
             },
             |e| match e {
                 rustdds::dds::WriteError::WouldBlock { data } => Ok(data),
@@ -1091,8 +1152,34 @@ impl Transport {
         qos: &QosProfile,
         byte_order: CdrByteOrder,
     ) -> Result<RawPub, TransportError> {
+        self.raw_writer(topic, type_name, qos, byte_order, None)
+    }
+
+    /// [`Self::raw_publisher`], with a reliable send window of `window` unacknowledged samples
+    /// (rustdds's default without).
+    fn raw_writer(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+        byte_order: CdrByteOrder,
+        window: Option<i32>,
+    ) -> Result<RawPub, TransportError> {
         let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
-        let policies = rustdds::QosPolicies::from(qos);
+        let mut policies = rustdds::QosPolicies::from(qos);
+        if let Some(max_samples) = window {
+            // rustdds bounds the unacknowledged samples of a reliable writer by
+            // RESOURCE_LIMITS max_samples; not part of what discovery matches on.
+            policies = policies.modify_by(
+                &rustdds::QosPolicyBuilder::new()
+                    .resource_limits(rustdds::policy::ResourceLimits {
+                        max_samples,
+                        max_instances: 1,
+                        max_samples_per_instance: max_samples,
+                    })
+                    .build(),
+            );
+        }
         let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
             what: format!("a raw publisher on {resolved}"),
             reason: e.to_string(),

@@ -60,7 +60,7 @@ TOPICS = [
 
 # The reader's own history: at least the writer's, and deep enough that the callback's lag
 # never replaces a sample.
-READER_DEPTH = 4096
+READER_DEPTH = 100_000
 
 
 def qos(transient: bool, depth: int | None) -> QoSProfile:
@@ -128,7 +128,7 @@ class Listener:
         self.failure = None
         ns = args.namespace.rstrip("/")
         for name, ty, transient, writer_depth in TOPICS:
-            depth = max(writer_depth, READER_DEPTH)
+            depth = None if args.depth == 0 else max(writer_depth, args.depth)
             topic = f"{ns}/{name}"
             self.files[topic] = open(self.out / f"{name}.bin", "wb")
             self.received[topic] = 0
@@ -205,6 +205,7 @@ def main() -> int:
     parser.add_argument("--publish", metavar="FOREIGN_RUN_ID")
     parser.add_argument("--publish-period", type=float, default=0.05)
     parser.add_argument("--linger", type=float, default=2.0)
+    parser.add_argument("--depth", type=int, default=READER_DEPTH)
     parser.add_argument("--timeout", type=float, default=600.0)
     args = parser.parse_args()
     if (args.run_id is None) != (args.iterations is None):
