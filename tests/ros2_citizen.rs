@@ -145,7 +145,7 @@ fn assert_listed_under(
         assert!(
             listed
                 .iter()
-                .any(|(t, types)| t == topic && types == &[ty.clone()]),
+                .any(|(t, types)| t == topic && types == std::slice::from_ref(ty)),
             "{node} does not list {kind} {topic} ({ty}): {listed:?}"
         );
         let endpoints = &seen["endpoints"][topic];
