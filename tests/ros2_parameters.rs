@@ -44,21 +44,36 @@ fn profile() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_scripts/fastdds-loopback.xml")
 }
 
-/// Runs `rclpy_params.py args` in the graph's domain with the loopback profile; its JSON line.
-fn rclpy_params(graph: &Graph, label: &str, args: &[&str]) -> Value {
+/// Runs `rclpy_params.py args` in `domain`, with the loopback profile or without; its exit
+/// status, stdout and stderr. `call_timeout`: seconds per call (the script's default 30 s).
+fn run_rclpy_params(
+    graph: &Graph,
+    domain: u16,
+    label: &str,
+    args: &[&str],
+    with_profile: bool,
+    call_timeout: Option<f64>,
+) -> (std::process::ExitStatus, String, String) {
     let out = graph.dir.join(format!("rclpy-{label}.out"));
     let err = graph.dir.join(format!("rclpy-{label}.err"));
-    let mut child = ros2::rclpy()
+    let mut command = ros2::rclpy();
+    command
         .arg(ros2::script("rclpy_params.py"))
         .args(args)
-        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
-        .env("FASTDDS_DEFAULT_PROFILES_FILE", profile())
+        .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .stdin(Stdio::null())
         .stdout(std::fs::File::create(&out).expect("stdout file"))
-        .stderr(std::fs::File::create(&err).expect("stderr file"))
-        .spawn()
-        .expect("starting rclpy_params.py");
+        .stderr(std::fs::File::create(&err).expect("stderr file"));
+    if with_profile {
+        command.env("FASTDDS_DEFAULT_PROFILES_FILE", profile());
+    } else {
+        command.env_remove("FASTDDS_DEFAULT_PROFILES_FILE");
+    }
+    if let Some(t) = call_timeout {
+        command.env("SPRL_CALL_TIMEOUT", t.to_string());
+    }
+    let mut child = command.spawn().expect("starting rclpy_params.py");
     let start = Instant::now();
     let status = loop {
         if let Some(status) = child.try_wait().expect("try_wait") {
@@ -75,13 +90,21 @@ fn rclpy_params(graph: &Graph, label: &str, args: &[&str]) -> Value {
         }
         std::thread::sleep(Duration::from_millis(50));
     };
-    let stderr = std::fs::read_to_string(&err).unwrap_or_default();
+    (
+        status,
+        std::fs::read_to_string(&out).unwrap_or_default(),
+        std::fs::read_to_string(&err).unwrap_or_default(),
+    )
+}
+
+/// Runs `rclpy_params.py args` in the graph's domain with the loopback profile; its JSON line.
+fn rclpy_params(graph: &Graph, label: &str, args: &[&str]) -> Value {
+    let (status, text, stderr) = run_rclpy_params(graph, DOMAIN, label, args, true, None);
     assert!(
         status.success(),
         "rclpy_params.py {args:?}: {status}\n{stderr}\n{}",
         graph.logs_tail(20)
     );
-    let text = std::fs::read_to_string(&out).expect("rclpy output");
     serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("rclpy output {text:?}: {e}"))
 }
 
@@ -302,4 +325,51 @@ fn rclpy_lists_gets_describes_and_sets_the_parameters_of_every_node() {
         graph.logs_tail(20)
     );
     eprintln!("reply sizes (bytes, as rclpy serialises them): {sizes:?}");
+}
+
+/// Without the loopback profile the update node's large replies are fragmented and malformed
+/// for Fast DDS (README, "Not done yet"), so the query goes unanswered; but the node's DDS
+/// lives on: the same query with the profile then gets every answer, and the node logged no
+/// panic (RustDDS's event loop used to panic on such a reply in builds with debug assertions;
+/// the workspace switches them off for rustdds).
+#[test]
+fn without_the_profile_a_large_reply_is_lost_but_the_node_lives_on() {
+    const DOMAIN_B: u16 = 161;
+    let args = run_args(RUN_ID, &[("setting", "gate-global")]);
+    let dir = scratch("ros2-parameters-no-profile");
+    let mut graph = Graph::new(DOMAIN_B, &dir);
+    graph.node("update", "update", &args, &[]);
+    let (status, _, stderr) = run_rclpy_params(
+        &graph,
+        DOMAIN_B,
+        "no-profile",
+        &["query", "/sprl/update"],
+        false,
+        Some(5.0),
+    );
+    assert!(
+        !status.success() && stderr.contains("was not answered"),
+        "without the profile: {status}\n{stderr}"
+    );
+    let (status, text, stderr) = run_rclpy_params(
+        &graph,
+        DOMAIN_B,
+        "with-profile",
+        &["query", "/sprl/update"],
+        true,
+        None,
+    );
+    assert!(
+        status.success(),
+        "with the profile, after the lost reply: {status}\n{stderr}\n{}",
+        graph.logs_tail(20)
+    );
+    let report: Value = serde_json::from_str(text.trim()).expect("json");
+    let sizes = check_node("/sprl/update", &report);
+    assert!(sizes["get"] > LARGE_REPLY, "{sizes:?}");
+    let log = graph.log(0);
+    assert!(
+        !log.contains("panicked"),
+        "the update node panicked:\n{log}"
+    );
 }

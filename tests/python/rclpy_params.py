@@ -17,6 +17,7 @@ where sizes are the responses' CDR sizes as rclpy serialises them. `set` prints
 """
 
 import json
+import os
 import sys
 import time
 
@@ -27,7 +28,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.serialization import serialize_message
 
 SERVICE_TIMEOUT = 60.0
-CALL_TIMEOUT = 30.0
+# SPRL_CALL_TIMEOUT: a test that expects a call to go unanswered need not wait the default.
+CALL_TIMEOUT = float(os.environ.get('SPRL_CALL_TIMEOUT', '30'))
 
 
 def fail(message):
