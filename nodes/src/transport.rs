@@ -1,6 +1,7 @@
 //! The DDS side of a node: one `ros2-client` context and node per process, the topics of the
 //! graph with their QoS, and typed publishers and subscriptions that log what goes wrong with
-//! the topic's name.
+//! the topic's name. Subscriptions are ros2-client's; publishers are rustdds writers of the
+//! node's participant ([`Transport::publisher`]), which can wait for acknowledgments.
 //!
 //! `ros2-client` reads neither `ROS_DOMAIN_ID` nor the ROS command line; [`NodeSpec`] carries
 //! both, resolved by [`crate::args`] and [`domain_id_from_env`].
@@ -28,8 +29,9 @@ use crate::rosout::{self, RosoutSink};
 pub const DEFAULT_NAMESPACE: &str = "/sprl";
 
 /// History depth of the per-episode topics: a whole iteration of requests or results (100 for
-/// the gate, 50 for the reacher) several times over, so that no reliable sample is replaced
-/// before every reader has it.
+/// the gate, 50 for the reacher) several times over, for the readers, which keep what they have
+/// not yet taken. The graph's writers keep every unacknowledged sample up to [`SEND_WINDOW`]
+/// whatever their depth (rustdds's reliable writers retain until acknowledged).
 pub const EPISODE_HISTORY: usize = 4096;
 
 /// How long a reliable `publish` waits for room in the send window before it is retried.
