@@ -237,20 +237,23 @@ pub struct SettleParamError {
     pub reason: &'static str,
 }
 
+/// The node parameter `name` as a duration: a finite number of seconds, at least 0.
+pub fn seconds_parameter(name: &'static str, value: f64) -> Result<Duration, SettleParamError> {
+    if !value.is_finite() || value < 0.0 {
+        return Err(SettleParamError {
+            name,
+            value,
+            reason: "must be a finite number of seconds, at least 0",
+        });
+    }
+    Ok(Duration::from_secs_f64(value))
+}
+
 impl SettleParams {
     /// Checks `discovery_quiet`, `discovery_min` and `discovery_timeout` (seconds): finite, not
     /// negative, and the first two below the timeout (else the node would never settle).
     pub fn new(quiet: f64, min: f64, timeout: f64) -> Result<SettleParams, SettleParamError> {
-        let check = |name, value: f64| {
-            if !value.is_finite() || value < 0.0 {
-                return Err(SettleParamError {
-                    name,
-                    value,
-                    reason: "must be a finite number of seconds, at least 0",
-                });
-            }
-            Ok(Duration::from_secs_f64(value))
-        };
+        let check = seconds_parameter;
         let timeout_d = check("discovery_timeout", timeout)?;
         let quiet_d = check("discovery_quiet", quiet)?;
         let min_d = check("discovery_min", min)?;

@@ -26,7 +26,7 @@ use sprl_msgs::SprlMessage;
 use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
-use crate::discovery::{SettleParamError, SettleParams};
+use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
 use crate::transport::{self, Acknowledged, Pub, Sub, Transport, TransportError};
@@ -223,16 +223,7 @@ impl Common {
             startup.shell.f64("discovery_min")?,
             startup.shell.f64("discovery_timeout")?,
         )?;
-        let flush = startup.shell.f64(FLUSH_TIMEOUT)?;
-        if !flush.is_finite() || flush < 0.0 {
-            return Err(SettleParamError {
-                name: FLUSH_TIMEOUT,
-                value: flush,
-                reason: "must be a finite number of seconds, at least 0",
-            }
-            .into());
-        }
-        let flush = Duration::from_secs_f64(flush);
+        let flush = seconds_parameter(FLUSH_TIMEOUT, startup.shell.f64(FLUSH_TIMEOUT)?)?;
         let wanted = wanted_nodes(startup)?;
         let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;

@@ -17,13 +17,12 @@
 //! ([`BagInfo::stream_messages`]); only a bag whose files are not in log-time order is held in
 //! memory and sorted (stably), as the first pass over it finds.
 //!
-//! The first sample of each reliable topic goes out alone: the player waits until every matched
-//! subscription acknowledged it (at most [`FIRST_ACK_TIMEOUT`]) before the next message. A
-//! Cyclone DDS reader (rmw_cyclonedds, PyPI `cyclonedds`) that has not yet had a heartbeat of a
-//! RustDDS writer, which sends none before its first sample, lost a block of samples at the
-//! start of a burst for good (the writer saw them acknowledged): 8 of 24 replays of a
-//! 1200-result bag, 6 to 20 results from about the 10th on, under load. After an acknowledged
-//! first sample the reader is in step with the writer and a later loss is repaired.
+//! The first sample of each topic goes out alone, as from every raw publisher
+//! ([`RawPub::publish`](crate::transport::RawPub::publish)): the player waits until every
+//! matched subscription acknowledged it before the next message. A Cyclone DDS reader that has
+//! not yet had a heartbeat of a RustDDS writer lost a block of samples at the start of a burst
+//! for good without it (the writer saw them acknowledged): 8 of 24 replays of a 1200-result
+//! bag, 6 to 20 results from about the 10th on, under load.
 //!
 //! No sample is replaced before the readers have it: a reliable keep-last-`N` topic waits for
 //! every matched subscription's acknowledgments (at most [`REPLACE_ACK_TIMEOUT`]) before the
@@ -64,8 +63,6 @@ const PUBLISH_WAIT: Duration = Duration::from_millis(200);
 /// How long the player waits, after the last message, for reliable subscriptions to
 /// acknowledge everything.
 const ACK_TIMEOUT: Duration = Duration::from_secs(10);
-/// How long the player waits for the acknowledgment of a reliable topic's first sample.
-pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long the player waits, before a sample that would replace an unacknowledged one in a
 /// keep-last history ([`AckWindow`]), for the matched readers' acknowledgments.
 pub const REPLACE_ACK_TIMEOUT: Duration = Duration::from_secs(5);
@@ -582,11 +579,6 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
         ..PlayReport::default()
     };
     let started = Instant::now();
-    // Per topic: whether its first sample still has to be published and acknowledged alone.
-    let mut first_alone: Vec<bool> = topics
-        .iter()
-        .map(|t| matches!(t.qos.reliability, Reliability::Reliable { .. }))
-        .collect();
     // Per topic: the samples its keep-last history holds unacknowledged.
     let mut windows: Vec<AckWindow> = topics.iter().map(|t| AckWindow::for_qos(&t.qos)).collect();
     loop {
@@ -621,16 +613,6 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
                 p.publish(RawSample(data.to_vec()))?;
                 window.published();
                 *report.published.entry(t.published.clone()).or_default() += 1;
-                if std::mem::take(&mut first_alone[topic]) {
-                    if p.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)? {
-                        window.acknowledged();
-                    } else {
-                        tracing::warn!(
-                            topic = %p.topic(),
-                            "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
-                        );
-                    }
-                }
                 Ok::<(), TransportError>(())
             })();
             match sent {

@@ -87,10 +87,21 @@ pub fn bag_topic<T: SprlMessage>(spec: &TopicSpec<T>) -> sprl_rosbag::TopicSpec 
     }
 }
 
-/// The RIHS01 type hash of a message type of the package (`sprl_msgs/msg/X`), if it is one.
-pub fn known_type_hash(type_name: &str) -> Option<&'static str> {
-    fn one<T: SprlMessage>() -> (String, &'static str) {
-        (T::ros_type_name(), T::TYPE_HASH)
+/// A message type of the package: its ROS type name, `.msg` text and RIHS01 type hash.
+struct KnownType {
+    name: String,
+    definition: &'static str,
+    hash: &'static str,
+}
+
+/// Every message type of the package.
+fn known_types() -> [KnownType; 8] {
+    fn one<T: SprlMessage>() -> KnownType {
+        KnownType {
+            name: T::ros_type_name(),
+            definition: T::DEFINITION,
+            hash: T::TYPE_HASH,
+        }
     }
     [
         one::<msg::ContextBatch>(),
@@ -102,30 +113,23 @@ pub fn known_type_hash(type_name: &str) -> Option<&'static str> {
         one::<msg::ContextDistribution>(),
         one::<msg::IterationSummary>(),
     ]
-    .into_iter()
-    .find(|(name, _)| name == type_name)
-    .map(|(_, hash)| hash)
+}
+
+/// The RIHS01 type hash of a message type of the package (`sprl_msgs/msg/X`), if it is one.
+pub fn known_type_hash(type_name: &str) -> Option<&'static str> {
+    known_types()
+        .into_iter()
+        .find(|t| t.name == type_name)
+        .map(|t| t.hash)
 }
 
 /// (type name, full definition) of every message type, for
 /// [`sprl_rosbag::BagInfo::check_definitions`].
 pub fn known_definitions() -> Vec<(String, String)> {
-    fn one<T: SprlMessage>() -> (String, String) {
-        (
-            T::ros_type_name(),
-            sprl_rosbag::full_definition(T::DEFINITION, &[]),
-        )
-    }
-    vec![
-        one::<msg::ContextBatch>(),
-        one::<msg::EpisodeRequest>(),
-        one::<msg::EpisodeResult>(),
-        one::<msg::EpisodeRetry>(),
-        one::<msg::Weights>(),
-        one::<msg::Policy>(),
-        one::<msg::ContextDistribution>(),
-        one::<msg::IterationSummary>(),
-    ]
+    known_types()
+        .into_iter()
+        .map(|t| (t.name, sprl_rosbag::full_definition(t.definition, &[])))
+        .collect()
 }
 
 /// Nanoseconds since the Unix epoch.

@@ -474,7 +474,6 @@ impl Transport {
         )?;
         Ok(Pub {
             raw,
-            first: std::cell::Cell::new(true),
             message: PhantomData,
         })
     }
@@ -626,14 +625,12 @@ pub enum MatchWait {
 /// so with readers that keep up the writer holds few.
 const SEND_WINDOW: i32 = 1 << 17;
 
-/// How long a [`Pub`] waits for the acknowledgments of its first sample.
+/// How long a publisher waits for the acknowledgments of its first sample ([`RawPub::publish`]).
 pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// A typed publisher that knows its topic (see [`Transport::publisher`]).
 pub struct Pub<T: SprlMessage> {
     raw: RawPub,
-    /// Whether the first sample is still to be published (and acknowledged alone).
-    first: std::cell::Cell<bool>,
     message: PhantomData<fn(T)>,
 }
 
@@ -655,25 +652,15 @@ impl<T: SprlMessage> Pub<T> {
         self.raw.topic()
     }
 
-    /// Publishes `message`, waiting for room in a full reliable send window. The first sample
-    /// goes alone: the publisher waits up to [`FIRST_ACK_TIMEOUT`] for every matched reader to
-    /// acknowledge it before it publishes more. A Cyclone DDS reader that has had no heartbeat
-    /// of the writer yet can otherwise lose a block of the first burst for good (README, "Not
-    /// done yet"); after the first acknowledged sample it is in step with the writer.
+    /// Publishes `message`, waiting for room in a full reliable send window; the first sample
+    /// goes alone ([`RawPub::publish`]).
     pub fn publish(&self, message: T) -> Result<(), TransportError> {
         let bytes = sprl_msgs::encode(&message).map_err(|e| TransportError::Publish {
             topic: self.raw.topic.clone(),
             reason: format!("encoding the message: {e}"),
         })?;
         self.raw
-            .publish_stamped(RawSample(bytes), Some(rustdds::Timestamp::now()))?;
-        if self.first.replace(false) && !self.raw.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)? {
-            tracing::warn!(
-                topic = %self.raw.topic,
-                "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
-            );
-        }
-        Ok(())
+            .publish_stamped(RawSample(bytes), Some(rustdds::Timestamp::now()))
     }
 
     /// Waits until every matched reliable subscription acknowledged everything published, at
@@ -708,36 +695,6 @@ impl Acknowledged for RawPub {
     fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
         RawPub::wait_for_acknowledgments(self, timeout)
     }
-}
-
-/// Writes `data` with `write`, retrying while the reliable send window is full (the error
-/// `would_block` hands the data back from), at most [`PUBLISH_ATTEMPTS`] times.
-fn publish_retrying<D, E: std::fmt::Display>(
-    topic: &str,
-    data: D,
-    mut write: impl FnMut(D) -> Result<(), E>,
-    would_block: impl Fn(E) -> Result<D, E>,
-) -> Result<(), TransportError> {
-    let mut data = data;
-    for _ in 0..PUBLISH_ATTEMPTS {
-        match write(data).map_err(&would_block) {
-            Ok(()) => return Ok(()),
-            Err(Ok(back)) => {
-                tracing::debug!(topic = %topic, "send window full, retrying");
-                data = back;
-            }
-            Err(Err(e)) => {
-                return Err(TransportError::Publish {
-                    topic: topic.to_string(),
-                    reason: e.to_string(),
-                });
-            }
-        }
-    }
-    Err(TransportError::Publish {
-        topic: topic.to_string(),
-        reason: format!("the send window stayed full for {PUBLISH_ATTEMPTS} attempts"),
-    })
 }
 
 /// A typed subscription that knows its topic.
@@ -953,6 +910,8 @@ pub struct RawPub {
     topic: String,
     order: CdrByteOrder,
     matched: std::cell::Cell<i32>,
+    /// Whether the first sample is still to be published (and acknowledged alone).
+    first: std::cell::Cell<bool>,
 }
 
 enum RawWriter {
@@ -1009,6 +968,13 @@ impl RawPub {
 
     /// Publishes `sample` (header and body), waiting for room in a full reliable send window.
     /// The header must announce this publisher's byte order.
+    ///
+    /// The first sample goes alone: the publisher waits up to [`FIRST_ACK_TIMEOUT`] for every
+    /// matched reader to acknowledge it before it publishes more. A Cyclone DDS reader
+    /// (rmw_cyclonedds, PyPI `cyclonedds`) that has had no heartbeat of a RustDDS writer, which
+    /// sends none before its first sample, loses a block of the first burst for good although
+    /// the writer sees it acknowledged (README, "Not done yet"); after an acknowledged first
+    /// sample it is in step with the writer and a later loss is repaired.
     pub fn publish(&self, sample: RawSample) -> Result<(), TransportError> {
         self.publish_stamped(sample, None)
     }
@@ -1027,18 +993,43 @@ impl RawPub {
                 expected: self.order,
             });
         }
-        publish_retrying(
-            &self.topic,
-            sample,
-            |sample| match &self.writer {
+        let mut sample = sample;
+        let mut attempts = 0;
+        loop {
+            let written = match &self.writer {
                 RawWriter::Little(w) => w.write(sample, source_timestamp),
                 RawWriter::Big(w) => w.write(sample, source_timestamp),
-            },
-            |e| match e {
-                rustdds::dds::WriteError::WouldBlock { data } => Ok(data),
-                e => Err(e),
-            },
-        )
+            };
+            match written {
+                Ok(()) => break,
+                Err(rustdds::dds::WriteError::WouldBlock { data }) => {
+                    attempts += 1;
+                    if attempts == PUBLISH_ATTEMPTS {
+                        return Err(TransportError::Publish {
+                            topic: self.topic.clone(),
+                            reason: format!(
+                                "the send window stayed full for {PUBLISH_ATTEMPTS} attempts"
+                            ),
+                        });
+                    }
+                    tracing::debug!(topic = %self.topic, "send window full, retrying");
+                    sample = data;
+                }
+                Err(e) => {
+                    return Err(TransportError::Publish {
+                        topic: self.topic.clone(),
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+        if self.first.replace(false) && !self.wait_for_acknowledgments(FIRST_ACK_TIMEOUT)? {
+            tracing::warn!(
+                topic = %self.topic,
+                "first sample not acknowledged within {FIRST_ACK_TIMEOUT:?}; going on"
+            );
+        }
+        Ok(())
     }
 
     /// Waits until every matched reliable subscription acknowledged everything published, at
@@ -1215,6 +1206,7 @@ impl Transport {
             topic: resolved,
             order: byte_order,
             matched: std::cell::Cell::new(0),
+            first: std::cell::Cell::new(true),
         })
     }
 
