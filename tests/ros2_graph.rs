@@ -269,8 +269,10 @@ fn compare_with_bag(dir: &Path, out: &Path) -> (Table, Vec<String>) {
             .as_u64()
             .unwrap_or_default();
         if publishers < graph_endpoints(topic).0 {
+            let listed = &report["topics"][&name]["graph_publishers"];
             problems.push(format!(
-                "{name}: the rclpy subscription matched {publishers} publishers"
+                "{name}: the rclpy subscription matched {publishers} publishers \
+                 (the ROS graph listed {listed})"
             ));
         }
     }

@@ -331,6 +331,44 @@ impl Settle {
     }
 }
 
+/// Before a node creates its first endpoint: the participants its own participant has heard
+/// endpoints from must have stayed the same for [`JOIN_QUIET`], at least [`JOIN_MIN`] after it
+/// joined, [`JOIN_TIMEOUT`] at most.
+///
+/// Why: an endpoint's SEDP announcement written before a remote participant knows ours goes
+/// out unanswered and reaches it only as a repair, once it has asked for it. Under load that
+/// repair path failed about 1 run in 10 with rclpy on Fast DDS 3.2 (`tests/ros2_graph.rs`,
+/// CPU hog, captures of the discovery traffic): Fast DDS asked for the announcement of the
+/// node's first writer, acknowledged it, and its reader never matched that writer for the
+/// whole run. A remote participant sends us its own endpoints only once it has matched our
+/// SEDP endpoints, that is once it knows our participant; so waiting until no new
+/// participant's endpoints have arrived for a while lets the ones already there learn of us
+/// first, and our announcements then go straight to readers that expect them.
+#[derive(Debug, Clone, Default)]
+pub struct JoinWait {
+    participants: BTreeSet<[u8; 12]>,
+    changed: Duration,
+}
+
+/// See [`JoinWait`].
+pub const JOIN_QUIET: Duration = Duration::from_millis(500);
+/// See [`JoinWait`].
+pub const JOIN_MIN: Duration = Duration::from_millis(1000);
+/// See [`JoinWait`].
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(3);
+
+impl JoinWait {
+    /// Takes the participants (GUID prefixes, our own left out) whose endpoints have been
+    /// discovered `now` after joining; true once the node may create its endpoints.
+    pub fn observe(&mut self, now: Duration, participants: BTreeSet<[u8; 12]>) -> bool {
+        if participants != self.participants {
+            self.participants = participants;
+            self.changed = now;
+        }
+        now >= JOIN_TIMEOUT || now >= (self.changed + JOIN_QUIET).max(JOIN_MIN)
+    }
+}
+
 /// `name` as a fully qualified node name: absolute names as they are, relative ones in
 /// `namespace`.
 pub fn qualify(name: &str, namespace: &str) -> String {
@@ -560,5 +598,40 @@ mod tests {
         assert_eq!(qualify("recorder", "/sprl"), "/sprl/recorder");
         assert_eq!(qualify("recorder", "/"), "/recorder");
         assert_eq!(qualify("/other/update", "/sprl"), "/other/update");
+    }
+
+    #[test]
+    fn a_join_waits_the_minimum_then_until_no_new_participant_for_the_quiet_period() {
+        let ms = Duration::from_millis;
+        let mut w = JoinWait::default();
+        let one: BTreeSet<[u8; 12]> = [[1; 12]].into();
+        let two: BTreeSet<[u8; 12]> = [[1; 12], [2; 12]].into();
+        assert!(!w.observe(ms(0), BTreeSet::new()));
+        assert!(!w.observe(ms(400), one.clone()));
+        assert!(!w.observe(ms(899), one.clone()));
+        assert!(
+            w.observe(ms(1000), one.clone()),
+            "quiet since 400 ms, past the minimum"
+        );
+        let mut w = JoinWait::default();
+        assert!(!w.observe(ms(900), one.clone()));
+        assert!(!w.observe(ms(1300), one.clone()), "quiet only 400 ms");
+        assert!(
+            !w.observe(ms(1350), two.clone()),
+            "a new participant restarts the quiet"
+        );
+        assert!(!w.observe(ms(1800), two.clone()));
+        assert!(w.observe(ms(1850), two.clone()));
+        let mut w = JoinWait::default();
+        assert!(
+            w.observe(JOIN_MIN, BTreeSet::new()),
+            "nobody there: the minimum only"
+        );
+        let mut w = JoinWait::default();
+        for k in 0..30u64 {
+            let changing: BTreeSet<[u8; 12]> = [[k as u8; 12]].into();
+            let done = w.observe(ms(100 * k), changing);
+            assert_eq!(done, ms(100 * k) >= JOIN_TIMEOUT, "at {} ms", 100 * k);
+        }
     }
 }

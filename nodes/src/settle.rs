@@ -13,8 +13,8 @@ use rustdds::{CDRDeserializerAdapter, QosPolicyBuilder, TopicKind};
 use serde::Deserialize;
 
 use crate::discovery::{
-    AnnouncedNode, AnnouncedParticipant, Blocker, Guid, OwnWriter, Reader, Settle, SettleParams,
-    Snapshot, Verdict,
+    AnnouncedNode, AnnouncedParticipant, Blocker, Guid, JoinWait, OwnWriter, Reader, Settle,
+    SettleParams, Snapshot, Verdict,
 };
 use crate::transport::{Transport, TransportError};
 
@@ -237,5 +237,33 @@ impl DiscoveryWatch {
             }
             std::thread::sleep(POLL);
         }
+    }
+}
+
+/// Waits after `participant` joined (at `joined`) until it may create endpoints
+/// ([`JoinWait`]); returns how long after joining that was.
+pub fn wait_to_join(participant: &rustdds::DomainParticipant, joined: Instant) -> Duration {
+    use rustdds::RTPSEntity;
+    let own = crate::discovery::participant_of(&participant.guid().to_bytes());
+    let mut wait = JoinWait::default();
+    loop {
+        let heard: std::collections::BTreeSet<[u8; 12]> = participant
+            .discovered_readers()
+            .iter()
+            .map(|r| r.reader_proxy.remote_reader_guid.to_bytes())
+            .chain(
+                participant
+                    .discovered_writers()
+                    .iter()
+                    .map(|w| w.writer_proxy.remote_writer_guid.to_bytes()),
+            )
+            .map(|g| crate::discovery::participant_of(&g))
+            .filter(|p| *p != own)
+            .collect();
+        let now = joined.elapsed();
+        if wait.observe(now, heard) {
+            return now;
+        }
+        std::thread::sleep(POLL);
     }
 }

@@ -12,8 +12,7 @@ use std::time::{Duration, Instant};
 
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile,
-    Subscription,
+    Context, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, Subscription,
 };
 use sprl_msgs::SprlMessage;
 use sprl_msgs::msg::*;
@@ -334,10 +333,23 @@ impl Transport {
     pub fn new(spec: NodeSpec) -> Result<Transport, TransportError> {
         names::check_node_name(&spec.name)?;
         names::check_namespace(&spec.namespace)?;
-        let context =
-            Context::with_options(ContextOptions::new().domain_id(spec.domain_id)).map_err(
-                create_error(format!("a DDS participant in domain {}", spec.domain_id)),
-            )?;
+        let joined = Instant::now();
+        let participant = rustdds::DomainParticipantBuilder::new(spec.domain_id)
+            .build()
+            .map_err(|e| TransportError::Create {
+                what: format!("a DDS participant in domain {}", spec.domain_id),
+                reason: e.to_string(),
+            })?;
+        // The participants already there learn of ours before any endpoint is announced
+        // (discovery::JoinWait says why).
+        let waited = crate::settle::wait_to_join(&participant, joined);
+        tracing::debug!(
+            waited_ms = waited.as_millis() as u64,
+            "participant known around"
+        );
+        let context = Context::from_domain_participant(participant).map_err(create_error(
+            format!("a DDS context in domain {}", spec.domain_id),
+        ))?;
         // The node's /rosout writer is made below, with rcl's QoS (ros2-client's keeps 1 record).
         let mut options = NodeOptions::new()
             .enable_rosout(false)

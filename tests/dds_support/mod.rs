@@ -163,7 +163,10 @@ impl Graph {
         let child = Command::new(program)
             .args(args)
             .env("ROS_DOMAIN_ID", self.domain.to_string())
-            .env("RUST_LOG", "warn,sprl_nodes=info")
+            .env(
+                "RUST_LOG",
+                std::env::var("SPRL_TEST_RUST_LOG").unwrap_or("warn,sprl_nodes=info".into()),
+            )
             .env("NO_COLOR", "1")
             .stdin(Stdio::null())
             .stdout(file.try_clone().expect("log file"))

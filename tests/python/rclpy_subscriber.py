@@ -21,7 +21,9 @@ what is still queued is taken). Then it writes DIR/report.json:
      "published": {"/sprl/policy": {"sent": n, "subscriptions": s}, ...}, "failure": "..."}
 
 (`received`, `bytes`: the samples of the run, `--run-id`, or all without it; `foreign`: samples
-of other runs, its own foreign ones included; `publishers`: the largest number of matched publishers the subscription had; `subscriptions`:
+of other runs, its own foreign ones included; `publishers`: the largest number of matched publishers the subscription had;
+`graph_publishers`: the largest number of publishers the ROS graph listed on the topic, matched
+or not; `subscriptions`:
 the largest number of matched subscriptions of its foreign publisher), and DIR/<name>.bin per
 topic (`/sprl/episode_results` -> `episode_results.bin`): every received sample as a 4-byte
 little-endian length and the serialized bytes (CDR header included), in arrival order.
@@ -118,6 +120,7 @@ class Listener:
         self.received = {}
         self.bytes = {}
         self.publishers_seen = {}
+        self.graph_publishers = {}
         self.foreign = {}
         self.subs = {}
         self.pubs = {}
@@ -134,6 +137,7 @@ class Listener:
             self.received[topic] = 0
             self.bytes[topic] = 0
             self.publishers_seen[topic] = 0
+            self.graph_publishers[topic] = 0
             self.foreign[topic] = 0
             self.subs[topic] = node.create_subscription(
                 ty, topic, self.callback(topic, ty), qos(transient, depth), raw=True
@@ -163,6 +167,9 @@ class Listener:
     def poll_counts(self) -> None:
         for topic, sub in self.subs.items():
             self.publishers_seen[topic] = max(self.publishers_seen[topic], sub.get_publisher_count())
+            self.graph_publishers[topic] = max(
+                self.graph_publishers[topic], len(self.node.get_publishers_info_by_topic(topic))
+            )
         for topic, (pub, _) in self.pubs.items():
             self.subscriptions_seen[topic] = max(
                 self.subscriptions_seen[topic], pub.get_subscription_count()
@@ -185,6 +192,7 @@ class Listener:
                     "bytes": self.bytes[t],
                     "foreign": self.foreign[t],
                     "publishers": self.publishers_seen[t],
+                    "graph_publishers": self.graph_publishers[t],
                 }
                 for t in self.subs
             },
