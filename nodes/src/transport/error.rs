@@ -1,0 +1,47 @@
+//! What the DDS layer could not do.
+
+use super::raw::CdrByteOrder;
+use crate::names::NameError;
+
+/// Something the DDS layer could not do.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// `ROS_DOMAIN_ID` is not a domain id.
+    #[error("ROS_DOMAIN_ID={0:?} is not an integer from 0 to 232")]
+    DomainId(String),
+    /// A node or topic name breaks the naming rules.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// `ros2-client` refused to create an entity.
+    #[error("creating {what}: {reason}")]
+    Create {
+        /// What was being created.
+        what: String,
+        /// `ros2-client`'s message.
+        reason: String,
+    },
+    /// A ROS type name that is not `package/msg/Type`.
+    #[error("`{0}` is not a ROS 2 message type name (package/msg/Type)")]
+    TypeName(String),
+    /// A raw sample whose encapsulation header is not the publisher's byte order.
+    #[error(
+        "publishing on {topic}: the sample starts with {head:02x?}, not the CDR header of \
+         {expected:?} endian samples this publisher sends"
+    )]
+    RawHeader {
+        /// The resolved topic name.
+        topic: String,
+        /// The sample's first (up to 4) bytes.
+        head: Vec<u8>,
+        /// The publisher's byte order.
+        expected: CdrByteOrder,
+    },
+    /// A reliable publish did not find room in the send window in time.
+    #[error("publishing on {topic}: {reason}")]
+    Publish {
+        /// The resolved topic name.
+        topic: String,
+        /// `ros2-client`'s message.
+        reason: String,
+    },
+}

@@ -1,0 +1,517 @@
+//! One process's connection to the graph: its DDS context and ROS 2 node, the node's name,
+//! namespace, remaps, domain and declared parameters ([`NodeSpec`]), and the typed publishers
+//! and subscriptions it makes.
+
+use std::marker::PhantomData;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use ros2_client::dds::rustdds;
+use ros2_client::qos::History;
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile,
+};
+use sprl_msgs::SprlMessage;
+
+use super::error::TransportError;
+use super::raw::CdrByteOrder;
+use super::topics::TopicSpec;
+use super::typed::SEND_WINDOW;
+use super::typed::{Pub, Sub};
+use crate::args::Remap;
+use crate::entities_info::{Announcer, Endpoint};
+use crate::names::{self, NameError};
+use crate::rosout::{self, RosoutSink};
+
+/// The DDS domain from `ROS_DOMAIN_ID` (unset or empty: 0), as ROS 2 reads it.
+pub fn domain_id_from_env() -> Result<u16, TransportError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(text) => parse_domain_id(&text),
+    }
+}
+
+/// Parses a `ROS_DOMAIN_ID` value.
+pub fn parse_domain_id(text: &str) -> Result<u16, TransportError> {
+    let trimmed = text.trim();
+    if trimmed.is_empty() {
+        return Ok(0);
+    }
+    match trimmed.parse::<u16>() {
+        Ok(id) if id <= 232 => Ok(id),
+        _ => Err(TransportError::DomainId(text.to_string())),
+    }
+}
+
+/// The function behind a [`ParameterCheck`].
+pub type ParameterCheckFn = dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync;
+
+/// Decides whether a parameter may take a value set through the parameter services:
+/// `Err(reason)` refuses it (the caller of `set_parameters` sees the reason).
+#[derive(Clone)]
+pub struct ParameterCheck(pub Arc<ParameterCheckFn>);
+
+impl std::fmt::Debug for ParameterCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ParameterCheck(..)")
+    }
+}
+
+/// Who a node is: its name, namespace, remapping rules, domain and declared parameters.
+#[derive(Debug, Clone)]
+pub struct NodeSpec {
+    /// The node's base name (after `__node`).
+    pub name: String,
+    /// The node's absolute namespace (after `__ns`).
+    pub namespace: String,
+    /// Remapping rules that apply to this node.
+    pub remaps: Vec<Remap>,
+    /// The DDS domain.
+    pub domain_id: u16,
+    /// Parameters to declare, with their initial values (dotted names).
+    pub parameters: Vec<(String, ParameterValue)>,
+    /// Checks values set through the parameter services; `None` accepts any value.
+    pub parameter_check: Option<ParameterCheck>,
+}
+
+/// How long dropping a [`Transport`] waits for its spinner thread to end.
+const SPINNER_JOIN_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// One process's connection to the graph: its DDS context and its ROS 2 node, whose spinner
+/// (discovery, parameter services, rosout) runs on a thread of its own.
+///
+/// Dropping it shuts down in the order DDS needs: the node (which signals its spinner to
+/// stop), then the spinner thread is joined, so that the spinner's readers and writers
+/// (discovery, parameter services) are removed while the participant still runs, and only
+/// then the context, whose last reference ends the participant. (Dropped the other way round,
+/// the spinner is the context's last owner and drops the participant before its own entities,
+/// each of which then fails to deregister: rustdds' `Cannot remove Writer/Reader ...
+/// Disconnected`.) Publishers and subscriptions made from a transport must be dropped before
+/// it, as everywhere in this crate.
+pub struct Transport {
+    // Lists the raw endpoints under the node; made with the first of them; dropped first.
+    pub(super) announcer: Option<Announcer>,
+    // The node's /rosout writer, attached to the creating thread; dropped before the node.
+    pub(super) rosout: Option<(rosout::AttachGuard, Arc<RosoutSink>)>,
+    // `None` only while dropping.
+    pub(super) node: Option<Node>,
+    pub(super) spinner: Option<std::thread::JoinHandle<()>>,
+    pub(super) spec: NodeSpec,
+    // Kept for the lifetime of the node; dropping its last reference shuts DDS down.
+    pub(super) _context: Context,
+}
+
+impl Drop for Transport {
+    fn drop(&mut self) {
+        drop(self.announcer.take());
+        drop(self.rosout.take());
+        // Node::drop signals the spinner to stop; it must still be listening, so the signal
+        // goes first and the join after.
+        let name = self.node.as_ref().map(Node::fully_qualified_name);
+        drop(self.node.take());
+        let Some(spinner) = self.spinner.take() else {
+            return;
+        };
+        let start = Instant::now();
+        while !spinner.is_finished() {
+            if start.elapsed() > SPINNER_JOIN_TIMEOUT {
+                tracing::warn!(
+                    node = name.as_deref().unwrap_or("?"),
+                    "the spinner thread did not stop within {SPINNER_JOIN_TIMEOUT:?}; \
+                     leaving it behind"
+                );
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if spinner.join().is_err() {
+            tracing::warn!(
+                node = name.as_deref().unwrap_or("?"),
+                "the spinner thread panicked"
+            );
+        }
+    }
+}
+
+impl std::fmt::Debug for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Transport")
+            .field("spec", &self.spec)
+            .finish()
+    }
+}
+
+/// The node's `/rosout` writer ([`crate::rosout`]), an endpoint of the node.
+fn rosout_sink(node: &mut Node) -> Result<RosoutSink, TransportError> {
+    let name = Name::parse(rosout::ROSOUT_TOPIC).map_err(|_| NameError {
+        name: rosout::ROSOUT_TOPIC.to_string(),
+        reason: "rejected by ros2-client",
+    })?;
+    let qos = rosout::rosout_qos();
+    let topic = node
+        .create_topic(
+            &name,
+            ros2_client::MessageTypeName::new("rcl_interfaces", "Log"),
+            &qos,
+        )
+        .map_err(create_error("the /rosout topic"))?;
+    let publisher = node
+        .create_publisher(&topic, Some(qos))
+        .map_err(create_error("the /rosout writer"))?;
+    Ok(RosoutSink::new(publisher, &node.fully_qualified_name()))
+}
+
+pub(super) fn create_error(
+    what: impl Into<String>,
+) -> impl FnOnce(ros2_client::CreateError) -> TransportError {
+    let what = what.into();
+    move |e| TransportError::Create {
+        what,
+        reason: e.to_string(),
+    }
+}
+
+impl Transport {
+    /// Joins the domain and creates the node, declaring `spec.parameters` and starting the
+    /// standard parameter services.
+    pub fn new(spec: NodeSpec) -> Result<Transport, TransportError> {
+        names::check_node_name(&spec.name)?;
+        names::check_namespace(&spec.namespace)?;
+        let joined = Instant::now();
+        let participant = rustdds::DomainParticipantBuilder::new(spec.domain_id)
+            .build()
+            .map_err(|e| TransportError::Create {
+                what: format!("a DDS participant in domain {}", spec.domain_id),
+                reason: e.to_string(),
+            })?;
+        // The participants already there learn of ours before any endpoint is announced
+        // (discovery::JoinWait says why).
+        let waited = crate::settle::wait_to_join(&participant, joined);
+        tracing::debug!(
+            waited_ms = waited.as_millis() as u64,
+            "participant known around"
+        );
+        let context = Context::from_domain_participant(participant).map_err(create_error(
+            format!("a DDS context in domain {}", spec.domain_id),
+        ))?;
+        // The node's /rosout writer is made below, with rcl's QoS (ros2-client's keeps 1 record).
+        let mut options = NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(true);
+        for (name, value) in &spec.parameters {
+            options = options.declare_parameter(name, value.clone());
+        }
+        if let Some(ParameterCheck(check)) = &spec.parameter_check {
+            let check = Arc::clone(check);
+            options = options.parameter_validator(Box::new(move |name, value| check(name, value)));
+        }
+        let node_name = NodeName::new(&spec.namespace, &spec.name).map_err(|e| {
+            TransportError::Name(NameError {
+                name: format!("{}/{}", spec.namespace, spec.name),
+                reason: match e {
+                    ros2_client::names::NameError::Empty => "empty",
+                    _ => "rejected by ros2-client",
+                },
+            })
+        })?;
+        let mut node =
+            context
+                .new_node(node_name, options)
+                .map_err(|e| TransportError::Create {
+                    what: format!("node {}/{}", spec.namespace, spec.name),
+                    reason: format!("{e:?}"),
+                })?;
+        let rosout = Arc::new(rosout_sink(&mut node)?);
+        let rosout_guard = rosout::attach(Arc::downgrade(&rosout));
+        let spinner_rosout = Arc::downgrade(&rosout);
+        let spinner = node.spinner().map_err(create_error("the node's spinner"))?;
+        let fqn = node.fully_qualified_name();
+        let spinner = std::thread::Builder::new()
+            .name("ros-spinner".into())
+            .spawn(move || {
+                let _rosout = rosout::attach(spinner_rosout);
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    tracing::error!(node = %fqn, "spinner stopped: {e}");
+                }
+            })
+            .map_err(|e| TransportError::Create {
+                what: "the spinner thread".into(),
+                reason: e.to_string(),
+            })?;
+        tracing::info!(
+            node = %node.fully_qualified_name(),
+            domain = spec.domain_id,
+            "joined the graph"
+        );
+        Ok(Transport {
+            announcer: None,
+            rosout: Some((rosout_guard, rosout)),
+            node: Some(node),
+            spinner: Some(spinner),
+            spec,
+            _context: context,
+        })
+    }
+
+    pub(super) fn node(&self) -> &Node {
+        self.node
+            .as_ref()
+            .expect("the node is only taken while dropping")
+    }
+
+    pub(super) fn node_mut(&mut self) -> &mut Node {
+        self.node
+            .as_mut()
+            .expect("the node is only taken while dropping")
+    }
+
+    /// The node's fully qualified name (`/sprl/update`).
+    pub fn fully_qualified_name(&self) -> String {
+        self.node().fully_qualified_name()
+    }
+
+    /// The node's DDS participant (for discovery queries, [`crate::settle`]).
+    pub fn domain_participant(&self) -> rustdds::DomainParticipant {
+        self._context.domain_participant()
+    }
+
+    /// The node's specification.
+    pub fn spec(&self) -> &NodeSpec {
+        &self.spec
+    }
+
+    /// The current value of a declared parameter (set at start or through the parameter
+    /// services since).
+    pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
+        self.node().get_parameter(name)
+    }
+
+    /// The absolute name `topic` resolves to for this node, after remapping.
+    pub fn resolve(&self, topic: &str) -> Result<String, TransportError> {
+        Ok(names::resolve_remapped(
+            topic,
+            &self.spec.namespace,
+            &self.spec.name,
+            &self.spec.remaps,
+        )?)
+    }
+
+    pub(super) fn topic<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<(String, ros2_client::dds::rustdds::Topic), TransportError> {
+        let resolved = self.resolve(spec.name)?;
+        let name = Name::parse(&resolved).map_err(|_| NameError {
+            name: resolved.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let topic = self
+            .node_mut()
+            .create_topic(&name, T::message_type_name(), &spec.delivery.qos())
+            .map_err(create_error(format!("topic {resolved}")))?;
+        Ok((resolved, topic))
+    }
+
+    /// A publisher on `spec`'s topic with `spec`'s QoS: a DDS writer of this node's participant
+    /// that sends the message's CDR little-endian bytes ([`sprl_msgs::encode`]), listed under
+    /// the node like [`Self::raw_publisher`], with a send window of [`SEND_WINDOW`]. It is a rustdds writer rather than a ros2-client
+    /// publisher so that a node can wait for its readers' acknowledgments before it exits
+    /// ([`Pub::wait_for_acknowledgments`]); ros2-client's publisher does not offer that.
+    pub fn publisher<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<Pub<T>, TransportError> {
+        let raw = self.raw_writer(
+            spec.name,
+            &T::ros_type_name(),
+            &spec.delivery.qos(),
+            CdrByteOrder::Little,
+            Some(SEND_WINDOW),
+        )?;
+        Ok(Pub {
+            raw,
+            message: PhantomData,
+        })
+    }
+
+    /// A subscription to `spec`'s topic with `spec`'s QoS.
+    pub fn subscription<T: SprlMessage>(
+        &mut self,
+        spec: &TopicSpec<T>,
+    ) -> Result<Sub<T>, TransportError> {
+        let (resolved, topic) = self.topic(spec)?;
+        let inner = self
+            .node_mut()
+            .create_subscription(&topic, Some(spec.delivery.qos()))
+            .map_err(create_error(format!("a subscription to {resolved}")))?;
+        self.node_endpoints_changed();
+        Ok(Sub {
+            inner,
+            topic: resolved,
+        })
+    }
+
+    /// Sets parameters of another node through its standard `set_parameters` service
+    /// (`rcl_interfaces/srv/SetParameters`), as `ros2 param set` does; returns one result per
+    /// parameter (`Err(reason)` when the node refused the value). Requests are repeated until
+    /// the service answers or `timeout` passes.
+    pub fn set_remote_parameters(
+        &mut self,
+        node: &str,
+        parameters: Vec<(String, ParameterValue)>,
+        timeout: Duration,
+    ) -> Result<Vec<Result<(), String>>, TransportError> {
+        use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+        let service = format!("{}/set_parameters", node.trim_end_matches('/'));
+        let name = Name::parse(&service).map_err(|_| NameError {
+            name: service.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+        let client = self
+            .node_mut()
+            .create_client::<SetParametersRequest, SetParametersResponse>(
+                ros2_client::ServiceMapping::Enhanced,
+                &name,
+                &ros2_client::ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                qos.clone(),
+                qos,
+            )
+            .map_err(create_error(format!("a client of {service}")))?;
+        self.node_endpoints_changed();
+        let request = SetParametersRequest {
+            parameter: parameters
+                .into_iter()
+                .map(|(name, value)| ros2_client::Parameter { name, value }.into())
+                .collect(),
+        };
+        // Requests are repeated until the service is matched; only answers to this call's
+        // requests count (another client's answers travel on the same reply topic).
+        let mut sent = Vec::new();
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            match client.send_request(request.clone()) {
+                Ok(id) => sent.push(id),
+                Err(_) => {
+                    std::thread::sleep(Duration::from_millis(100));
+                    continue;
+                }
+            }
+            let attempt = Instant::now();
+            while attempt.elapsed() < Duration::from_millis(500) {
+                match client.receive_response() {
+                    Ok(Some((id, response))) if sent.contains(&id) => {
+                        return Ok(response
+                            .results
+                            .into_iter()
+                            .map(|r| if r.successful { Ok(()) } else { Err(r.reason) })
+                            .collect());
+                    }
+                    Ok(Some(_)) => {}
+                    Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+                    Err(e) => tracing::warn!(service = %service, "bad response: {e}"),
+                }
+            }
+        }
+        Err(TransportError::Publish {
+            topic: service,
+            reason: format!("no response within {timeout:?}"),
+        })
+    }
+
+    /// Number of matched subscriptions of a publisher.
+    pub fn subscription_count<T: SprlMessage>(&self, publisher: &Pub<T>) -> usize {
+        publisher.raw.subscription_count()
+    }
+
+    /// Number of matched publishers of a subscription.
+    pub fn publisher_count<T: SprlMessage>(&self, subscription: &Sub<T>) -> usize {
+        use futures::FutureExt;
+        // As in `subscription_count`.
+        if subscription
+            .inner
+            .wait_for_publisher(self.node())
+            .now_or_never()
+            .is_none()
+        {
+            return 0;
+        }
+        subscription.inner.get_publisher_count(self.node())
+    }
+
+    /// Waits until `publisher` has at least `count` matched subscriptions, `timeout` passes,
+    /// or `stop()` returns true (asked every poll).
+    pub fn wait_for_subscriptions<T: SprlMessage>(
+        &self,
+        publisher: &Pub<T>,
+        count: usize,
+        timeout: Duration,
+        stop: &dyn Fn() -> bool,
+    ) -> MatchWait {
+        let start = Instant::now();
+        while self.subscription_count(publisher) < count {
+            if stop() {
+                return MatchWait::Stopped;
+            }
+            if start.elapsed() > timeout {
+                return MatchWait::TimedOut;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        MatchWait::Matched
+    }
+}
+
+/// How [`Transport::wait_for_subscriptions`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatchWait {
+    /// The publisher has the subscriptions asked for.
+    Matched,
+    /// The timeout passed first.
+    TimedOut,
+    /// The stop condition held first.
+    Stopped,
+}
+
+impl Transport {
+    /// Lists a raw endpoint under this node in the ROS graph information
+    /// ([`crate::entities_info`]).
+    pub(super) fn list_under_node(&mut self, endpoint: Endpoint) -> Result<(), TransportError> {
+        if self.announcer.is_none() {
+            let fqn = self.fully_qualified_name();
+            let announcer =
+                Announcer::new(&self._context, &fqn).map_err(|e| TransportError::Create {
+                    what: format!("the graph information of {fqn}"),
+                    reason: e.to_string(),
+                })?;
+            self.announcer = Some(announcer);
+        }
+        if let Some(a) = &self.announcer {
+            a.add(endpoint);
+        }
+        Ok(())
+    }
+
+    /// After ros2-client announced the node's endpoints (it does whenever the node makes one),
+    /// the raw endpoints are announced again.
+    pub(super) fn node_endpoints_changed(&self) {
+        if let Some(a) = &self.announcer {
+            a.refresh();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_ids_follow_ros2() {
+        assert_eq!(parse_domain_id("").unwrap(), 0);
+        assert_eq!(parse_domain_id(" 42 ").unwrap(), 42);
+        assert_eq!(parse_domain_id("232").unwrap(), 232);
+        assert!(parse_domain_id("233").is_err());
+        assert!(parse_domain_id("-1").is_err());
+        assert!(parse_domain_id("seven").is_err());
+    }
+}

@@ -1,0 +1,153 @@
+//! The topics of the graph with their QoS: relative names, message types, and the three
+//! delivery profiles (per episode, latched, backlog).
+
+use std::marker::PhantomData;
+use std::time::Duration;
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use sprl_msgs::msg::*;
+
+/// The namespace of the graph unless `-r __ns:=` says otherwise.
+pub const DEFAULT_NAMESPACE: &str = "/sprl";
+
+/// History depth of the per-episode topics: a whole iteration of requests or results (100 for
+/// the gate, 50 for the reacher) several times over, for the readers, which keep what they have
+/// not yet taken. The graph's writers keep every unacknowledged sample up to [`SEND_WINDOW`]
+/// whatever their depth (rustdds's reliable writers retain until acknowledged).
+pub const EPISODE_HISTORY: usize = 4096;
+
+/// How long a reliable `publish` waits for room in the send window before it is retried.
+pub(super) const PUBLISH_WAIT: Duration = Duration::from_millis(200);
+
+/// Reliable, volatile, deep history: traffic where every sample matters (episode requests,
+/// results, retries).
+pub const fn per_episode_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Wait(PUBLISH_WAIT),
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: EPISODE_HISTORY,
+        })
+}
+
+/// Reliable, transient-local, depth 1: the latest state of learning (policy, context
+/// distribution, summary, weights), which a late joiner receives at once.
+pub const fn latched_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Wait(PUBLISH_WAIT),
+        })
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// History depth of the context batches: the pre-fill batches the curriculum publishes at once
+/// (9 for the gate) and then some, kept for a policy node that joins late.
+pub const BATCH_BACKLOG: usize = 64;
+
+/// Reliable, transient-local, the last [`BATCH_BACKLOG`] samples: the context batches, of
+/// which several are published at once at the start (the pre-fill) and none may be missed by a
+/// policy node that joins late.
+pub const fn backlog_qos() -> QosProfile {
+    latched_qos().history(History::KeepLast {
+        depth: BATCH_BACKLOG,
+    })
+}
+
+/// Which of the QoS profiles a topic uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// [`per_episode_qos`].
+    PerEpisode,
+    /// [`latched_qos`].
+    Latched,
+    /// [`backlog_qos`].
+    Backlog,
+}
+
+impl Delivery {
+    /// The QoS profile.
+    pub const fn qos(self) -> QosProfile {
+        match self {
+            Delivery::PerEpisode => per_episode_qos(),
+            Delivery::Latched => latched_qos(),
+            Delivery::Backlog => backlog_qos(),
+        }
+    }
+}
+
+/// A topic of the graph: relative name, message type, QoS.
+#[derive(Debug)]
+pub struct TopicSpec<T> {
+    /// The topic name relative to the node's namespace.
+    pub name: &'static str,
+    /// Its QoS.
+    pub delivery: Delivery,
+    message: PhantomData<fn() -> T>,
+}
+
+impl<T> TopicSpec<T> {
+    const fn new(name: &'static str, delivery: Delivery) -> Self {
+        TopicSpec {
+            name,
+            delivery,
+            message: PhantomData,
+        }
+    }
+}
+
+/// The contexts of an iteration, curriculum to policy.
+pub const CONTEXTS: TopicSpec<ContextBatch> = TopicSpec::new("contexts", Delivery::Backlog);
+/// Episodes to execute, policy to environments (and to update, which keeps them with the results).
+pub const EPISODE_REQUESTS: TopicSpec<EpisodeRequest> =
+    TopicSpec::new("episode_requests", Delivery::PerEpisode);
+/// Episode outcomes, environments to update.
+pub const EPISODE_RESULTS: TopicSpec<EpisodeResult> =
+    TopicSpec::new("episode_results", Delivery::PerEpisode);
+/// Episodes the update node still misses, update to policy.
+pub const EPISODE_RETRIES: TopicSpec<EpisodeRetry> =
+    TopicSpec::new("episode_retries", Delivery::PerEpisode);
+/// The context distribution of the next iteration, update to curriculum.
+pub const CONTEXT_DISTRIBUTION: TopicSpec<ContextDistribution> =
+    TopicSpec::new("context_distribution", Delivery::Latched);
+/// The policy of the next iteration, update to policy.
+pub const POLICY: TopicSpec<Policy> = TopicSpec::new("policy", Delivery::Latched);
+/// What each update found, update to tools.
+pub const SUMMARY: TopicSpec<IterationSummary> = TopicSpec::new("summary", Delivery::Latched);
+/// The sample weights of each update, update to tools.
+pub const WEIGHTS: TopicSpec<Weights> = TopicSpec::new("weights", Delivery::Latched);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_episode_and_latched_profiles_are_what_the_issue_asks() {
+        let e = per_episode_qos();
+        assert!(matches!(e.reliability, Reliability::Reliable { .. }));
+        assert_eq!(e.durability, Durability::Volatile);
+        assert_eq!(
+            e.history,
+            History::KeepLast {
+                depth: EPISODE_HISTORY
+            }
+        );
+        let l = latched_qos();
+        assert!(matches!(l.reliability, Reliability::Reliable { .. }));
+        assert_eq!(l.durability, Durability::TransientLocal);
+        assert_eq!(l.history, History::KeepLast { depth: 1 });
+        for latched in [
+            CONTEXT_DISTRIBUTION.delivery,
+            POLICY.delivery,
+            SUMMARY.delivery,
+        ] {
+            assert_eq!(latched, Delivery::Latched);
+        }
+        for per_episode in [EPISODE_REQUESTS.delivery, EPISODE_RESULTS.delivery] {
+            assert_eq!(per_episode, Delivery::PerEpisode);
+        }
+    }
+}

@@ -1,0 +1,137 @@
+//! Typed publishers and subscriptions that know their topic and log what goes wrong with its
+//! name. Publishers are rustdds writers of the node's participant, which can wait for
+//! acknowledgments ([`Acknowledged`]).
+
+use std::marker::PhantomData;
+use std::time::Duration;
+
+use ros2_client::Subscription;
+use ros2_client::dds::rustdds;
+use sprl_msgs::SprlMessage;
+
+use super::error::TransportError;
+use super::raw::{RawPub, RawSample};
+
+/// The unacknowledged samples a graph writer may hold before a write waits for
+/// acknowledgments (RESOURCE_LIMITS max_samples; rustdds's default is 8192). A reliable
+/// reader slower than the graph (an rclpy tool, about 2000 samples a second) falls behind by
+/// up to a whole run's per-episode samples (35,900 for gate-precision); the writer keeps them
+/// for it, so that it neither loses them nor slows the run. Acknowledged samples are dropped,
+/// so with readers that keep up the writer holds few.
+pub(super) const SEND_WINDOW: i32 = 1 << 17;
+
+/// How long a publisher waits for the acknowledgments of its first sample ([`RawPub::publish`]).
+pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// A typed publisher that knows its topic (see [`Transport::publisher`]).
+pub struct Pub<T: SprlMessage> {
+    pub(super) raw: RawPub,
+    pub(super) message: PhantomData<fn(T)>,
+}
+
+impl<T: SprlMessage> std::fmt::Debug for Pub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pub")
+            .field("topic", &self.raw.topic)
+            .finish()
+    }
+}
+
+/// How many times a reliable publish that finds the send window full is retried (each waits
+/// [`PUBLISH_WAIT`]) before it counts as failed.
+pub(super) const PUBLISH_ATTEMPTS: usize = 50;
+
+impl<T: SprlMessage> Pub<T> {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        self.raw.topic()
+    }
+
+    /// Publishes `message`, waiting for room in a full reliable send window; the first sample
+    /// goes alone ([`RawPub::publish`]).
+    pub fn publish(&self, message: T) -> Result<(), TransportError> {
+        let bytes = sprl_msgs::encode(&message).map_err(|e| TransportError::Publish {
+            topic: self.raw.topic.clone(),
+            reason: format!("encoding the message: {e}"),
+        })?;
+        self.raw
+            .publish_stamped(RawSample(bytes), Some(rustdds::Timestamp::now()))
+    }
+
+    /// Waits until every matched reliable subscription acknowledged everything published, at
+    /// most `timeout`; returns whether they did.
+    pub fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        self.raw.wait_for_acknowledgments(timeout)
+    }
+}
+
+/// A writer whose matched readers' acknowledgments can be awaited ([`Pub`], [`RawPub`]).
+pub trait Acknowledged {
+    /// The resolved topic name.
+    fn topic(&self) -> &str;
+    /// Waits until every matched reliable subscription acknowledged everything published, at
+    /// most `timeout`; returns whether they did.
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError>;
+}
+
+impl<T: SprlMessage> Acknowledged for Pub<T> {
+    fn topic(&self) -> &str {
+        Pub::topic(self)
+    }
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        Pub::wait_for_acknowledgments(self, timeout)
+    }
+}
+
+impl Acknowledged for RawPub {
+    fn topic(&self) -> &str {
+        RawPub::topic(self)
+    }
+    fn wait_for_acknowledgments(&self, timeout: Duration) -> Result<bool, TransportError> {
+        RawPub::wait_for_acknowledgments(self, timeout)
+    }
+}
+
+/// A typed subscription that knows its topic.
+pub struct Sub<T: SprlMessage> {
+    pub(super) inner: Subscription<T>,
+    pub(super) topic: String,
+}
+
+impl<T: SprlMessage> std::fmt::Debug for Sub<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sub").field("topic", &self.topic).finish()
+    }
+}
+
+impl<T: SprlMessage> Sub<T> {
+    /// The resolved topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// The next received message, if any. A sample that does not decode as `T` is logged with
+    /// the topic and dropped.
+    pub fn try_take(&self) -> Option<T> {
+        loop {
+            match self.inner.take() {
+                Ok(Some((message, _info))) => return Some(message),
+                Ok(None) => return None,
+                Err(e) => {
+                    tracing::warn!(topic = %self.topic, "dropped a malformed {}: {e}", T::NAME);
+                }
+            }
+        }
+    }
+
+    /// All messages received so far.
+    pub fn drain(&self) -> Vec<T> {
+        std::iter::from_fn(|| self.try_take()).collect()
+    }
+}
+
+/// Sleeps a little between polls of idle subscriptions: short enough not to matter next to an
+/// episode, long enough not to spin a core.
+pub fn idle() {
+    std::thread::sleep(Duration::from_micros(300));
+}
