@@ -197,8 +197,9 @@ pub enum BagError {
         /// Its type.
         type_name: String,
     },
-    /// The offered QoS profiles are not a YAML sequence of mappings.
-    #[error("topic {topic}: offered_qos_profiles is not a YAML list of profiles: {reason}")]
+    /// The offered QoS profiles are not a YAML sequence of mappings, or a profile's policy or
+    /// duration is not one rosbag2 writes.
+    #[error("topic {topic}: offered_qos_profiles is not a YAML list of QoS profiles: {reason}")]
     InvalidQos {
         /// The topic.
         topic: String,

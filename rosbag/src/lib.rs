@@ -52,7 +52,7 @@ pub use metadata::BagMetadata;
 pub use recover::{FileRecovery, RecoverAction, RecoverReport, recover};
 pub use writer::{
     BagWriter, BagWriterOptions, MESSAGE_ENCODING, MessageTimes, PROFILE, SCHEMA_ENCODING, TopicId,
-    TopicSpec,
+    TopicSpec, wall_clock_ns,
 };
 
 /// The line that separates a definition from each dependency's in `ros2msg` schema text.

@@ -14,52 +14,156 @@ use serde_yaml_ng::Value;
 
 use crate::BagError;
 
-/// History policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum History {
-    /// The middleware's default.
-    SystemDefault,
-    /// Keep the last `depth` samples.
-    KeepLast,
-    /// Keep all samples.
-    KeepAll,
+/// A QoS policy enum, written as its rosbag2 word and read from the word or from its integer
+/// (older bags, and rmw's enum order: the `n`-th word is the value `n`).
+macro_rules! policy {
+    ($(#[$doc:meta])* $name:ident { $($(#[$vdoc:meta])* $variant:ident = $word:literal),* $(,)? }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum $name {
+            $($(#[$vdoc])* $variant),*
+        }
+
+        impl $name {
+            /// Every value in rmw's order, with its word.
+            pub const WORDS: &'static [($name, &'static str)] = &[$(($name::$variant, $word)),*];
+
+            /// The rosbag2 word.
+            pub fn word(self) -> &'static str {
+                Self::WORDS
+                    .iter()
+                    .find(|(v, _)| *v == self)
+                    .map_or("", |(_, w)| w)
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.word())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                d.deserialize_any(PolicyVisitor::<$name>(std::marker::PhantomData))
+            }
+        }
+
+        impl Policy for $name {
+            const NAME: &'static str = stringify!($name);
+            fn words() -> &'static [(Self, &'static str)] {
+                Self::WORDS
+            }
+        }
+    };
 }
 
-/// Reliability policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Reliability {
-    /// The middleware's default.
-    SystemDefault,
-    /// Retransmit until acknowledged.
-    Reliable,
-    /// Send once.
-    BestEffort,
+/// What [`PolicyVisitor`] needs of a policy enum.
+trait Policy: Copy + 'static {
+    const NAME: &'static str;
+    fn words() -> &'static [(Self, &'static str)];
 }
 
-/// Durability policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Durability {
-    /// The middleware's default.
-    SystemDefault,
-    /// Late joiners receive the last samples.
-    TransientLocal,
-    /// Late joiners receive nothing old.
-    Volatile,
+struct PolicyVisitor<T>(std::marker::PhantomData<T>);
+
+impl<T: Policy> serde::de::Visitor<'_> for PolicyVisitor<T> {
+    type Value = T;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let words: Vec<&str> = T::words().iter().map(|(_, w)| *w).collect();
+        write!(
+            f,
+            "a {} policy: one of {} or its index",
+            T::NAME.to_lowercase(),
+            words.join(", ")
+        )
+    }
+
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<T, E> {
+        T::words()
+            .iter()
+            .find(|(_, w)| *w == v)
+            .map(|(p, _)| *p)
+            .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(v), &self))
+    }
+
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<T, E> {
+        usize::try_from(v)
+            .ok()
+            .and_then(|k| T::words().get(k))
+            .map(|(p, _)| *p)
+            .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Unsigned(v), &self))
+    }
+
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<T, E> {
+        u64::try_from(v)
+            .map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+            .and_then(|v| self.visit_u64(v))
+    }
 }
 
-/// Liveliness policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Liveliness {
-    /// The middleware's default.
-    SystemDefault,
-    /// Asserted by the middleware.
-    Automatic,
-    /// Asserted by publishing on the topic.
-    ManualByTopic,
+policy! {
+    /// History policy.
+    History {
+        /// The middleware's default.
+        SystemDefault = "system_default",
+        /// Keep the last `depth` samples.
+        KeepLast = "keep_last",
+        /// Keep all samples.
+        KeepAll = "keep_all",
+        /// Not known (discovery does not carry a writer's history).
+        Unknown = "unknown",
+    }
+}
+
+policy! {
+    /// Reliability policy.
+    Reliability {
+        /// The middleware's default.
+        SystemDefault = "system_default",
+        /// Retransmit until acknowledged.
+        Reliable = "reliable",
+        /// Send once.
+        BestEffort = "best_effort",
+        /// Not known.
+        Unknown = "unknown",
+        /// Whatever matches the endpoints found (a subscription's request).
+        BestAvailable = "best_available",
+    }
+}
+
+policy! {
+    /// Durability policy.
+    Durability {
+        /// The middleware's default.
+        SystemDefault = "system_default",
+        /// Late joiners receive the last samples.
+        TransientLocal = "transient_local",
+        /// Late joiners receive nothing old.
+        Volatile = "volatile",
+        /// Not known.
+        Unknown = "unknown",
+        /// Whatever matches the endpoints found (a subscription's request).
+        BestAvailable = "best_available",
+    }
+}
+
+policy! {
+    /// Liveliness policy.
+    Liveliness {
+        /// The middleware's default.
+        SystemDefault = "system_default",
+        /// Asserted by the middleware.
+        Automatic = "automatic",
+        /// Asserted by the node (deprecated in ROS 2).
+        ManualByNode = "manual_by_node",
+        /// Asserted by publishing on the topic.
+        ManualByTopic = "manual_by_topic",
+        /// Not known.
+        Unknown = "unknown",
+        /// Whatever matches the endpoints found (a subscription's request).
+        BestAvailable = "best_available",
+    }
 }
 
 /// A ROS duration as rosbag2 writes it.
@@ -129,6 +233,38 @@ pub fn offered_qos_yaml(profiles: &[QosProfile]) -> String {
     serde_yaml_ng::to_string(profiles).unwrap_or_default()
 }
 
+/// One offered profile as a bag recorded it: every field optional (bags of other tools leave
+/// some out), policies as words or integers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(default)]
+pub struct RecordedQosProfile {
+    /// History policy.
+    pub history: Option<History>,
+    /// Queue depth.
+    pub depth: Option<u64>,
+    /// Reliability policy.
+    pub reliability: Option<Reliability>,
+    /// Durability policy.
+    pub durability: Option<Durability>,
+    /// Deadline.
+    pub deadline: Option<QosDuration>,
+    /// Lifespan.
+    pub lifespan: Option<QosDuration>,
+    /// Liveliness policy.
+    pub liveliness: Option<Liveliness>,
+    /// Liveliness lease duration.
+    pub liveliness_lease_duration: Option<QosDuration>,
+}
+
+/// Reads the offered-QoS YAML text of a recorded topic; empty text is no profile.
+pub fn recorded_qos_profiles(topic: &str, text: &str) -> Result<Vec<RecordedQosProfile>, BagError> {
+    let list = parse_offered_qos(topic, text)?;
+    serde_yaml_ng::from_value(list).map_err(|e| BagError::InvalidQos {
+        topic: topic.to_string(),
+        reason: e.to_string(),
+    })
+}
+
 /// Parses offered-QoS YAML text into the YAML list metadata.yaml stores; empty text is an
 /// empty list. Each entry must be a mapping; unknown keys are kept as they are.
 pub(crate) fn parse_offered_qos(topic: &str, text: &str) -> Result<Value, BagError> {
@@ -182,6 +318,26 @@ mod tests {
         let parsed = parse_offered_qos("/t", &text).unwrap();
         let back: Vec<QosProfile> = serde_yaml_ng::from_value(parsed).unwrap();
         assert_eq!(back[0].durability, Durability::TransientLocal);
+    }
+
+    #[test]
+    fn recorded_profiles_read_words_integers_and_missing_fields() {
+        let text = "- history: 1\n  depth: 5\n  reliability: 2\n  durability: 1\n\
+                    - history: unknown\n  reliability: best_available\n  lifespan:\n    sec: 2\n    nsec: 500\n";
+        let p = recorded_qos_profiles("/t", text).unwrap();
+        assert_eq!(p[0].history, Some(History::KeepLast));
+        assert_eq!(p[0].depth, Some(5));
+        assert_eq!(p[0].reliability, Some(Reliability::BestEffort));
+        assert_eq!(p[0].durability, Some(Durability::TransientLocal));
+        assert_eq!(p[1].history, Some(History::Unknown));
+        assert_eq!(p[1].reliability, Some(Reliability::BestAvailable));
+        assert_eq!(p[1].durability, None);
+        assert_eq!(p[1].lifespan, Some(QosDuration { sec: 2, nsec: 500 }));
+        assert!(recorded_qos_profiles("/t", "").unwrap().is_empty());
+        let e = recorded_qos_profiles("/t", "- reliability: sometimes\n").unwrap_err();
+        assert!(e.to_string().contains("sometimes"), "{e}");
+        assert!(recorded_qos_profiles("/t", "- durability: 9\n").is_err());
+        assert!(recorded_qos_profiles("/t", "- lifespan:\n    sec: 2\n").is_err());
     }
 
     #[test]

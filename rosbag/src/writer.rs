@@ -88,6 +88,14 @@ pub struct MessageTimes {
     pub publish_time: u64,
 }
 
+/// The wall clock in nanoseconds since the Unix epoch: the bag's time axis, for a recorder's
+/// receive times (0 before 1970).
+pub fn wall_clock_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 struct Topic {
     spec: TopicSpec,
     entry: TopicEntry,
