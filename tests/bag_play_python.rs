@@ -9,7 +9,7 @@
 //! summary against its results could run before a flow-controlled results writer delivered
 //! them). A block of results lost at the start of a burst for good (8 of 900 in a CI run;
 //! here 2 of 300 once) was the Cyclone reader's start-up with a RustDDS writer, which play now
-//! avoids by sending each topic's first sample alone ([`sprl_nodes::play`]); the subscriber's
+//! avoids by sending each topic's first sample alone ([`sprl_nodes::bag::play`]); the subscriber's
 //! report lists missing results and Cyclone's lost and rejected counts.
 //!
 //! The interpreter is `$SPRL_PYTHON` (default `python3`) with `.ci/python-requirements.txt`

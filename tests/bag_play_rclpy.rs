@@ -1,7 +1,7 @@
 //! `sprl bag play` to a ROS 2 user's rclpy node (rmw_fastrtps_cpp, Fast DDS): an rclpy
 //! subscriber of every recorded topic, started before the replay, receives every message the
 //! bag holds, as its recorded bytes, on every topic (the keep-last-1 ones too: play waits for
-//! the reader's acknowledgments before it would replace a sample, [`sprl_nodes::ack_window`]).
+//! the reader's acknowledgments before it would replace a sample, [`sprl_nodes::bag::ack_window`]).
 //! The bag is a short `sprl train` run with the buffer pre-fill, so the episode results come
 //! as a burst of 1200. DDS domain 140; every wait is bounded.
 //!

@@ -239,7 +239,7 @@ fn compare_with_bag(dir: &Path, out: &Path) -> (Table, Vec<String>) {
             .clone();
         let mut got: Vec<Vec<u8>> = got
             .iter()
-            .map(|m| sprl_nodes::recorder::without_padding(&type_name, m))
+            .map(|m| sprl_nodes::bag::recorder_node::without_padding(&type_name, m))
             .collect();
         got.sort();
         published.sort();

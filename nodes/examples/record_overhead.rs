@@ -21,7 +21,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use sprl_core::config::Setting;
 use sprl_core::runner::{self, BusMessage, RunOptions};
-use sprl_nodes::record::{Recorder, RunIdentity};
+use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
 use sprl_viz::{DrawResult, FONT, Figure, series_color};
 
 /// One run: per update, seconds since the start and the bag's bytes so far.

@@ -27,10 +27,12 @@ use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
+use crate::node_params::{ParamValue, RoleParams};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
 use crate::transport::{self, Acknowledged, Pub, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
+use crate::wire::UpdateMessages;
 
 /// Why a node stopped before the run ended.
 #[derive(Debug, thiserror::Error)]
@@ -83,96 +85,33 @@ pub enum NodeError {
     /// The node waited longer than `max_seconds` in total.
     #[error("gave up after {0:?} without seeing the run's last summary")]
     Timeout(Duration),
+    /// A start-up of another role was handed to this role's node.
+    #[error("the start-up of a {0:?} node")]
+    WrongRole(crate::shell::Role),
     /// [`Startup::stop`] was set before the run ended.
     #[error("stopped on request before the run's last summary")]
     Stopped,
 }
 
-/// The parameters of the node shells beyond `seed`, `run_id` and `setting`, with defaults.
-pub fn own_parameters(role: crate::shell::Role) -> Vec<(&'static str, Value)> {
-    use crate::shell::Role;
-    let mut p = vec![("max_seconds", Value::from(0.0))];
-    // The nodes (names relative to the node's namespace, or absolute) that must read what the
-    // node publishes before its first sample (`Common::settle`): the policy node
-    // (curriculum), the environment nodes and the update node (policy), the update node
-    // (environment); launchers add the recorder.
-    let wanted: &[&str] = match role {
-        Role::Curriculum => &["policy"],
-        Role::Policy => &["update", "environment_0"],
-        Role::Environment => &["update"],
-        Role::Update => &[],
-    };
-    p.push((
-        WAIT_FOR_NODES,
-        Value::Sequence(wanted.iter().map(|n| Value::from(*n)).collect()),
-    ));
-    p.push(("discovery_quiet", Value::from(DISCOVERY_QUIET)));
-    p.push(("discovery_min", Value::from(DISCOVERY_MIN)));
-    p.push(("discovery_timeout", Value::from(10.0)));
-    p.push((FLUSH_TIMEOUT, Value::from(60.0)));
-    match role {
-        Role::Curriculum | Role::Policy => {}
-        Role::Environment => {
-            p.push(("worker_index", Value::from(0u64)));
-            p.push(("workers", Value::from(1u64)));
-        }
-        Role::Update => {
-            p.push(("episode_timeout", Value::from(2.0)));
-            p.push(("max_retries", Value::from(30u64)));
-            p.push(("out", Value::from("")));
-            p.push(("eval_workers", Value::from(1u64)));
-            p.push(("linger", Value::from(1.0)));
-        }
-    }
-    p
-}
-
 /// The node parameter (seconds) bounding the wait, once the run is over, for every matched
 /// reader to acknowledge everything the node published ([`Common::flush`]).
-pub const FLUSH_TIMEOUT: &str = "flush_timeout";
+const FLUSH_TIMEOUT: &str = "flush_timeout";
 
 /// The node parameter naming the nodes that must read what a node publishes.
-pub const WAIT_FOR_NODES: &str = "wait_for_nodes";
-
-/// Default `discovery_quiet`, seconds: how long the discovered endpoints must stay unchanged.
-pub const DISCOVERY_QUIET: f64 = 0.5;
-
-/// Default `discovery_min`, seconds after joining: longer than a Fast DDS participant takes to
-/// send its endpoints after it discovered a new one (1.2 to 1.6 s after the start of a
-/// node measured here, also with both cores busy).
-pub const DISCOVERY_MIN: f64 = 2.5;
+const WAIT_FOR_NODES: &str = "wait_for_nodes";
 
 /// The `wait_for_nodes` parameter: node names, each qualified in `namespace`.
 fn wanted_nodes(startup: &Startup) -> Result<Vec<String>, NodeError> {
-    let value = startup
-        .shell
-        .0
-        .get(WAIT_FOR_NODES)
-        .cloned()
-        .unwrap_or(Value::Null);
-    let bad = |reason: &str| {
-        NodeError::Startup(crate::shell::StartupError::Parameter {
-            name: WAIT_FOR_NODES.to_string(),
-            value: serde_yaml_ng::to_string(&value)
-                .unwrap_or_default()
-                .trim()
-                .to_string(),
-            reason: reason.to_string(),
-        })
-    };
-    let Value::Sequence(items) = &value else {
-        return Err(bad(
-            "expected a list of node names, e.g. [update, recorder]",
-        ));
-    };
+    let wanted = &startup.params.common.wait_for_nodes;
     let mut names = Vec::new();
-    for item in items {
-        let Some(name) = item.as_str() else {
-            return Err(bad("every entry must be a node name"));
-        };
+    for name in wanted {
         let base = name.rsplit('/').next().unwrap_or_default();
         if crate::names::check_node_name(base).is_err() {
-            return Err(bad("every entry must be a valid node name"));
+            return Err(NodeError::Startup(crate::shell::ShellParams::bad(
+                WAIT_FOR_NODES,
+                &ParamValue::to_value(wanted),
+                "every entry must be a valid node name",
+            )));
         }
         names.push(crate::discovery::qualify(name, &startup.node.namespace));
     }
@@ -218,21 +157,15 @@ struct Common {
 impl Common {
     fn new(startup: &Startup) -> Result<Common, NodeError> {
         // Checked before the node joins the domain.
-        let settle = SettleParams::new(
-            startup.shell.f64("discovery_quiet")?,
-            startup.shell.f64("discovery_min")?,
-            startup.shell.f64("discovery_timeout")?,
-        )?;
-        let flush = seconds_parameter(FLUSH_TIMEOUT, startup.shell.f64(FLUSH_TIMEOUT)?)?;
+        let p = &startup.params.common;
+        let settle = SettleParams::new(p.discovery_quiet, p.discovery_min, p.discovery_timeout)?;
+        let flush = seconds_parameter(FLUSH_TIMEOUT, p.flush_timeout)?;
         let wanted = wanted_nodes(startup)?;
         let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;
         let watch = DiscoveryWatch::new(&transport)?;
         let summaries = transport.subscription(&transport::SUMMARY)?;
-        let max = startup
-            .shell
-            .f64("max_seconds")
-            .ok()
+        let max = Some(startup.params.common.max_seconds)
             .filter(|s| *s > 0.0)
             .map(Duration::from_secs_f64);
         Ok(Common {
@@ -536,8 +469,10 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let mut c = Common::new(&startup)?;
     let env = sprl_envs::build_environment(&startup.setting)?;
     let role = EnvironmentRole::new(env, startup.seed);
-    let index = startup.shell.u64("worker_index")?;
-    let workers = startup.shell.u64("workers")?.max(1);
+    let RoleParams::Environment(share) = &startup.params.role else {
+        return Err(NodeError::WrongRole(startup.role));
+    };
+    let (index, workers) = (share.worker_index, share.workers.max(1));
     let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
     c.settle(
@@ -696,11 +631,14 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     let env = sprl_envs::build_environment(&setting)?;
     let mut role = UpdateRole::new(&setting, startup.seed)?;
     let evaluator = Evaluator::new(&setting, Arc::clone(&env));
-    let timeout = Duration::from_secs_f64(startup.shell.f64("episode_timeout")?);
-    let max_retries = startup.shell.u64("max_retries")?;
-    let eval_workers = startup.shell.u64("eval_workers")? as usize;
-    let linger = Duration::from_secs_f64(startup.shell.f64("linger")?);
-    let out = startup.shell.string("out")?;
+    let RoleParams::Update(p) = &startup.params.role else {
+        return Err(NodeError::WrongRole(startup.role));
+    };
+    let timeout = Duration::from_secs_f64(p.episode_timeout);
+    let max_retries = p.max_retries;
+    let eval_workers = p.eval_workers as usize;
+    let linger = Duration::from_secs_f64(p.linger);
+    let out = p.out.clone();
     let mut dir = if out.is_empty() {
         None
     } else {
@@ -781,23 +719,20 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 if let Some(d) = dir.as_mut() {
                     d.record(&u.summary)?;
                 }
-                weights_pub.publish(convert::weights_to_msg(&c.run_id, &u))?;
-                policy_pub.publish(convert::policy_to_msg(&c.run_id, i + 1, &u.policy))?;
-                distribution_pub.publish(convert::distribution_to_msg(
-                    &c.run_id,
-                    i + 1,
-                    &u.context,
-                ))?;
                 let algorithm = setting.update.algorithm.to_string();
-                summary_pub.publish(convert::summary_to_msg(
+                let m = UpdateMessages::of(
                     SummaryContext {
                         run_id: &c.run_id,
                         iterations: iterations as u32,
                         algorithm: &algorithm,
                         epsilon: setting.update.epsilon,
                     },
-                    &u.summary,
-                ))?;
+                    &u,
+                );
+                weights_pub.publish(m.weights)?;
+                policy_pub.publish(m.policy)?;
+                distribution_pub.publish(m.distribution)?;
+                summary_pub.publish(m.summary)?;
                 tracing::info!(
                     iteration = i,
                     mean_reward = u.summary.mean_reward,
@@ -869,8 +804,7 @@ pub fn main_for(role: crate::shell::Role) -> std::process::ExitCode {
         .map(|a| a.log_levels)
         .unwrap_or_default();
     crate::shell::init_logging(&levels);
-    let own = own_parameters(role);
-    let startup = match crate::shell::start(role, args, &own) {
+    let startup = match crate::shell::start(role, args) {
         Ok(s) => s,
         Err(e) => {
             tracing::error!("{}: {e}", role.section());

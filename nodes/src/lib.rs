@@ -12,34 +12,32 @@
 //! - [`transport`]: the DDS context and node, topics and QoS, typed publishers and subscriptions;
 //! - [`entities_info`]: raw endpoints listed under their node in the ROS graph information;
 //! - [`rosout`]: the nodes' log records on `/rosout`;
-//! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging);
+//! - [`shell`]: what every node does at start-up (setting, overrides, run id, logging), and
+//!   [`node_params`]: the typed tables of the nodes' own parameters;
 //! - [`validate`]: the checks every received message passes before it reaches a role;
-//! - [`convert`]: between the core's messages and the wire types;
-//! - [`record`], [`replay`]: a run to a rosbag2 bag and back (verify, resume);
-//! - [`play`]: a bag republished over DDS as its recorded bytes (`sprl bag play`), paced by
-//!   [`ack_window`] so that no reader misses a sample;
-//! - [`recorder`]: the `recorder` node, the DDS graph to a bag by discovery
-//!   (`src/bin/recorder.rs`);
+//! - [`convert`]: between the core's messages and the wire types; [`wire`]: an update as its
+//!   four messages, and [`field_diff`]: the first field in which two messages differ;
+//! - [`bag`]: the rosbag2 tooling: an in-process run recorded, the `recorder` node, replay
+//!   (verify, resume), `sprl bag play`, and QoS as rosbag2 YAML;
 //! - [`discovery`], [`settle`]: when discovery has settled enough for a node's first sample,
 //!   and the wait for it;
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
-pub mod ack_window;
 pub mod args;
+pub mod bag;
 pub mod convert;
 pub mod discovery;
 pub mod entities_info;
+pub mod field_diff;
 pub mod graph;
 pub mod local_graph;
 pub mod names;
+pub mod node_params;
 pub mod params;
-pub mod play;
-pub mod record;
-pub mod recorder;
-pub mod replay;
 pub mod rosout;
 pub mod settle;
 pub mod shell;
 pub mod transport;
 pub mod validate;
+pub mod wire;

@@ -10,7 +10,7 @@
 //! outcome. The update node writes the run directory, as it does in the separate-process
 //! graph, so the metrics are bit-identical to the in-process runner's with the same seed.
 //!
-//! [`LocalGraph::record_to`] adds the `recorder` node ([`crate::recorder`]) as one more thread
+//! [`LocalGraph::record_to`] adds the `recorder` node ([`crate::bag::recorder_node`]) as one more thread
 //! (and participant), started before the others; every node then also waits for the
 //! recorder's subscriptions to what it publishes (`wait_for_nodes`, [`crate::discovery`]), so
 //! that no volatile message is published before the recorder subscribed. The recorder stops by itself after the run's last summary; when the
@@ -27,8 +27,9 @@ use sprl_core::rundir::RunSummary;
 
 use std::time::{Duration, Instant};
 
+use crate::bag::recorder_node::{self as recorder, RecordReport, RecorderError, RecorderSpec};
 use crate::graph::{self, NodeError};
-use crate::recorder::{self, RecordReport, RecorderError, RecorderSpec};
+use crate::node_params::{CommonParams, EnvironmentParams, RecorderParams, UpdateParams};
 use crate::shell::{self, Role, Startup, StartupError};
 
 /// Participants that discover each other on loopback without multicast (ids 0 to 11).
@@ -242,29 +243,28 @@ fn nodes(envs: usize) -> Vec<(String, Role)> {
     v
 }
 
-/// Each node's own arguments on top of [`common_args`].
+/// Each node's own arguments on top of [`common_args`]: the parameters of its table
+/// ([`crate::node_params`]) that differ from the role's defaults.
 fn role_args(
     options: &LocalGraphOptions,
     role: Role,
     index: usize,
     out: Option<&str>,
 ) -> Vec<String> {
-    let p = |rule: String| ["-p".to_string(), rule];
     match role {
-        Role::Update => {
-            let mut a: Vec<String> = p(format!("eval_workers:={}", options.eval_workers)).to_vec();
-            if let Some(out) = out {
-                a.extend(p(format!("out:={}", yaml_string(out))));
-            }
-            a
+        Role::Update => UpdateParams {
+            eval_workers: options.eval_workers as u64,
+            out: out.unwrap_or_default().to_string(),
+            ..UpdateParams::default()
         }
-        Role::Environment => [
-            p(format!("worker_index:={index}")),
-            p(format!("workers:={}", options.envs)),
-        ]
-        .concat(),
+        .rules_against(&UpdateParams::default()),
+        Role::Environment => EnvironmentParams {
+            worker_index: index as u64,
+            workers: options.envs as u64,
+        }
+        .rules_against(&EnvironmentParams::default()),
         // Every environment node and the update node subscribe to the requests.
-        Role::Policy => p(wait_for_nodes(&readers_of_requests(options.envs))).to_vec(),
+        Role::Policy => wait_for_nodes(role, readers_of_requests(options.envs)),
         Role::Curriculum => Vec::new(),
     }
 }
@@ -277,9 +277,14 @@ fn readers_of_requests(envs: usize) -> Vec<String> {
         .collect()
 }
 
-/// The `-p` rule setting a node's `wait_for_nodes` to `nodes`.
-fn wait_for_nodes(nodes: &[String]) -> String {
-    format!("{}:=[{}]", graph::WAIT_FOR_NODES, nodes.join(", "))
+/// The `-p` rule setting the `wait_for_nodes` of a node of `role` to `nodes` (none if that is
+/// its default).
+fn wait_for_nodes(role: Role, nodes: Vec<String>) -> Vec<String> {
+    CommonParams {
+        wait_for_nodes: nodes,
+        ..CommonParams::for_role(role)
+    }
+    .rules_against(&CommonParams::for_role(role))
 }
 
 /// Runs a node's start-up from `args` in the graph's domain, with the graph's stop flag.
@@ -290,9 +295,8 @@ fn start_node(
     domain_id: Option<u16>,
     stop: &Arc<AtomicBool>,
 ) -> Result<(Vec<String>, Startup), LocalGraphError> {
-    let own = graph::own_parameters(role);
     let mut startup =
-        shell::start(role, args.clone(), &own).map_err(|source| LocalGraphError::Startup {
+        shell::start(role, args.clone()).map_err(|source| LocalGraphError::Startup {
             node: name.to_string(),
             args: args.clone(),
             source: Box::new(source),
@@ -419,14 +423,15 @@ impl LocalGraph {
             });
         }
         let mut args = self.common.clone();
-        args.extend([
-            "-p".to_string(),
-            format!("bag:={}", yaml_string(&path_text("bag", bag)?)),
-            "-r".to_string(),
-            format!("__node:={}", recorder::NODE_NAME),
-            "-p".to_string(),
-            format!("max_file_size:={}", max_file_size.unwrap_or(0)),
-        ]);
+        args.extend(
+            RecorderParams {
+                bag: path_text("bag", bag)?,
+                max_file_size: max_file_size.unwrap_or(0),
+                ..RecorderParams::default()
+            }
+            .rules_against(&RecorderParams::default()),
+        );
+        args.extend(["-r".to_string(), format!("__node:={}", recorder::NODE_NAME)]);
         let mut spec =
             RecorderSpec::from_args(args.clone()).map_err(|source| LocalGraphError::Recorder {
                 source: Box::new(source),
@@ -451,7 +456,7 @@ impl LocalGraph {
             };
             wanted.push(recorder.clone());
             let mut again = line.clone();
-            again.extend(["-p".to_string(), wait_for_nodes(&wanted)]);
+            again.extend(wait_for_nodes(startup.role, wanted));
             let name = startup.node.name.clone();
             (*line, *startup) = start_node(&name, startup.role, again, domain, &stop)?;
         }
@@ -668,6 +673,7 @@ fn outcome(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_params::RoleParams;
 
     fn options(envs: usize) -> LocalGraphOptions {
         LocalGraphOptions {
@@ -687,12 +693,7 @@ mod tests {
 
     /// A node's `wait_for_nodes`.
     fn wanted(s: &Startup) -> Vec<String> {
-        s.shell.0[graph::WAIT_FOR_NODES]
-            .as_sequence()
-            .expect("a list")
-            .iter()
-            .map(|v| v.as_str().expect("a name").to_string())
-            .collect()
+        s.params.common.wait_for_nodes.clone()
     }
 
     #[test]
@@ -719,17 +720,17 @@ mod tests {
             assert_eq!(s.node.domain_id, 120);
             assert!(s.stop.is_some());
         }
-        let update = &g.startups[0].1;
+        let RoleParams::Update(update) = &g.startups[0].1.params.role else {
+            panic!("the update node first");
+        };
         // A path that YAML would read as a number stays a string.
-        assert_eq!(update.shell.string("out").unwrap(), "runs/123");
-        assert_eq!(update.shell.u64("eval_workers").unwrap(), 2);
+        assert_eq!(update.out, "runs/123");
+        assert_eq!(update.eval_workers, 2);
         let shares: Vec<(u64, u64)> = g.startups[1..4]
             .iter()
-            .map(|(_, s)| {
-                (
-                    s.shell.u64("worker_index").unwrap(),
-                    s.shell.u64("workers").unwrap(),
-                )
+            .map(|(_, s)| match &s.params.role {
+                RoleParams::Environment(p) => (p.worker_index, p.workers),
+                other => panic!("not an environment node: {other:?}"),
             })
             .collect();
         assert_eq!(shares, [(0, 3), (1, 3), (2, 3)]);
@@ -775,7 +776,7 @@ mod tests {
         assert_eq!(spec.run_id.as_deref(), Some("gate-precision-sprl-seed7"));
         assert_eq!(spec.node.domain_id, 120);
         assert!(
-            spec.custom_data[crate::record::CUSTOM_SETTING].contains("epsilon: 0.3"),
+            spec.custom_data[crate::bag::bus_recorder::CUSTOM_SETTING].contains("epsilon: 0.3"),
             "the overrides reach the bag's setting"
         );
         let policy = &g.startups[3].1;

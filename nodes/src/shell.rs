@@ -18,6 +18,7 @@ use serde_yaml_ng::{Mapping, Value};
 use sprl_core::config::{SECTIONS, Setting};
 
 use crate::args::{ArgsError, RosArgs};
+use crate::node_params::NodeParams;
 use crate::params::{self, ParamsError};
 use crate::transport::{self, DEFAULT_NAMESPACE, NodeSpec, TransportError};
 
@@ -86,7 +87,8 @@ impl ShellParams {
         self.0.get(name)
     }
 
-    fn bad(name: &str, value: &Value, reason: &str) -> StartupError {
+    /// The error for parameter `name` = `value`.
+    pub fn bad(name: &str, value: &Value, reason: &str) -> StartupError {
         StartupError::Parameter {
             name: name.to_string(),
             value: serde_yaml_ng::to_string(value)
@@ -112,6 +114,26 @@ impl ShellParams {
             .ok_or_else(|| Self::bad(name, v, "expected a finite number"))
     }
 
+    /// A boolean parameter.
+    pub fn bool(&self, name: &str) -> Result<bool, StartupError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_bool()
+            .ok_or_else(|| Self::bad(name, v, "expected true or false"))
+    }
+
+    /// A list of strings.
+    pub fn string_list(&self, name: &str) -> Result<Vec<String>, StartupError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        let bad = || Self::bad(name, v, "expected a list of names, e.g. [update, recorder]");
+        let Value::Sequence(items) = v else {
+            return Err(bad());
+        };
+        items
+            .iter()
+            .map(|i| i.as_str().map(str::to_string).ok_or_else(bad))
+            .collect()
+    }
+
     /// A string parameter.
     pub fn string(&self, name: &str) -> Result<String, StartupError> {
         let v = self.get(name).unwrap_or(&Value::Null);
@@ -135,7 +157,7 @@ pub struct Startup {
     /// The run id every message carries.
     pub run_id: String,
     /// The node's own parameters.
-    pub shell: ShellParams,
+    pub params: NodeParams,
     /// A stop request from whoever runs the node inside its own process
     /// ([`crate::local_graph`]): once set, the node returns
     /// [`crate::graph::NodeError::Stopped`] at its next poll. `None` for the node binaries.
@@ -147,88 +169,173 @@ pub fn default_run_id(setting: &Setting, seed: u64) -> String {
     format!("{}-{}-seed{seed}", setting.name, setting.update.algorithm)
 }
 
-fn yaml_text(value: &Value) -> String {
+/// A value as the text [`Setting::set`] parses back to it (a string stays a string).
+pub fn yaml_text(value: &Value) -> String {
+    serde_yaml_ng::to_string(value)
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// A value as one line of YAML that reads back as the same value (`-p name:=<it>`): scalars
+/// as [`yaml_text`] writes them, sequences in flow style.
+pub fn yaml_flow(value: &Value) -> String {
     match value {
-        Value::String(s) => serde_yaml_ng::to_string(s)
-            .unwrap_or_default()
-            .trim()
-            .to_string(),
-        other => serde_yaml_ng::to_string(other)
-            .unwrap_or_default()
-            .trim()
-            .to_string(),
+        Value::Sequence(items) => {
+            let items: Vec<String> = items.iter().map(yaml_flow).collect();
+            format!("[{}]", items.join(", "))
+        }
+        other => yaml_text(other),
+    }
+}
+
+/// Whether `name` starts with a section of the setting (`policy.theta_dim`).
+fn names_a_section(name: &str) -> bool {
+    SECTIONS.iter().any(|s| name.starts_with(&format!("{s}.")))
+}
+
+/// A node's ROS 2 command line read against its own parameters: the start-up every node of
+/// the graph ([`start`]) and the recorder node ([`crate::bag::recorder_node::RecorderSpec`]) share.
+#[derive(Debug, Clone)]
+pub struct CommandLine {
+    /// The parsed ROS arguments.
+    pub args: RosArgs,
+    /// The node's default name, which selects its `-p` and `-r` rules (`update`, `recorder`).
+    pub default_name: String,
+    /// The node's base name (after `__node`).
+    pub name: String,
+    /// The node's absolute namespace (after `__ns`).
+    pub namespace: String,
+    /// The node's own parameters after further parameter files and `-p`.
+    pub own: ShellParams,
+    /// Setting overrides (`section.name`, value), in the order given.
+    pub overrides: Vec<(String, Value)>,
+}
+
+impl CommandLine {
+    /// Reads `args` (without the program name) for a node named `default_name` by default,
+    /// whose own parameters and their defaults are `own`. The first `--params-file` is the
+    /// setting; further files may set the node's parameters (sections `/**`, `name`,
+    /// `/ns/name`). A `-p` rule that is not an own parameter overrides the setting: as given
+    /// when it starts with a section (`-p policy.theta_dim:=14`), else in the node's `section`
+    /// (as does a further file's entry); a node without a section (`None`) refuses it.
+    pub fn read<I, S>(
+        args: I,
+        default_name: &str,
+        section: Option<&str>,
+        own: Mapping,
+    ) -> Result<CommandLine, StartupError>
+    where
+        I: IntoIterator<Item = S>,
+        S: Into<String>,
+    {
+        let args = RosArgs::parse(args)?;
+        if !args.user_args.is_empty() {
+            return Err(StartupError::UserArgs(args.user_args));
+        }
+        let name = args.resolved_node_name(default_name);
+        let namespace = args.resolved_namespace(default_name, DEFAULT_NAMESPACE);
+        let mut extra_files = Vec::new();
+        for path in args.params_files.iter().skip(1) {
+            extra_files.push(params::read_file(path)?);
+        }
+        let from_files = params::node_parameters(&extra_files, &namespace, &name);
+        let rules = params::flatten(&from_files)
+            .into_iter()
+            .map(|(k, v)| (k, v, true))
+            .chain(
+                args.params_for(default_name)
+                    .map(|p| (p.name.clone(), p.value.clone(), false)),
+            );
+        let mut own = own;
+        let mut overrides = Vec::new();
+        for (k, v, from_file) in rules {
+            if own.contains_key(k.as_str()) {
+                own.insert(Value::from(k), v);
+            } else if let Some(section) = section {
+                if !from_file && names_a_section(&k) {
+                    overrides.push((k, v));
+                } else {
+                    overrides.push((format!("{section}.{k}"), v));
+                }
+            } else if names_a_section(&k) {
+                overrides.push((k, v));
+            } else {
+                let known: Vec<&str> = own.keys().filter_map(Value::as_str).collect();
+                let reason = format!(
+                    "not a parameter of the {default_name} ({})",
+                    known.join(", ")
+                );
+                return Err(ShellParams::bad(&k, &v, &reason));
+            }
+        }
+        Ok(CommandLine {
+            default_name: default_name.to_string(),
+            name,
+            namespace,
+            own: ShellParams(own),
+            overrides,
+            args,
+        })
+    }
+
+    /// The setting: the first `--params-file`, else the built-in setting named by the own
+    /// parameter `setting` (`None` when that is empty), with the overrides applied.
+    pub fn setting(&self) -> Result<Option<Setting>, StartupError> {
+        let mut setting = match self.args.params_files.first() {
+            Some(path) => Setting::load(path)?,
+            None => match self.own.string("setting")?.as_str() {
+                "" => return Ok(None),
+                name => Setting::builtin(name)?,
+            },
+        };
+        for (name, value) in &self.overrides {
+            setting.set(name, &yaml_text(value))?;
+        }
+        Ok(Some(setting))
+    }
+
+    /// The node's name, namespace, remaps and domain, declaring `parameters`.
+    pub fn node_spec(
+        &self,
+        parameters: Vec<(String, ros2_client::ParameterValue)>,
+    ) -> Result<NodeSpec, StartupError> {
+        Ok(NodeSpec {
+            remaps: self.args.remaps_for(&self.default_name).cloned().collect(),
+            domain_id: transport::domain_id_from_env()?,
+            name: self.name.clone(),
+            namespace: self.namespace.clone(),
+            parameters,
+            parameter_check: None,
+        })
     }
 }
 
 /// Reads the command line `args` (without the program name) for a node of `role`, whose own
-/// parameters and their defaults are `own` (`seed` and `run_id` are added for every role).
-pub fn start<I, S>(role: Role, args: I, own: &[(&str, Value)]) -> Result<Startup, StartupError>
+/// parameters are [`NodeParams::for_role`].
+pub fn start<I, S>(role: Role, args: I) -> Result<Startup, StartupError>
 where
     I: IntoIterator<Item = S>,
     S: Into<String>,
 {
-    let args = RosArgs::parse(args)?;
-    if !args.user_args.is_empty() {
-        return Err(StartupError::UserArgs(args.user_args));
-    }
     let default_name = role.section();
-    let name = args.resolved_node_name(default_name);
-    let namespace = args.resolved_namespace(default_name, DEFAULT_NAMESPACE);
-
-    let mut shell = Mapping::new();
-    shell.insert("seed".into(), Value::from(1u64));
-    shell.insert("run_id".into(), Value::from(""));
-    shell.insert("setting".into(), Value::from("gate-precision"));
-    for (k, v) in own {
-        shell.insert(Value::from(*k), v.clone());
-    }
-    let shell_names: Vec<String> = shell
-        .keys()
-        .filter_map(|k| k.as_str().map(str::to_string))
+    let defaults = NodeParams::for_role(role);
+    let table: Mapping = defaults
+        .table()
+        .into_iter()
+        .map(|(k, v)| (Value::from(k), v))
         .collect();
-    let is_shell = |name: &str| shell_names.iter().any(|n| n == name);
-
-    // The first parameter file is the setting; further files may set node parameters.
-    let mut extra_files = Vec::new();
-    for path in args.params_files.iter().skip(1) {
-        extra_files.push(params::read_file(path)?);
-    }
-    let from_files = params::node_parameters(&extra_files, &namespace, &name);
-
-    let mut setting_overrides = Vec::new();
-    for (k, v) in params::flatten(&from_files) {
-        if is_shell(&k) {
-            shell.insert(Value::from(k), v);
-        } else {
-            setting_overrides.push((format!("{default_name}.{k}"), v));
-        }
-    }
-    for p in args.params_for(default_name) {
-        if is_shell(&p.name) {
-            shell.insert(Value::from(p.name.clone()), p.value.clone());
-        } else if SECTIONS
-            .iter()
-            .any(|s| p.name.starts_with(&format!("{s}.")))
-        {
-            setting_overrides.push((p.name.clone(), p.value.clone()));
-        } else {
-            setting_overrides.push((format!("{default_name}.{}", p.name), p.value.clone()));
-        }
-    }
-    let shell = ShellParams(shell);
-
-    let mut setting = match args.params_files.first() {
-        Some(path) => Setting::load(path)?,
-        None => Setting::builtin(&shell.string("setting")?)?,
+    let line = CommandLine::read(args, default_name, Some(default_name), table)?;
+    let params = defaults.read_like(&line.own)?;
+    // Never `None`: an empty `setting` is no built-in setting's name.
+    let setting = match line.setting()? {
+        Some(s) => s,
+        None => Setting::builtin("")?,
     };
-    for (name, value) in &setting_overrides {
-        setting.set(name, &yaml_text(value))?;
-    }
-
-    let seed = shell.u64("seed")?;
-    let run_id = match shell.string("run_id")? {
-        id if id.is_empty() => default_run_id(&setting, seed),
-        id => id,
+    let seed = params.run.seed;
+    let run_id = match params.run.run_id.as_str() {
+        "" => default_run_id(&setting, seed),
+        id => id.to_string(),
     };
 
     // Declared parameters: the node's section of the setting, then its own parameters.
@@ -244,32 +351,25 @@ where
             }
         }
     }
-    for (k, v) in params::flatten(&shell.0) {
+    for (k, v) in params.table() {
         let v = if k == "run_id" {
             Value::from(run_id.clone())
         } else {
             v
         };
         if let Some(p) = params::to_parameter_value(&v) {
-            declared.push((k, p));
+            declared.push((k.to_string(), p));
         }
     }
 
-    let node = NodeSpec {
-        remaps: args.remaps_for(default_name).cloned().collect(),
-        domain_id: transport::domain_id_from_env()?,
-        name,
-        namespace,
-        parameters: declared,
-        parameter_check: None,
-    };
+    let node = line.node_spec(declared)?;
     Ok(Startup {
         role,
         setting,
         node,
         seed,
         run_id,
-        shell,
+        params,
         stop: None,
     })
 }
@@ -313,11 +413,14 @@ mod tests {
     use super::*;
 
     fn start_with(role: Role, line: &str) -> Result<Startup, StartupError> {
-        start(
-            role,
-            line.split_whitespace(),
-            &[("episode_timeout", Value::from(5.0))],
-        )
+        start(role, line.split_whitespace())
+    }
+
+    fn update(s: &Startup) -> &crate::node_params::UpdateParams {
+        match &s.params.role {
+            crate::node_params::RoleParams::Update(p) => p,
+            other => panic!("not the update node's: {other:?}"),
+        }
     }
 
     #[test]
@@ -328,7 +431,7 @@ mod tests {
         assert_eq!(s.node.namespace, "/sprl");
         assert_eq!(s.seed, 1);
         assert_eq!(s.run_id, "gate-precision-sprl-seed1");
-        assert_eq!(s.shell.f64("episode_timeout").unwrap(), 5.0);
+        assert_eq!(update(&s).episode_timeout, 2.0);
         let declared: Vec<&str> = s.node.parameters.iter().map(|(n, _)| n.as_str()).collect();
         assert!(declared.contains(&"epsilon"), "{declared:?}");
         assert!(declared.contains(&"alpha.mode"), "{declared:?}");
@@ -340,7 +443,7 @@ mod tests {
         let s = start_with(
             Role::Update,
             "--ros-args -p epsilon:=0.3 -p policy.initial_variance:=50.0 -p seed:=7 \
-             -p policy:theta_dim:=3 -r __node:=update_b -r __ns:=/runs/a -p episode_timeout:=2",
+             -p policy:theta_dim:=3 -r __node:=update_b -r __ns:=/runs/a -p episode_timeout:=3",
         )
         .unwrap();
         assert_eq!(s.setting.update.epsilon, 0.3);
@@ -355,7 +458,7 @@ mod tests {
             (s.node.name.as_str(), s.node.namespace.as_str()),
             ("update_b", "/runs/a")
         );
-        assert_eq!(s.shell.f64("episode_timeout").unwrap(), 2.0);
+        assert_eq!(update(&s).episode_timeout, 3.0, "an integer for a number");
     }
 
     #[test]

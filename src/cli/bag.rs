@@ -1,5 +1,5 @@
 //! `sprl bag`: inspect, repair and play rosbag2 bags recorded by `sprl` (the work is done by
-//! `sprl-rosbag` and `sprl_nodes::play`; this module only parses arguments and prints).
+//! `sprl-rosbag` and `sprl_nodes::bag::play`; this module only parses arguments and prints).
 
 use std::path::PathBuf;
 
@@ -110,7 +110,7 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
         );
     }
     let domain_id = sprl_nodes::transport::domain_id_from_env()?;
-    let mut options = sprl_nodes::play::PlayOptions::new(domain_id);
+    let mut options = sprl_nodes::bag::play::PlayOptions::new(domain_id);
     options.rate = args.rate;
     options.topics = args.topics;
     options.looped = args.looped;
@@ -121,7 +121,7 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
     let stop = std::sync::Arc::clone(&options.stop);
     ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst))
         .context("installing the SIGINT/SIGTERM handler")?;
-    let report = sprl_nodes::play::play(&args.bag, &options)
+    let report = sprl_nodes::bag::play::play(&args.bag, &options)
         .with_context(|| format!("playing bag {}", args.bag.display()))?;
     print!("{report}");
     Ok(())
@@ -129,7 +129,7 @@ fn play(args: PlayArgs) -> anyhow::Result<()> {
 
 /// `sprl bag verify`.
 fn verify(bag: &std::path::Path) -> anyhow::Result<()> {
-    let run = sprl_nodes::replay::RecordedRun::read(bag)
+    let run = sprl_nodes::bag::replay::RecordedRun::read(bag)
         .with_context(|| format!("reading bag {}", bag.display()))?;
     let damage = run.info.check().err();
     for p in &run.info.problems {

@@ -18,9 +18,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sprl_core::config::{Algorithm, Setting};
 use sprl_core::rundir::{RunDir, RunDirError};
 use sprl_core::runner::{self, BusMessage, ResumeState, RunOptions};
+use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
+use sprl_nodes::bag::replay::RecordedRun;
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphError, LocalGraphOptions, SettingSource};
-use sprl_nodes::record::{Recorder, RunIdentity};
-use sprl_nodes::replay::RecordedRun;
 
 /// How the four roles of a run talk to each other.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

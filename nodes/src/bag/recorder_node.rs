@@ -4,7 +4,7 @@
 //!
 //! - Topics are found by DDS discovery (the writers other participants announce), not from a
 //!   list: every ROS topic whose type has a known definition (the `sprl_msgs` types,
-//!   [`crate::record::known_definitions`]) is subscribed to as soon as its first writer is
+//!   [`crate::bag::bus_recorder::known_definitions`]) is subscribed to as soon as its first writer is
 //!   seen. Topics of other types (`rosout`, `parameter_events`, ...) are named once in the log
 //!   and not recorded: without their definition the bag could not describe them.
 //! - The subscription asks for what the first writers offer (reliable only from reliable
@@ -36,24 +36,24 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use serde_yaml_ng::{Mapping, Value};
-use sprl_core::config::Setting;
+use serde_yaml_ng::Value;
 use sprl_msgs::{SprlMessage, msg};
 use sprl_rosbag::{BagError, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
-use crate::args::{ArgsError, RosArgs};
-use crate::params::{self, ParamsError};
-use crate::record::{
+use crate::args::RosArgs;
+use crate::bag::bus_recorder::{
     CUSTOM_RUN_ID, CUSTOM_SEED, CUSTOM_SETTING, CUSTOM_SETTING_NAME, known_definitions,
-    known_type_hash, offered_qos,
+    known_type_hash,
 };
+use crate::bag::qos::{discovered_qos, offered_qos};
+use crate::node_params::RecorderParams;
+use crate::shell::{CommandLine, ShellParams, StartupError};
 use crate::transport::{
-    self, DEFAULT_NAMESPACE, Delivery, DiscoveredWriter, NodeSpec, RawReceived, RawSub, Transport,
-    TransportError,
+    self, Delivery, DiscoveredWriter, NodeSpec, RawReceived, RawSub, Transport, TransportError,
 };
 
 /// The node's default name.
@@ -71,28 +71,9 @@ const HISTORY: usize = transport::EPISODE_HISTORY;
 /// Why the recorder could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum RecorderError {
-    /// The ROS command line is malformed.
+    /// The command line, a parameter or the setting it names.
     #[error(transparent)]
-    Args(#[from] ArgsError),
-    /// A further parameter file could not be read.
-    #[error(transparent)]
-    Params(#[from] ParamsError),
-    /// The setting named on the command line could not be loaded or overridden.
-    #[error(transparent)]
-    Setting(#[from] sprl_core::config::ConfigError),
-    /// Arguments outside `--ros-args`.
-    #[error("unexpected arguments {0:?} (recorder options go after --ros-args as -p name:=value)")]
-    UserArgs(Vec<String>),
-    /// A parameter the recorder does not have, or of the wrong type.
-    #[error("parameter `{name}` = {value}: {reason}")]
-    Parameter {
-        /// The parameter.
-        name: String,
-        /// Its value as YAML.
-        value: String,
-        /// What is wrong.
-        reason: String,
-    },
+    Startup(#[from] StartupError),
     /// The bag directory already holds files.
     #[error("bag directory {0} already holds files; choose another with -p bag:=DIR")]
     BagExists(PathBuf),
@@ -137,41 +118,6 @@ pub struct RecorderSpec {
     pub max_file_size: Option<u64>,
 }
 
-/// The recorder's parameters with their defaults.
-fn own_defaults() -> Mapping {
-    let mut m = Mapping::new();
-    m.insert("bag".into(), Value::from(""));
-    m.insert("run_id".into(), Value::from(""));
-    m.insert("seed".into(), Value::from(1u64));
-    m.insert("setting".into(), Value::from(""));
-    m.insert("max_seconds".into(), Value::from(0.0));
-    m.insert("linger".into(), Value::from(1.0));
-    m.insert("stop_after_summary".into(), Value::from(true));
-    m.insert("max_file_size".into(), Value::from(0u64));
-    m
-}
-
-fn bad(name: &str, value: &Value, reason: &str) -> RecorderError {
-    RecorderError::Parameter {
-        name: name.to_string(),
-        value: serde_yaml_ng::to_string(value)
-            .unwrap_or_default()
-            .trim()
-            .to_string(),
-        reason: reason.to_string(),
-    }
-}
-
-fn yaml_text(value: &Value) -> String {
-    match value {
-        Value::String(s) => s.clone(),
-        other => serde_yaml_ng::to_string(other)
-            .unwrap_or_default()
-            .trim()
-            .to_string(),
-    }
-}
-
 impl RecorderSpec {
     /// Reads the command line (without the program name): `--ros-args -p bag:=DIR -p
     /// run_id:=ID -p max_seconds:=S -p linger:=S -p stop_after_summary:=false -r __ns:=/x -r
@@ -184,83 +130,20 @@ impl RecorderSpec {
         I: IntoIterator<Item = S>,
         S: Into<String>,
     {
-        let args = RosArgs::parse(args)?;
-        if !args.user_args.is_empty() {
-            return Err(RecorderError::UserArgs(args.user_args));
-        }
-        let name = args.resolved_node_name(NODE_NAME);
-        let namespace = args.resolved_namespace(NODE_NAME, DEFAULT_NAMESPACE);
-        let mut own = own_defaults();
-        let mut overrides = Vec::new();
-        let mut extra_files = Vec::new();
-        for path in args.params_files.iter().skip(1) {
-            extra_files.push(params::read_file(path)?);
-        }
-        let from_files = params::node_parameters(&extra_files, &namespace, &name);
-        let mut rules: Vec<(String, Value)> = params::flatten(&from_files);
-        rules.extend(
-            args.params_for(NODE_NAME)
-                .map(|p| (p.name.clone(), p.value.clone())),
-        );
-        for (k, v) in rules {
-            if own.contains_key(k.as_str()) {
-                own.insert(Value::from(k), v);
-            } else if sprl_core::config::SECTIONS
-                .iter()
-                .any(|s| k.starts_with(&format!("{s}.")))
-            {
-                overrides.push((k, v));
-            } else {
-                let known: Vec<&str> = own.keys().filter_map(Value::as_str).collect();
-                return Err(bad(
-                    &k,
-                    &v,
-                    &format!("not a parameter of the recorder ({})", known.join(", ")),
-                ));
+        let line = CommandLine::read(args, NODE_NAME, None, RecorderParams::default().mapping())?;
+        let p = RecorderParams::read(&line.own)?;
+        let seconds = |key: &str, x: f64| -> Result<f64, RecorderError> {
+            if x < 0.0 {
+                let reason = "expected a non-negative number of seconds";
+                return Err(ShellParams::bad(key, &Value::from(x), reason).into());
             }
-        }
-        let string = |key: &str| -> Result<String, RecorderError> {
-            let v = &own[key];
-            v.as_str()
-                .map(str::to_string)
-                .ok_or_else(|| bad(key, v, "expected a string"))
+            Ok(x)
         };
-        let seconds = |key: &str| -> Result<f64, RecorderError> {
-            let v = &own[key];
-            v.as_f64()
-                .filter(|x| x.is_finite() && *x >= 0.0)
-                .ok_or_else(|| bad(key, v, "expected a non-negative number of seconds"))
-        };
-        let seed = own["seed"]
-            .as_u64()
-            .ok_or_else(|| bad("seed", &own["seed"], "expected a non-negative integer"))?;
-        let max_file_size = own["max_file_size"].as_u64().ok_or_else(|| {
-            bad(
-                "max_file_size",
-                &own["max_file_size"],
-                "expected a non-negative integer (bytes)",
-            )
-        })?;
-        let max_file_size = (max_file_size > 0).then_some(max_file_size);
-        let stop_after_summary = own["stop_after_summary"].as_bool().ok_or_else(|| {
-            bad(
-                "stop_after_summary",
-                &own["stop_after_summary"],
-                "expected true or false",
-            )
-        })?;
-        let setting_name = string("setting")?;
-        let mut setting = match (args.params_files.first(), setting_name.as_str()) {
-            (Some(path), _) => Some(Setting::load(path)?),
-            (None, "") => None,
-            (None, name) => Some(Setting::builtin(name)?),
-        };
-        if let Some(s) = setting.as_mut() {
-            for (k, v) in &overrides {
-                s.set(k, &yaml_text(v))?;
-            }
-        }
-        let run_id = match (string("run_id")?, &setting) {
+        let seed = p.seed;
+        let max_file_size = (p.max_file_size > 0).then_some(p.max_file_size);
+        let stop_after_summary = p.stop_after_summary;
+        let setting = line.setting()?;
+        let run_id = match (p.run_id.clone(), &setting) {
             (id, _) if !id.is_empty() => Some(id),
             (_, Some(s)) => Some(crate::shell::default_run_id(s, seed)),
             (_, None) => None,
@@ -272,24 +155,17 @@ impl RecorderSpec {
             custom_data.insert(CUSTOM_SEED.to_string(), seed.to_string());
             custom_data.insert(CUSTOM_RUN_ID.to_string(), id.clone());
         }
-        let bag = Some(string("bag")?)
+        let bag = Some(p.bag.clone())
             .filter(|b| !b.is_empty())
             .map(PathBuf::from);
-        let max = seconds("max_seconds")?;
+        let max = seconds("max_seconds", p.max_seconds)?;
         Ok(Self {
-            node: NodeSpec {
-                remaps: args.remaps_for(NODE_NAME).cloned().collect(),
-                domain_id: transport::domain_id_from_env()?,
-                name,
-                namespace,
-                parameters: Vec::new(),
-                parameter_check: None,
-            },
+            node: line.node_spec(Vec::new())?,
             bag,
             run_id,
             custom_data,
             stop_after_summary,
-            linger: Duration::from_secs_f64(seconds("linger")?),
+            linger: Duration::from_secs_f64(seconds("linger", p.linger)?),
             max_time: (max > 0.0).then(|| Duration::from_secs_f64(max)),
             max_file_size,
         })
@@ -338,40 +214,6 @@ fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Deliv
         .map(|(_, _, d)| d)
 }
 
-/// The rosbag2 profile of a discovered writer (history unknown, depth 0).
-fn discovered_profile(qos: &QosProfile) -> Value {
-    use sprl_rosbag::qos as bq;
-    let profile = bq::QosProfile::keep_last(
-        0,
-        match qos.reliability {
-            Reliability::Reliable { .. } => bq::Reliability::Reliable,
-            Reliability::BestEffort => bq::Reliability::BestEffort,
-        },
-        match qos.durability {
-            Durability::TransientLocal => bq::Durability::TransientLocal,
-            Durability::Volatile => bq::Durability::Volatile,
-        },
-    );
-    let duration = |d: Option<Duration>| match d {
-        None => bq::QosDuration::INFINITE,
-        Some(d) => bq::QosDuration {
-            sec: d.as_secs(),
-            nsec: u64::from(d.subsec_nanos()),
-        },
-    };
-    let profile = bq::QosProfile {
-        deadline: duration(qos.deadline),
-        lifespan: duration(qos.lifespan),
-        liveliness_lease_duration: duration(qos.liveliness_lease),
-        ..profile
-    };
-    let mut value = serde_yaml_ng::to_value(profile).unwrap_or(Value::Null);
-    if let Some(m) = value.as_mapping_mut() {
-        m.insert("history".into(), Value::from("unknown"));
-    }
-    value
-}
-
 /// The offered QoS YAML to record for `topic`, offered by `writers`.
 fn offered_qos_text(
     namespace: &str,
@@ -392,8 +234,8 @@ fn offered_qos_text(
             return offered_qos(d);
         }
     }
-    let list: Vec<Value> = writers.iter().map(|w| discovered_profile(&w.qos)).collect();
-    serde_yaml_ng::to_string(&list).unwrap_or_default()
+    let offered: Vec<&QosProfile> = writers.iter().map(|w| &w.qos).collect();
+    discovered_qos(&offered)
 }
 
 /// The QoS the recorder subscribes with: what every writer in `writers` offers.
@@ -475,13 +317,6 @@ fn leading_run_id(data: &[u8]) -> Option<String> {
     String::from_utf8(text.to_vec())
         .ok()
         .filter(|s| !s.is_empty())
-}
-
-/// Nanoseconds since the Unix epoch.
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// A topic being recorded.
@@ -705,7 +540,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         id
                     }
                 };
-                let log_time = now_ns().max(b.last_log_time);
+                let log_time = sprl_rosbag::wall_clock_ns().max(b.last_log_time);
                 b.last_log_time = log_time;
                 let times = MessageTimes {
                     log_time,

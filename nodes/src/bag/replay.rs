@@ -17,12 +17,13 @@ use sprl_core::runner::ResumeState;
 use sprl_msgs::{CdrError, SprlMessage, msg};
 use sprl_rosbag::{BagError, BagInfo, MessageTimes, MetadataState};
 
-use crate::convert::{self, Shapes, SummaryContext};
-use crate::record::{
+use crate::bag::bus_recorder::{
     CUSTOM_RUN_ID, CUSTOM_SEED, CUSTOM_SETTING, CUSTOM_SETTING_NAME, known_definitions, topic_name,
 };
+use crate::convert::{self, Shapes, SummaryContext};
 use crate::transport;
 use crate::validate::{Checker, Rejection};
+use crate::wire::UpdateMessages;
 
 /// Why a bag could not be read back as a run.
 #[derive(Debug, thiserror::Error)]
@@ -115,6 +116,16 @@ impl RecordedIteration {
             && self.policy.is_some()
             && self.distribution.is_some()
             && self.summary.is_some()
+    }
+
+    /// The update's four messages, if all are there.
+    pub fn update(&self) -> Option<UpdateMessages> {
+        Some(UpdateMessages {
+            weights: self.weights.clone()?,
+            policy: self.policy.clone()?,
+            distribution: self.distribution.clone()?,
+            summary: self.summary.clone()?,
+        })
     }
 }
 
@@ -315,33 +326,19 @@ impl RecordedRun {
             let Some(mut u) = role.ingest(iteration, &requests, &results)? else {
                 continue;
             };
-            let summary = rec.summary.as_ref().expect("update_complete");
+            let recorded = rec.update().expect("update_complete");
+            let summary = &recorded.summary;
             u.summary.eval = summary.evaluated.then_some(EvalStats {
                 reward: summary.eval_reward,
                 success: summary.eval_success,
                 greedy_success: summary.greedy_success,
             });
-            let mut diff = Diff::default();
-            let run_id = self.run_id.as_str();
-            diff.weights(
-                &convert::weights_to_msg(run_id, &u),
-                rec.weights.as_ref().expect("update_complete"),
-            );
-            diff.policy(
-                &convert::policy_to_msg(run_id, iteration + 1, &u.policy),
-                rec.policy.as_ref().expect("update_complete"),
-            );
-            diff.distribution(
-                &convert::distribution_to_msg(run_id, iteration + 1, &u.context),
-                rec.distribution.as_ref().expect("update_complete"),
-            );
-            diff.summary(&convert::summary_to_msg(context, &u.summary), summary);
-            if let Some((topic, field, detail)) = diff.first {
+            if let Some(d) = UpdateMessages::of(context, &u).first_difference(&recorded) {
                 out.mismatch = Some(Mismatch {
                     iteration,
-                    topic,
-                    field,
-                    detail,
+                    topic: d.topic,
+                    field: d.difference.field,
+                    detail: d.difference.detail,
                 });
                 break;
             }
@@ -403,183 +400,4 @@ pub struct Replay {
     pub summaries: Vec<IterationSummary>,
     /// The state after the last identical update, where a resumed run continues.
     pub state: Option<ResumeState>,
-}
-
-/// Values compared bit for bit.
-trait Bits {
-    fn differs(&self, recorded: &Self) -> Option<(String, String)>;
-}
-
-impl Bits for f64 {
-    fn differs(&self, recorded: &Self) -> Option<(String, String)> {
-        (self.to_bits() != recorded.to_bits()).then(|| {
-            (
-                String::new(),
-                format!("recorded {recorded:e}, recomputed {self:e}"),
-            )
-        })
-    }
-}
-
-impl Bits for Vec<f64> {
-    fn differs(&self, recorded: &Self) -> Option<(String, String)> {
-        if self.len() != recorded.len() {
-            return Some((
-                String::new(),
-                format!(
-                    "recorded {} values, recomputed {}",
-                    recorded.len(),
-                    self.len()
-                ),
-            ));
-        }
-        self.iter()
-            .zip(recorded)
-            .position(|(a, b)| a.to_bits() != b.to_bits())
-            .map(|k| {
-                (
-                    format!("[{k}]"),
-                    format!("recorded {:e}, recomputed {:e}", recorded[k], self[k]),
-                )
-            })
-    }
-}
-
-macro_rules! exact_bits {
-    ($($t:ty),*) => {$(
-        impl Bits for $t {
-            fn differs(&self, recorded: &Self) -> Option<(String, String)> {
-                (self != recorded)
-                    .then(|| (String::new(), format!("recorded {recorded:?}, recomputed {self:?}")))
-            }
-        }
-    )*};
-}
-exact_bits!(u32, i64, bool, String);
-
-/// The first difference found.
-#[derive(Debug, Default)]
-struct Diff {
-    first: Option<(String, String, String)>,
-}
-
-macro_rules! compare {
-    ($diff:expr, $topic:expr, $ours:expr, $theirs:expr, [$($field:ident),* $(,)?]) => {
-        $(
-            if $diff.first.is_none()
-                && let Some((index, detail)) = $ours.$field.differs(&$theirs.$field)
-            {
-                $diff.first = Some((
-                    $topic,
-                    format!("{}{index}", stringify!($field)),
-                    detail,
-                ));
-            }
-        )*
-    };
-}
-
-impl Diff {
-    fn weights(&mut self, ours: &msg::Weights, theirs: &msg::Weights) {
-        let t = topic_name(&transport::WEIGHTS);
-        compare!(
-            self,
-            t.clone(),
-            ours,
-            theirs,
-            [run_id, iteration, policy_weights, context_weights]
-        );
-    }
-
-    fn policy(&mut self, ours: &msg::Policy, theirs: &msg::Policy) {
-        let t = topic_name(&transport::POLICY);
-        compare!(
-            self,
-            t.clone(),
-            ours,
-            theirs,
-            [
-                run_id,
-                iteration,
-                features,
-                theta_dim,
-                feature_dim,
-                mean_weights,
-                covariance
-            ]
-        );
-    }
-
-    fn distribution(&mut self, ours: &msg::ContextDistribution, theirs: &msg::ContextDistribution) {
-        let t = topic_name(&transport::CONTEXT_DISTRIBUTION);
-        compare!(
-            self,
-            t.clone(),
-            ours,
-            theirs,
-            [run_id, iteration, dim, mean, covariance]
-        );
-    }
-
-    fn summary(&mut self, ours: &msg::IterationSummary, theirs: &msg::IterationSummary) {
-        let t = topic_name(&transport::SUMMARY);
-        compare!(
-            self,
-            t.clone(),
-            ours,
-            theirs,
-            [
-                run_id,
-                iteration,
-                alpha,
-                eta_p,
-                eta_mu,
-                mean_reward,
-                success_rate,
-                buffer_mean_reward,
-                kl_to_target,
-                context_entropy,
-                policy_entropy,
-                dual_value,
-                dual_iterations,
-                policy_weights_kl,
-                context_weights_kl,
-                refit_eta,
-                refit_kl,
-                refit_capped
-            ]
-        );
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_first_differing_field_is_named_with_its_index() {
-        let recorded = msg::Weights {
-            run_id: "r".into(),
-            iteration: 4,
-            policy_weights: vec![0.25, 0.5, 0.25],
-            context_weights: vec![1.0],
-        };
-        let mut diff = Diff::default();
-        diff.weights(&recorded.clone(), &recorded);
-        assert!(diff.first.is_none());
-        let mut ours = recorded.clone();
-        ours.policy_weights[2] = 0.25f64.next_up();
-        ours.context_weights[0] = 2.0;
-        diff.weights(&ours, &recorded);
-        let (topic, field, detail) = diff.first.unwrap();
-        assert_eq!(topic, "/sprl/weights");
-        assert_eq!(field, "policy_weights[2]");
-        assert!(
-            detail.starts_with("recorded 2.5e-1, recomputed"),
-            "{detail}"
-        );
-        // -0.0 and 0.0 compare equal as numbers but not as bits.
-        assert!(0.0f64.differs(&-0.0).is_some());
-        assert!(vec![1.0].differs(&vec![1.0, 2.0]).is_some());
-    }
 }

@@ -1,25 +1,25 @@
 //! Recording a run to a rosbag2 bag: every message of the in-process bus
 //! ([`sprl_core::runner::BusMessage`]) converted to its `sprl_msgs` type with [`crate::convert`],
 //! encoded as CDR and written on the topic the DDS graph carries it on (namespace `/sprl`),
-//! with the QoS of [`crate::transport`]. An update fans out to `weights`, `policy`,
+//! with the QoS of [`crate::transport`] ([`crate::bag::qos::offered_qos`]). An update fans out to `weights`, `policy`,
 //! `context_distribution` and `summary`, in the order the update node publishes them, and the
 //! bag is flushed after it, so a completed iteration survives a kill of the recorder.
 //!
 //! The bag's `custom_data` carries what a reader needs to recompute the run
-//! ([`crate::replay`]): the resolved setting, its name, the seed and the run id.
+//! ([`crate::bag::replay`]): the resolved setting, its name, the seed and the run id.
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use sprl_core::config::Setting;
 use sprl_core::runner::BusMessage;
 use sprl_msgs::{CdrError, SprlMessage, msg};
-use sprl_rosbag::qos::{Durability, QosProfile, Reliability, offered_qos_yaml};
 use sprl_rosbag::{BagError, BagMetadata, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
+use crate::bag::qos::offered_qos;
 use crate::convert::{self, SummaryContext};
-use crate::transport::{self, Delivery, TopicSpec};
+use crate::transport::{self, TopicSpec};
+use crate::wire::UpdateMessages;
 
 /// `custom_data` key of the resolved setting (a loadable parameter file).
 pub const CUSTOM_SETTING: &str = "sprl.setting";
@@ -54,26 +54,6 @@ pub enum RecordError {
 /// The absolute name of a graph topic in the default namespace, e.g. `/sprl/policy`.
 pub fn topic_name<T>(spec: &TopicSpec<T>) -> String {
     format!("{}/{}", transport::DEFAULT_NAMESPACE, spec.name)
-}
-
-/// The QoS a topic's publishers offer, as rosbag2 YAML.
-pub fn offered_qos(delivery: Delivery) -> String {
-    let profile = match delivery {
-        Delivery::PerEpisode => QosProfile::keep_last(
-            transport::EPISODE_HISTORY as u32,
-            Reliability::Reliable,
-            Durability::Volatile,
-        ),
-        Delivery::Latched => {
-            QosProfile::keep_last(1, Reliability::Reliable, Durability::TransientLocal)
-        }
-        Delivery::Backlog => QosProfile::keep_last(
-            transport::BATCH_BACKLOG as u32,
-            Reliability::Reliable,
-            Durability::TransientLocal,
-        ),
-    };
-    offered_qos_yaml(&[profile])
 }
 
 /// The bag's description of a graph topic.
@@ -130,13 +110,6 @@ pub fn known_definitions() -> Vec<(String, String)> {
         .into_iter()
         .map(|t| (t.name, sprl_rosbag::full_definition(t.definition, &[])))
         .collect()
-}
-
-/// Nanoseconds since the Unix epoch.
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Who the recorded run is: what goes into the bag's `custom_data`.
@@ -279,7 +252,7 @@ impl Recorder {
     /// Records one bus message (the wall clock as receive and send time); after an update,
     /// flushes the bag.
     pub fn record(&mut self, message: BusMessage<'_>) -> Result<(), RecordError> {
-        let t = now_ns();
+        let t = sprl_rosbag::wall_clock_ns();
         let run_id = self.run_id.clone();
         let topics = self.topics;
         match message {
@@ -296,29 +269,25 @@ impl Recorder {
                 self.put(topics.results, transport::EPISODE_RESULTS.name, &m, t)
             }
             BusMessage::Update(u) => {
-                let i = u.iteration;
-                let m = convert::weights_to_msg(&run_id, u);
-                self.put(topics.weights, transport::WEIGHTS.name, &m, t)?;
-                let m = convert::policy_to_msg(&run_id, i + 1, &u.policy);
-                self.put(topics.policy, transport::POLICY.name, &m, t)?;
-                let m = convert::distribution_to_msg(&run_id, i + 1, &u.context);
-                self.put(
-                    topics.distribution,
-                    transport::CONTEXT_DISTRIBUTION.name,
-                    &m,
-                    t,
-                )?;
                 let algorithm = self.algorithm.clone();
-                let m = convert::summary_to_msg(
+                let m = UpdateMessages::of(
                     SummaryContext {
                         run_id: &run_id,
                         iterations: self.iterations,
                         algorithm: &algorithm,
                         epsilon: self.epsilon,
                     },
-                    &u.summary,
+                    u,
                 );
-                self.put(topics.summary, transport::SUMMARY.name, &m, t)?;
+                self.put(topics.weights, transport::WEIGHTS.name, &m.weights, t)?;
+                self.put(topics.policy, transport::POLICY.name, &m.policy, t)?;
+                self.put(
+                    topics.distribution,
+                    transport::CONTEXT_DISTRIBUTION.name,
+                    &m.distribution,
+                    t,
+                )?;
+                self.put(topics.summary, transport::SUMMARY.name, &m.summary, t)?;
                 self.bag.flush()?;
                 Ok(())
             }

@@ -11,7 +11,7 @@
 //! them offered, as rosbag2 does: reliable only if every one was reliable, transient-local only
 //! if every one was, the deepest history. A profile without a usable depth (`system_default`,
 //! `unknown`, depth 0: e.g. a writer found by DDS discovery, which does not carry the history)
-//! gets [`DEFAULT_DEPTH`].
+//! gets [`DEFAULT_DEPTH`](crate::bag::qos::DEFAULT_DEPTH) ([`crate::bag::qos::recorded_qos`]).
 //!
 //! Each pass streams the bag's files in order, one chunk at a time
 //! ([`BagInfo::stream_messages`]); only a bag whose files are not in log-time order is held in
@@ -44,21 +44,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use ros2_client::QosProfile;
-use ros2_client::qos::{Durability, History, Liveliness, Reliability, WhenFull};
-use serde_yaml_ng::Value;
+use ros2_client::qos::Reliability;
 use sprl_rosbag::{BagError, BagInfo};
 
-use crate::ack_window::AckWindow;
+use crate::bag::ack_window::AckWindow;
+use crate::bag::qos::recorded_qos;
 use crate::names::{self, NameError};
 use crate::transport::{
-    self, CdrByteOrder, DEFAULT_NAMESPACE, NodeSpec, RawPub, RawSample, Transport, TransportError,
+    CdrByteOrder, DEFAULT_NAMESPACE, NodeSpec, RawPub, RawSample, Transport, TransportError,
 };
-
-/// History depth of a topic whose recorded profiles give none.
-pub const DEFAULT_DEPTH: usize = transport::EPISODE_HISTORY;
-
-/// How long a reliable publish waits for room in the send window before it is retried.
-const PUBLISH_WAIT: Duration = Duration::from_millis(200);
 
 /// How long the player waits, after the last message, for reliable subscriptions to
 /// acknowledge everything.
@@ -152,14 +146,12 @@ pub enum PlayError {
         source: Box<BagError>,
     },
     /// A topic's recorded QoS cannot be read.
-    #[error("{bag}: topic {topic}: offered_qos_profiles: {reason}")]
+    #[error("{bag}: {source}")]
     Qos {
         /// The bag.
         bag: PathBuf,
-        /// The topic.
-        topic: String,
-        /// What is wrong.
-        reason: String,
+        /// What is wrong, naming the topic.
+        source: Box<BagError>,
     },
     /// A topic is not recorded as CDR.
     #[error("{bag}: topic {topic} is recorded as {format:?}, not cdr: cannot republish it raw")]
@@ -291,154 +283,6 @@ pub fn published_name(recorded: &str, namespace: Option<&str>) -> String {
     }
 }
 
-/// A rosbag2 QoS policy value as its v9 word (older bags spell them as integers).
-fn policy_word(key: &str, value: &Value) -> Result<String, String> {
-    if let Some(s) = value.as_str() {
-        return Ok(s.to_string());
-    }
-    let n = value
-        .as_u64()
-        .ok_or_else(|| format!("{key}: {value:?} is neither a word nor an integer"))?;
-    let words: &[&str] = match key {
-        "history" => &["system_default", "keep_last", "keep_all", "unknown"],
-        "reliability" => &[
-            "system_default",
-            "reliable",
-            "best_effort",
-            "unknown",
-            "best_available",
-        ],
-        "durability" => &[
-            "system_default",
-            "transient_local",
-            "volatile",
-            "unknown",
-            "best_available",
-        ],
-        "liveliness" => &[
-            "system_default",
-            "automatic",
-            "manual_by_node",
-            "manual_by_topic",
-            "unknown",
-            "best_available",
-        ],
-        _ => &[],
-    };
-    words
-        .get(n as usize)
-        .map(|w| w.to_string())
-        .ok_or_else(|| format!("{key}: {n} is not a known value"))
-}
-
-/// A rosbag2 duration `{sec, nsec}`; `None` for infinite or zero (the middleware's default).
-fn duration(key: &str, value: Option<&Value>) -> Result<Option<Duration>, String> {
-    let Some(value) = value else {
-        return Ok(None);
-    };
-    let part = |name: &str| {
-        value
-            .get(name)
-            .and_then(Value::as_u64)
-            .ok_or_else(|| format!("{key}: {value:?} has no integer `{name}`"))
-    };
-    let (sec, nsec) = (part("sec")?, part("nsec")?);
-    let infinite = sprl_rosbag::qos::QosDuration::INFINITE;
-    if (sec, nsec) == (0, 0) || sec >= infinite.sec {
-        return Ok(None);
-    }
-    Ok(Some(
-        Duration::from_secs(sec) + Duration::from_nanos(nsec.min(999_999_999)),
-    ))
-}
-
-/// The QoS to offer for a topic recorded with the `offered_qos_profiles` YAML `text`.
-pub fn recorded_qos(text: &str) -> Result<QosProfile, String> {
-    let reliable = Reliability::Reliable {
-        when_full: WhenFull::Wait(PUBLISH_WAIT),
-    };
-    let mut qos = QosProfile::publisher_default()
-        .reliability(reliable)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast {
-            depth: DEFAULT_DEPTH,
-        });
-    if text.trim().is_empty() {
-        return Ok(qos);
-    }
-    let profiles: Value = serde_yaml_ng::from_str(text).map_err(|e| e.to_string())?;
-    let profiles = profiles
-        .as_sequence()
-        .ok_or_else(|| "not a list of profiles".to_string())?;
-    if profiles.is_empty() {
-        return Ok(qos);
-    }
-    let mut all_reliable = true;
-    let mut all_transient = true;
-    let mut keep_all = false;
-    let mut depth = 0usize;
-    for (i, p) in profiles.iter().enumerate() {
-        let word = |key: &str| -> Result<String, String> {
-            p.get(key)
-                .map(|v| policy_word(key, v))
-                .transpose()
-                .map(|w| w.unwrap_or_else(|| "system_default".to_string()))
-                .map_err(|e| format!("profile {i}: {e}"))
-        };
-        match word("reliability")?.as_str() {
-            "best_effort" => all_reliable = false,
-            "reliable" | "system_default" | "unknown" | "best_available" => {}
-            other => return Err(format!("profile {i}: reliability {other:?} is not known")),
-        }
-        match word("durability")?.as_str() {
-            "transient_local" => {}
-            "volatile" | "system_default" | "unknown" | "best_available" => all_transient = false,
-            other => return Err(format!("profile {i}: durability {other:?} is not known")),
-        }
-        match word("history")?.as_str() {
-            "keep_all" => keep_all = true,
-            "keep_last" => {
-                let d = p.get("depth").and_then(Value::as_u64).unwrap_or(0);
-                depth = depth.max(d as usize);
-            }
-            "system_default" | "unknown" => {}
-            other => return Err(format!("profile {i}: history {other:?} is not known")),
-        }
-        if i == 0 {
-            qos.deadline =
-                duration("deadline", p.get("deadline")).map_err(|e| format!("profile 0: {e}"))?;
-            qos.lifespan =
-                duration("lifespan", p.get("lifespan")).map_err(|e| format!("profile 0: {e}"))?;
-            qos.liveliness = Liveliness::Automatic;
-            qos.liveliness_lease = duration(
-                "liveliness_lease_duration",
-                p.get("liveliness_lease_duration"),
-            )
-            .map_err(|e| format!("profile 0: {e}"))?;
-        }
-    }
-    qos.reliability = if all_reliable {
-        reliable
-    } else {
-        Reliability::BestEffort
-    };
-    qos.durability = if all_transient {
-        Durability::TransientLocal
-    } else {
-        Durability::Volatile
-    };
-    qos.history = if keep_all {
-        History::KeepAll
-    } else if depth > 0 {
-        History::KeepLast { depth }
-    } else {
-        History::KeepLast {
-            depth: DEFAULT_DEPTH,
-        }
-    };
-    Ok(qos)
-}
-
 /// Plays the bag at `bag` with `options` (see the module documentation). Reads and checks the
 /// whole bag before the first message goes out.
 pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> {
@@ -506,11 +350,11 @@ pub fn play(bag: &Path, options: &PlayOptions) -> Result<PlayReport, PlayError> 
                 format: t.serialization_format.clone(),
             });
         }
-        let qos = recorded_qos(&t.offered_qos_profiles).map_err(|reason| PlayError::Qos {
-            bag: bag_path.clone(),
-            topic: t.name.clone(),
-            reason,
-        })?;
+        let qos =
+            recorded_qos(&t.name, &t.offered_qos_profiles).map_err(|source| PlayError::Qos {
+                bag: bag_path.clone(),
+                source: Box::new(source),
+            })?;
         index_of.insert(t.name.clone(), topics.len());
         topics.push(PlayTopic {
             recorded: t.name.clone(),
@@ -880,7 +724,7 @@ mod tests {
             recorded: "/sprl/x".into(),
             published: "/sprl/x".into(),
             type_name: "sprl_msgs/msg/X".into(),
-            qos: transport::per_episode_qos(),
+            qos: crate::transport::per_episode_qos(),
             order: None,
         }];
         let index_of = BTreeMap::from([("/sprl/x".to_string(), 0)]);
@@ -960,44 +804,5 @@ mod tests {
         assert_eq!(published_name("/sprl/policy", Some("/")), "/policy");
         assert_eq!(published_name("/tools/x", Some("/run2")), "/tools/x");
         assert_eq!(published_name("/sprlx/y", Some("/run2")), "/sprlx/y");
-    }
-
-    #[test]
-    fn recorded_profiles_give_the_offered_qos() {
-        let text = sprl_rosbag::qos::offered_qos_yaml(&[sprl_rosbag::qos::QosProfile::keep_last(
-            64,
-            sprl_rosbag::qos::Reliability::Reliable,
-            sprl_rosbag::qos::Durability::TransientLocal,
-        )]);
-        let q = recorded_qos(&text).unwrap();
-        assert!(matches!(q.reliability, Reliability::Reliable { .. }));
-        assert_eq!(q.durability, Durability::TransientLocal);
-        assert_eq!(q.history, History::KeepLast { depth: 64 });
-        assert_eq!(q.deadline, None);
-        assert_eq!(q.lifespan, None);
-
-        // Two publishers: what both offered; older bags spell policies as integers.
-        let text = "- history: 1\n  depth: 5\n  reliability: 1\n  durability: 1\n\
-                    - history: keep_last\n  depth: 10\n  reliability: best_effort\n  durability: transient_local\n";
-        let q = recorded_qos(text).unwrap();
-        assert_eq!(q.reliability, Reliability::BestEffort);
-        assert_eq!(q.durability, Durability::TransientLocal);
-        assert_eq!(q.history, History::KeepLast { depth: 10 });
-
-        // Discovered writers carry no history.
-        let q = recorded_qos("- history: unknown\n  depth: 0\n  reliability: reliable\n").unwrap();
-        assert_eq!(
-            q.history,
-            History::KeepLast {
-                depth: DEFAULT_DEPTH
-            }
-        );
-        assert_eq!(q.durability, Durability::Volatile);
-        let q = recorded_qos("- reliability: reliable\n  lifespan:\n    sec: 2\n    nsec: 500\n")
-            .unwrap();
-        assert_eq!(q.lifespan, Some(Duration::new(2, 500)));
-
-        assert!(recorded_qos("- reliability: sometimes\n").is_err());
-        assert!(recorded_qos("history: keep_last").is_err());
     }
 }
