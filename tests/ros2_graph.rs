@@ -7,7 +7,7 @@
 //!   of the graph matched it both ways (its subscriptions saw the graph's publishers). The
 //!   rclpy reader is slower than the graph (a few thousand samples a second): its history is
 //!   deep enough to hold what it has not yet taken, the graph's writers keep what it has not
-//!   acknowledged (`SEND_WINDOW` in nodes/src/transport.rs) and wait for it before they exit
+//!   acknowledged (`SEND_WINDOW` in nodes/src/transport/typed.rs) and wait for it before they exit
 //!   (`flush_timeout`).
 //! - The Cyclone DDS subscriber (`tests/python/subscriber.py`), started first too, gets every
 //!   episode result of the plain run (it used to lose a block of the first iteration's

@@ -5,7 +5,7 @@ It has no ROS in it. `Gate(params)` validates the `environment` parameters of a 
 (`launch_scripts/params/gate-*.yaml`) and `Gate.rollout(context, theta, rng)` runs one episode
 and returns `(reward, success)`.
 
-It follows `envs/src/gate.rs` operation by operation, so that with `noise_std: 0` its rewards
+It follows `envs/src/gate/` operation by operation, so that with `noise_std: 0` its rewards
 are the Rust gate's bit for bit:
 - the dynamics `s' = s + dt (a + [5, -1] + delta)`, `a = K_i (g_i - s) + k_i`, the switch to
   controller 2 once `y - 2.5 < 0.01`, the action cost, the reward and the success test in f64,
@@ -44,7 +44,7 @@ CONTEXT_DIM = 2
 THESIS_THETA_DIM = 14
 AUTHORS_THETA_DIM = 16
 
-# The Rust gate's Rapier wall (envs/src/gate.rs: TILE_*, BASE_HALF_THICKNESS, RAPIER_RANGE,
+# The Rust gate's Rapier wall (envs/src/gate/wall.rs: TILE_*, BASE_HALF_THICKNESS, RAPIER_RANGE,
 # MAX_TOI).
 _TILE_OUTER_EDGES = (1.0, 1e6, 1e12, 1e18)
 _TILE_INNER_EDGES = (0.0, 0.5, 5e5, 5e11)

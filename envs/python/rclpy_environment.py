@@ -26,7 +26,7 @@ Topics, relative to the node's namespace (`/sprl` unless `-r __ns:=` says otherw
   qualified name (`/sprl/environment_0`), for diagnostics only.
 - `summary` (sprl_msgs/IterationSummary; subscribed): the node stops once the summary of the
   run's last iteration (`iteration + 1 >= iterations`) arrives.
-QoS (nodes/src/transport.rs): requests and results reliable, volatile, keep last 4096; the
+QoS (nodes/src/transport/topics.rs): requests and results reliable, volatile, keep last 4096; the
 summary reliable, transient local, keep last 1. A reliable reader does not match a best-effort
 writer, nor a transient-local reader a volatile writer: keep these profiles.
 

@@ -1,5 +1,5 @@
 """Random noise-free gate episodes and the rewards `envs/python/gate.py` gives them, for
-tests/ros2_environment.rs to recompute with the Rust gate (envs/src/gate.rs).
+tests/ros2_environment.rs to recompute with the Rust gate (envs/src/gate/).
 
     python gate_cases.py --out cases.json [--n 6000] [--seed 7]
 
@@ -26,7 +26,7 @@ CONFIGS = {
     "thesis": {"env": "gate", "reward": "thesis", "noise_std": 0.0, "steps": 100, "dt": 0.05},
     "authors": {"env": "gate", "reward": "authors", "noise_std": 0.0, "steps": 100, "dt": 0.05, "theta_dim": 16},
 }
-# The working two-stage controller of envs/src/gate.rs's tests (fn two_stage).
+# The working two-stage controller of envs/tests/gate.rs (fn two_stage).
 TWO_STAGE = [2.0, 0.0, 0.0, 2.0, -5.0, 1.0, 0.0, 5.0, 0.0, 0.0, 5.0, -5.0, 1.0, 0.0]
 
 

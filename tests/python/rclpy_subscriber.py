@@ -6,7 +6,7 @@ messages (another run id) into every topic of the graph.
     python rclpy_subscriber.py --out DIR [--namespace /sprl] [--node rclpy_subscriber]
         [--run-id RUN --iterations N] [--publish FOREIGN_RUN_ID] [--linger 2] [--timeout 600]
 
-The QoS is nodes/src/transport.rs's table: reliable everywhere; volatile for the per-episode
+The QoS is nodes/src/transport/topics.rs's table: reliable everywhere; volatile for the per-episode
 topics (episode_requests, episode_results, episode_retries), transient-local for contexts (the
 writer keeps 64) and the latched topics (policy, context_distribution, summary, weights; the
 writer keeps 1). Reliability and durability are what decide matching; the reader keeps the last
@@ -48,7 +48,7 @@ from rclpy.serialization import deserialize_message
 
 import sprl_msgs.msg as m
 
-# (relative name, type, transient-local, the writer's depth): nodes/src/transport.rs's table.
+# (relative name, type, transient-local, the writer's depth): nodes/src/transport/topics.rs's table.
 TOPICS = [
     ("contexts", m.ContextBatch, True, 64),
     ("episode_requests", m.EpisodeRequest, False, 4096),
