@@ -27,7 +27,7 @@ use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
-use crate::node_params::{ParamValue, RoleParams};
+use crate::node_params::{ParamValue, RoleParams, ShellParams};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
 use crate::transport::{self, Acknowledged, Pub, Sub, Transport, TransportError};
@@ -87,7 +87,7 @@ pub enum NodeError {
     Timeout(Duration),
     /// A start-up of another role was handed to this role's node.
     #[error("the start-up of a {0:?} node")]
-    WrongRole(crate::shell::Role),
+    WrongRole(crate::role::Role),
     /// [`Startup::stop`] was set before the run ended.
     #[error("stopped on request before the run's last summary")]
     Stopped,
@@ -107,11 +107,12 @@ fn wanted_nodes(startup: &Startup) -> Result<Vec<String>, NodeError> {
     for name in wanted {
         let base = name.rsplit('/').next().unwrap_or_default();
         if crate::names::check_node_name(base).is_err() {
-            return Err(NodeError::Startup(crate::shell::ShellParams::bad(
+            let e = ShellParams::bad(
                 WAIT_FOR_NODES,
                 &ParamValue::to_value(wanted),
                 "every entry must be a valid node name",
-            )));
+            );
+            return Err(NodeError::Startup(e.into()));
         }
         names.push(crate::discovery::qualify(name, &startup.node.namespace));
     }
@@ -797,8 +798,8 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
 
 /// The whole of a node binary: reads the command line, starts logging, runs the role's node
 /// until the run ends, and reports failure through the exit code.
-pub fn main_for(role: crate::shell::Role) -> std::process::ExitCode {
-    use crate::shell::Role;
+pub fn main_for(role: crate::role::Role) -> std::process::ExitCode {
+    use crate::role::Role;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let levels = crate::args::RosArgs::parse(args.clone())
         .map(|a| a.log_levels)

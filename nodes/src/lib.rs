@@ -35,6 +35,7 @@ pub mod local_graph;
 pub mod names;
 pub mod node_params;
 pub mod params;
+pub mod role;
 pub mod rosout;
 pub mod settle;
 pub mod shell;

@@ -30,7 +30,8 @@ use std::time::{Duration, Instant};
 use crate::bag::recorder_node::{self as recorder, RecordReport, RecorderError, RecorderSpec};
 use crate::graph::{self, NodeError};
 use crate::node_params::{CommonParams, EnvironmentParams, RecorderParams, UpdateParams};
-use crate::shell::{self, Role, Startup, StartupError};
+use crate::role::Role;
+use crate::shell::{self, Startup, StartupError};
 
 /// Participants that discover each other on loopback without multicast (ids 0 to 11).
 const UNICAST_PARTICIPANTS: usize = 12;

@@ -5,14 +5,114 @@
 
 use serde_yaml_ng::Value;
 
-use crate::shell::{Role, ShellParams, StartupError};
+use serde_yaml_ng::Mapping;
+
+use crate::role::Role;
+
+/// A node parameter of the wrong type, or one the node does not have.
+#[derive(Debug, thiserror::Error)]
+#[error("parameter `{name}` = {value}: {reason}")]
+pub struct ParamError {
+    /// The parameter.
+    pub name: String,
+    /// Its value as YAML.
+    pub value: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// The node's own parameters (not part of the setting), with their values after the command
+/// line and parameter files.
+#[derive(Debug, Clone, Default)]
+pub struct ShellParams(pub Mapping);
+
+impl ShellParams {
+    fn get(&self, name: &str) -> Option<&Value> {
+        self.0.get(name)
+    }
+
+    /// The error for parameter `name` = `value`.
+    pub fn bad(name: &str, value: &Value, reason: &str) -> ParamError {
+        ParamError {
+            name: name.to_string(),
+            value: serde_yaml_ng::to_string(value)
+                .unwrap_or_default()
+                .trim()
+                .to_string(),
+            reason: reason.to_string(),
+        }
+    }
+
+    /// An unsigned integer parameter.
+    pub fn u64(&self, name: &str) -> Result<u64, ParamError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_u64()
+            .ok_or_else(|| Self::bad(name, v, "expected a non-negative integer"))
+    }
+
+    /// A number parameter (integers accepted).
+    pub fn f64(&self, name: &str) -> Result<f64, ParamError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| Self::bad(name, v, "expected a finite number"))
+    }
+
+    /// A boolean parameter.
+    pub fn bool(&self, name: &str) -> Result<bool, ParamError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_bool()
+            .ok_or_else(|| Self::bad(name, v, "expected true or false"))
+    }
+
+    /// A list of strings.
+    pub fn string_list(&self, name: &str) -> Result<Vec<String>, ParamError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        let bad = || Self::bad(name, v, "expected a list of names, e.g. [update, recorder]");
+        let Value::Sequence(items) = v else {
+            return Err(bad());
+        };
+        items
+            .iter()
+            .map(|i| i.as_str().map(str::to_string).ok_or_else(bad))
+            .collect()
+    }
+
+    /// A string parameter.
+    pub fn string(&self, name: &str) -> Result<String, ParamError> {
+        let v = self.get(name).unwrap_or(&Value::Null);
+        v.as_str()
+            .map(str::to_string)
+            .ok_or_else(|| Self::bad(name, v, "expected a string"))
+    }
+}
+
+/// A value as the text [`sprl_core::config::Setting::set`] parses back to it (a string stays a string).
+pub fn yaml_text(value: &Value) -> String {
+    serde_yaml_ng::to_string(value)
+        .unwrap_or_default()
+        .trim()
+        .to_string()
+}
+
+/// A value as one line of YAML that reads back as the same value (`-p name:=<it>`): scalars
+/// as [`yaml_text`] writes them, sequences in flow style.
+pub fn yaml_flow(value: &Value) -> String {
+    match value {
+        Value::Sequence(items) => {
+            let items: Vec<String> = items.iter().map(yaml_flow).collect();
+            format!("[{}]", items.join(", "))
+        }
+        other => yaml_text(other),
+    }
+}
 
 /// The type of a node parameter: its YAML value and how it is read back.
 pub trait ParamValue: Sized {
     /// The value as YAML (declared, and written into a `-p` rule).
     fn to_value(&self) -> Value;
     /// Reads parameter `name` from `params`.
-    fn read(params: &ShellParams, name: &str) -> Result<Self, StartupError>;
+    fn read(params: &ShellParams, name: &str) -> Result<Self, ParamError>;
 }
 
 /// [`ParamValue`] for a scalar type read by the [`ShellParams`] method of the same name.
@@ -22,7 +122,7 @@ macro_rules! scalar_param {
             fn to_value(&self) -> Value {
                 Value::from(self.clone())
             }
-            fn read(params: &ShellParams, name: &str) -> Result<Self, StartupError> {
+            fn read(params: &ShellParams, name: &str) -> Result<Self, ParamError> {
                 scalar_param!(@read params, name, $ty)
             }
         }
@@ -37,7 +137,7 @@ impl ParamValue for Vec<String> {
     fn to_value(&self) -> Value {
         Value::Sequence(self.iter().map(|s| Value::from(s.as_str())).collect())
     }
-    fn read(params: &ShellParams, name: &str) -> Result<Self, StartupError> {
+    fn read(params: &ShellParams, name: &str) -> Result<Self, ParamError> {
         params.string_list(name)
     }
 }
@@ -72,7 +172,7 @@ macro_rules! node_params {
 
             /// Reads every parameter from `params` (which holds the defaults of
             /// [`Self::table`] where the command line sets none).
-            pub fn read(params: &ShellParams) -> Result<Self, StartupError> {
+            pub fn read(params: &ShellParams) -> Result<Self, ParamError> {
                 Ok(Self { $($field: ParamValue::read(params, stringify!($field))?),* })
             }
 
@@ -85,7 +185,7 @@ macro_rules! node_params {
                         rules.push(format!(
                             "{}:={}",
                             stringify!($field),
-                            crate::shell::yaml_flow(&ParamValue::to_value(&self.$field))
+                            yaml_flow(&ParamValue::to_value(&self.$field))
                         ));
                     }
                 )*
@@ -234,7 +334,7 @@ impl RoleParams {
     }
 
     /// Reads the parameters of the same role from `params`.
-    pub fn read_like(&self, params: &ShellParams) -> Result<RoleParams, StartupError> {
+    pub fn read_like(&self, params: &ShellParams) -> Result<RoleParams, ParamError> {
         Ok(match self {
             RoleParams::None => RoleParams::None,
             RoleParams::Environment(_) => RoleParams::Environment(EnvironmentParams::read(params)?),
@@ -273,7 +373,7 @@ impl NodeParams {
     }
 
     /// Reads the parameters of the same role from `params`.
-    pub fn read_like(&self, params: &ShellParams) -> Result<NodeParams, StartupError> {
+    pub fn read_like(&self, params: &ShellParams) -> Result<NodeParams, ParamError> {
         Ok(NodeParams {
             run: RunParams::read(params)?,
             common: CommonParams::read(params)?,

@@ -18,34 +18,10 @@ use serde_yaml_ng::{Mapping, Value};
 use sprl_core::config::{SECTIONS, Setting};
 
 use crate::args::{ArgsError, RosArgs};
-use crate::node_params::NodeParams;
+use crate::node_params::{NodeParams, ParamError, ShellParams, yaml_text};
 use crate::params::{self, ParamsError};
+use crate::role::Role;
 use crate::transport::{self, DEFAULT_NAMESPACE, NodeSpec, TransportError};
-
-/// The four roles of the graph.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Role {
-    /// Samples the contexts of each iteration.
-    Curriculum,
-    /// Samples one theta per episode.
-    Policy,
-    /// Executes episodes.
-    Environment,
-    /// Collects an iteration and runs the SPRL / C-REPS update.
-    Update,
-}
-
-impl Role {
-    /// The node's default name, which is also its section of the setting.
-    pub const fn section(self) -> &'static str {
-        match self {
-            Role::Curriculum => "curriculum",
-            Role::Policy => "policy",
-            Role::Environment => "environment",
-            Role::Update => "update",
-        }
-    }
-}
 
 /// Why a node could not start.
 #[derive(Debug, thiserror::Error)]
@@ -62,85 +38,12 @@ pub enum StartupError {
     /// Domain or names.
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// A node parameter has the wrong type.
-    #[error("parameter `{name}` = {value}: {reason}")]
-    Parameter {
-        /// The parameter.
-        name: String,
-        /// Its value as YAML.
-        value: String,
-        /// What is wrong.
-        reason: String,
-    },
+    /// A node parameter has the wrong type or is not the node's.
+    #[error(transparent)]
+    Parameter(#[from] ParamError),
     /// Arguments that are neither ROS arguments nor understood by the node.
     #[error("unexpected arguments {0:?} (node options go after --ros-args as -p name:=value)")]
     UserArgs(Vec<String>),
-}
-
-/// The node's own parameters (not part of the setting), with their values after the command
-/// line and parameter files.
-#[derive(Debug, Clone, Default)]
-pub struct ShellParams(pub Mapping);
-
-impl ShellParams {
-    fn get(&self, name: &str) -> Option<&Value> {
-        self.0.get(name)
-    }
-
-    /// The error for parameter `name` = `value`.
-    pub fn bad(name: &str, value: &Value, reason: &str) -> StartupError {
-        StartupError::Parameter {
-            name: name.to_string(),
-            value: serde_yaml_ng::to_string(value)
-                .unwrap_or_default()
-                .trim()
-                .to_string(),
-            reason: reason.to_string(),
-        }
-    }
-
-    /// An unsigned integer parameter.
-    pub fn u64(&self, name: &str) -> Result<u64, StartupError> {
-        let v = self.get(name).unwrap_or(&Value::Null);
-        v.as_u64()
-            .ok_or_else(|| Self::bad(name, v, "expected a non-negative integer"))
-    }
-
-    /// A number parameter (integers accepted).
-    pub fn f64(&self, name: &str) -> Result<f64, StartupError> {
-        let v = self.get(name).unwrap_or(&Value::Null);
-        v.as_f64()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| Self::bad(name, v, "expected a finite number"))
-    }
-
-    /// A boolean parameter.
-    pub fn bool(&self, name: &str) -> Result<bool, StartupError> {
-        let v = self.get(name).unwrap_or(&Value::Null);
-        v.as_bool()
-            .ok_or_else(|| Self::bad(name, v, "expected true or false"))
-    }
-
-    /// A list of strings.
-    pub fn string_list(&self, name: &str) -> Result<Vec<String>, StartupError> {
-        let v = self.get(name).unwrap_or(&Value::Null);
-        let bad = || Self::bad(name, v, "expected a list of names, e.g. [update, recorder]");
-        let Value::Sequence(items) = v else {
-            return Err(bad());
-        };
-        items
-            .iter()
-            .map(|i| i.as_str().map(str::to_string).ok_or_else(bad))
-            .collect()
-    }
-
-    /// A string parameter.
-    pub fn string(&self, name: &str) -> Result<String, StartupError> {
-        let v = self.get(name).unwrap_or(&Value::Null);
-        v.as_str()
-            .map(str::to_string)
-            .ok_or_else(|| Self::bad(name, v, "expected a string"))
-    }
 }
 
 /// Everything a node needs from its start-up.
@@ -167,26 +70,6 @@ pub struct Startup {
 /// The default run id: setting, algorithm and seed.
 pub fn default_run_id(setting: &Setting, seed: u64) -> String {
     format!("{}-{}-seed{seed}", setting.name, setting.update.algorithm)
-}
-
-/// A value as the text [`Setting::set`] parses back to it (a string stays a string).
-pub fn yaml_text(value: &Value) -> String {
-    serde_yaml_ng::to_string(value)
-        .unwrap_or_default()
-        .trim()
-        .to_string()
-}
-
-/// A value as one line of YAML that reads back as the same value (`-p name:=<it>`): scalars
-/// as [`yaml_text`] writes them, sequences in flow style.
-pub fn yaml_flow(value: &Value) -> String {
-    match value {
-        Value::Sequence(items) => {
-            let items: Vec<String> = items.iter().map(yaml_flow).collect();
-            format!("[{}]", items.join(", "))
-        }
-        other => yaml_text(other),
-    }
 }
 
 /// Whether `name` starts with a section of the setting (`policy.theta_dim`).
@@ -266,7 +149,7 @@ impl CommandLine {
                     "not a parameter of the {default_name} ({})",
                     known.join(", ")
                 );
-                return Err(ShellParams::bad(&k, &v, &reason));
+                return Err(ShellParams::bad(&k, &v, &reason).into());
             }
         }
         Ok(CommandLine {

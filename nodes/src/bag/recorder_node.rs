@@ -51,7 +51,8 @@ use crate::bag::bus_recorder::{
 };
 use crate::bag::qos::{discovered_qos, offered_qos};
 use crate::node_params::RecorderParams;
-use crate::shell::{CommandLine, ShellParams, StartupError};
+use crate::node_params::ShellParams;
+use crate::shell::{CommandLine, StartupError};
 use crate::transport::{
     self, Delivery, DiscoveredWriter, NodeSpec, RawReceived, RawSub, Transport, TransportError,
 };
@@ -131,11 +132,13 @@ impl RecorderSpec {
         S: Into<String>,
     {
         let line = CommandLine::read(args, NODE_NAME, None, RecorderParams::default().mapping())?;
-        let p = RecorderParams::read(&line.own)?;
+        let p = RecorderParams::read(&line.own).map_err(StartupError::from)?;
         let seconds = |key: &str, x: f64| -> Result<f64, RecorderError> {
             if x < 0.0 {
                 let reason = "expected a non-negative number of seconds";
-                return Err(ShellParams::bad(key, &Value::from(x), reason).into());
+                return Err(
+                    StartupError::from(ShellParams::bad(key, &Value::from(x), reason)).into(),
+                );
             }
             Ok(x)
         };

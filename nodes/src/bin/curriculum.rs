@@ -2,5 +2,5 @@
 //! `curriculum --ros-args --params-file FILE -p name:=value -r __ns:=/sprl -r __node:=curriculum`.
 
 fn main() -> std::process::ExitCode {
-    sprl_nodes::graph::main_for(sprl_nodes::shell::Role::Curriculum)
+    sprl_nodes::graph::main_for(sprl_nodes::role::Role::Curriculum)
 }

@@ -2,5 +2,5 @@
 //! `environment --ros-args --params-file FILE -p name:=value -r __ns:=/sprl -r __node:=environment`.
 
 fn main() -> std::process::ExitCode {
-    sprl_nodes::graph::main_for(sprl_nodes::shell::Role::Environment)
+    sprl_nodes::graph::main_for(sprl_nodes::role::Role::Environment)
 }

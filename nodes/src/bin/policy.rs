@@ -2,5 +2,5 @@
 //! `policy --ros-args --params-file FILE -p name:=value -r __ns:=/sprl -r __node:=policy`.
 
 fn main() -> std::process::ExitCode {
-    sprl_nodes::graph::main_for(sprl_nodes::shell::Role::Policy)
+    sprl_nodes::graph::main_for(sprl_nodes::role::Role::Policy)
 }

@@ -2,5 +2,5 @@
 //! `update --ros-args --params-file FILE -p name:=value -r __ns:=/sprl -r __node:=update`.
 
 fn main() -> std::process::ExitCode {
-    sprl_nodes::graph::main_for(sprl_nodes::shell::Role::Update)
+    sprl_nodes::graph::main_for(sprl_nodes::role::Role::Update)
 }

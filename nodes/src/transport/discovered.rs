@@ -5,7 +5,6 @@ use ros2_client::QosProfile;
 use ros2_client::dds::rustdds;
 
 use super::error::TransportError;
-use super::node::Transport;
 
 /// A ROS 2 message type name `pkg/msg/Type` as ros2-client's [`MessageTypeName`].
 ///
@@ -53,28 +52,4 @@ pub struct DiscoveredWriter {
     /// The QoS it offers. DDS discovery does not carry the history: it is reported as
     /// keep-last 1 and must not be relied upon.
     pub qos: QosProfile,
-}
-
-impl Transport {
-    /// The ROS topics' writers of other participants found by DDS discovery so far (DDS
-    /// topics that are not ROS topics are left out).
-    pub fn discovered_writers(&self) -> Vec<DiscoveredWriter> {
-        use rustdds::RTPSEntity;
-        let participant = self._context.domain_participant();
-        let own = participant.guid_prefix();
-        participant
-            .discovered_writers()
-            .into_iter()
-            .filter(|w| w.writer_proxy.remote_writer_guid.prefix != own)
-            .filter_map(|w| {
-                let data = &w.publication_topic_data;
-                Some(DiscoveredWriter {
-                    guid: format!("{:?}", data.key),
-                    topic: ros_topic_from_dds(&data.topic_name)?,
-                    type_name: ros_type_from_dds(&data.type_name)?,
-                    qos: QosProfile::from(&data.qos()),
-                })
-            })
-            .collect()
-    }
 }

@@ -1,6 +1,6 @@
 //! What the DDS layer could not do.
 
-use super::raw::CdrByteOrder;
+use super::sample::CdrByteOrder;
 use crate::names::NameError;
 
 /// Something the DDS layer could not do.
@@ -44,4 +44,14 @@ pub enum TransportError {
         /// `ros2-client`'s message.
         reason: String,
     },
+}
+
+pub(super) fn create_error(
+    what: impl Into<String>,
+) -> impl FnOnce(ros2_client::CreateError) -> TransportError {
+    let what = what.into();
+    move |e| TransportError::Create {
+        what,
+        reason: e.to_string(),
+    }
 }

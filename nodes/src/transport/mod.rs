@@ -10,6 +10,7 @@ mod discovered;
 mod error;
 mod node;
 mod raw;
+mod sample;
 mod topics;
 mod typed;
 
@@ -19,13 +20,11 @@ pub use node::{
     MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport, domain_id_from_env,
     parse_domain_id,
 };
-pub use raw::{
-    CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawPub, RawReceived,
-    RawSample, RawSub,
-};
+pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub};
+pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawSample};
 pub use topics::{
     BATCH_BACKLOG, CONTEXT_DISTRIBUTION, CONTEXTS, DEFAULT_NAMESPACE, Delivery, EPISODE_HISTORY,
     EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, POLICY, SUMMARY, TopicSpec, WEIGHTS,
     backlog_qos, latched_qos, per_episode_qos,
 };
-pub use typed::{Acknowledged, FIRST_ACK_TIMEOUT, Pub, Sub, idle};
+pub use typed::{Acknowledged, Pub, Sub, idle};

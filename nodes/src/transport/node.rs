@@ -13,15 +13,27 @@ use ros2_client::{
 };
 use sprl_msgs::SprlMessage;
 
+use super::discovered::{
+    DiscoveredWriter, message_type_name, ros_topic_from_dds, ros_type_from_dds,
+};
 use super::error::TransportError;
-use super::raw::CdrByteOrder;
+use super::error::create_error;
+use super::raw::{RawPub, RawSub, RawWriter};
+use super::sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawLittleEndian, RawSample};
 use super::topics::TopicSpec;
-use super::typed::SEND_WINDOW;
 use super::typed::{Pub, Sub};
 use crate::args::Remap;
 use crate::entities_info::{Announcer, Endpoint};
 use crate::names::{self, NameError};
 use crate::rosout::{self, RosoutSink};
+
+/// The unacknowledged samples a graph writer may hold before a write waits for
+/// acknowledgments (RESOURCE_LIMITS max_samples; rustdds's default is 8192). A reliable
+/// reader slower than the graph (an rclpy tool, about 2000 samples a second) falls behind by
+/// up to a whole run's per-episode samples (35,900 for gate-precision); the writer keeps them
+/// for it, so that it neither loses them nor slows the run. Acknowledged samples are dropped,
+/// so with readers that keep up the writer holds few.
+pub(super) const SEND_WINDOW: i32 = 1 << 17;
 
 /// The DDS domain from `ROS_DOMAIN_ID` (unset or empty: 0), as ROS 2 reads it.
 pub fn domain_id_from_env() -> Result<u16, TransportError> {
@@ -159,16 +171,6 @@ fn rosout_sink(node: &mut Node) -> Result<RosoutSink, TransportError> {
         .create_publisher(&topic, Some(qos))
         .map_err(create_error("the /rosout writer"))?;
     Ok(RosoutSink::new(publisher, &node.fully_qualified_name()))
-}
-
-pub(super) fn create_error(
-    what: impl Into<String>,
-) -> impl FnOnce(ros2_client::CreateError) -> TransportError {
-    let what = what.into();
-    move |e| TransportError::Create {
-        what,
-        reason: e.to_string(),
-    }
 }
 
 impl Transport {
@@ -498,6 +500,147 @@ impl Transport {
         if let Some(a) = &self.announcer {
             a.refresh();
         }
+    }
+}
+
+/// The raw endpoints and what discovery found.
+impl Transport {
+    /// The DDS topic for a raw publisher or subscription: `topic` resolved for this node.
+    fn raw_topic(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+    ) -> Result<(String, rustdds::Topic), TransportError> {
+        let resolved = self.resolve(topic)?;
+        let name = Name::parse(&resolved).map_err(|_| NameError {
+            name: resolved.clone(),
+            reason: "rejected by ros2-client",
+        })?;
+        let dds_topic = self
+            .node_mut()
+            .create_topic(&name, message_type_name(type_name)?, qos)
+            .map_err(create_error(format!("topic {resolved}")))?;
+        Ok((resolved, dds_topic))
+    }
+
+    /// A publisher of pre-serialized samples of `byte_order` on `topic` (resolved for this
+    /// node) of ROS type `type_name` (`pkg/msg/Type`) with `qos`. It is a DDS writer of this
+    /// node's participant, listed under the node in the ROS graph information
+    /// ([`crate::entities_info`]).
+    pub fn raw_publisher(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+        byte_order: CdrByteOrder,
+    ) -> Result<RawPub, TransportError> {
+        self.raw_writer(topic, type_name, qos, byte_order, None)
+    }
+
+    /// [`Self::raw_publisher`], with a reliable send window of `window` unacknowledged samples
+    /// (rustdds's default without).
+    pub(super) fn raw_writer(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+        byte_order: CdrByteOrder,
+        window: Option<i32>,
+    ) -> Result<RawPub, TransportError> {
+        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
+        let mut policies = rustdds::QosPolicies::from(qos);
+        if let Some(max_samples) = window {
+            // rustdds bounds the unacknowledged samples of a reliable writer by
+            // RESOURCE_LIMITS max_samples; not part of what discovery matches on.
+            policies = policies.modify_by(
+                &rustdds::QosPolicyBuilder::new()
+                    .resource_limits(rustdds::policy::ResourceLimits {
+                        max_samples,
+                        max_instances: 1,
+                        max_samples_per_instance: max_samples,
+                    })
+                    .build(),
+            );
+        }
+        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
+            what: format!("a raw publisher on {resolved}"),
+            reason: e.to_string(),
+        };
+        let publisher = self
+            ._context
+            .domain_participant()
+            .create_publisher(&policies)
+            .map_err(raw_error)?;
+        let writer = match byte_order {
+            CdrByteOrder::Little => RawWriter::Little(
+                publisher
+                    .create_datawriter_no_key::<RawSample, RawLittleEndian>(
+                        &dds_topic,
+                        Some(policies),
+                    )
+                    .map_err(raw_error)?,
+            ),
+            CdrByteOrder::Big => RawWriter::Big(
+                publisher
+                    .create_datawriter_no_key::<RawSample, RawBigEndian>(&dds_topic, Some(policies))
+                    .map_err(raw_error)?,
+            ),
+        };
+        self.list_under_node(Endpoint::Writer(ros2_client::Gid::from(match &writer {
+            RawWriter::Little(w) => rustdds::RTPSEntity::guid(w),
+            RawWriter::Big(w) => rustdds::RTPSEntity::guid(w),
+        })))?;
+        Ok(RawPub::new(writer, resolved, byte_order))
+    }
+
+    /// A subscription to `topic` (resolved for this node) of ROS type `type_name` with `qos`
+    /// that hands out the samples' bytes; listed under the node like [`Self::raw_publisher`].
+    pub fn raw_subscription(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: &QosProfile,
+    ) -> Result<RawSub, TransportError> {
+        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
+        let policies = rustdds::QosPolicies::from(qos);
+        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
+            what: format!("a raw subscription to {resolved}"),
+            reason: e.to_string(),
+        };
+        let reader = self
+            ._context
+            .domain_participant()
+            .create_subscriber(&policies)
+            .map_err(raw_error)?
+            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&dds_topic, Some(policies))
+            .map_err(raw_error)?;
+        self.list_under_node(Endpoint::Reader(ros2_client::Gid::from(
+            rustdds::RTPSEntity::guid(&reader),
+        )))?;
+        Ok(RawSub::new(reader, resolved))
+    }
+
+    /// The ROS topics' writers of other participants found by DDS discovery so far (DDS
+    /// topics that are not ROS topics are left out).
+    pub fn discovered_writers(&self) -> Vec<DiscoveredWriter> {
+        use rustdds::RTPSEntity;
+        let participant = self._context.domain_participant();
+        let own = participant.guid_prefix();
+        participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| w.writer_proxy.remote_writer_guid.prefix != own)
+            .filter_map(|w| {
+                let data = &w.publication_topic_data;
+                Some(DiscoveredWriter {
+                    guid: format!("{:?}", data.key),
+                    topic: ros_topic_from_dds(&data.topic_name)?,
+                    type_name: ros_type_from_dds(&data.type_name)?,
+                    qos: QosProfile::from(&data.qos()),
+                })
+            })
+            .collect()
     }
 }
 

@@ -1,140 +1,35 @@
-//! Pre-serialized samples: any topic published or received as its CDR bytes, through rustdds
-//! directly (ros2-client's typed publishers and subscriptions encode and decode on their own).
+//! Pre-serialized samples: publishers and subscriptions of any topic as its CDR bytes, through
+//! rustdds directly (ros2-client's typed publishers and subscriptions encode and decode on
+//! their own); the node makes them ([`Transport::raw_publisher`], [`Transport::raw_subscription`]).
+//!
+//! [`Transport::raw_publisher`]: super::Transport::raw_publisher
+//! [`Transport::raw_subscription`]: super::Transport::raw_subscription
 
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds;
-use ros2_client::{Name, QosProfile};
 
-use super::discovered::message_type_name;
 use super::error::TransportError;
-use super::node::Transport;
-use super::node::create_error;
-use super::typed::{FIRST_ACK_TIMEOUT, PUBLISH_ATTEMPTS};
-use crate::entities_info::Endpoint;
-use crate::names::NameError;
+use super::sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawLittleEndian, RawSample};
 
-/// A serialized sample as rosbag2 stores it: the 4-byte CDR encapsulation header (`00 01 00 00`
-/// little-endian, `00 00 00 00` big-endian) followed by the CDR body.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RawSample(pub Vec<u8>);
+/// How long a publisher waits for the acknowledgments of its first sample ([`RawPub::publish`]).
+pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// The byte order a CDR sample's encapsulation header announces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CdrByteOrder {
-    /// `00 01`: CDR little-endian.
-    Little,
-    /// `00 00`: CDR big-endian.
-    Big,
-}
-
-impl CdrByteOrder {
-    /// The byte order of `sample` (header included), if its first two bytes are plain CDR.
-    pub fn of(sample: &[u8]) -> Option<CdrByteOrder> {
-        match sample.get(..2) {
-            Some([0x00, 0x01]) => Some(CdrByteOrder::Little),
-            Some([0x00, 0x00]) => Some(CdrByteOrder::Big),
-            _ => None,
-        }
-    }
-}
-
-/// The rustdds serializer adapter of raw little-endian samples: the body is sent as it is and
-/// rustdds writes the encapsulation header (with zero options, as RTPS 2.3 asks of senders).
-#[derive(Debug)]
-pub struct RawLittleEndian;
-
-/// Like [`RawLittleEndian`], for big-endian samples.
-#[derive(Debug)]
-pub struct RawBigEndian;
-
-fn raw_body(sample: &RawSample) -> rustdds::bytes::Bytes {
-    rustdds::bytes::Bytes::copy_from_slice(sample.0.get(4..).unwrap_or_default())
-}
-
-impl rustdds::no_key::SerializerAdapter<RawSample> for RawLittleEndian {
-    type Error = std::convert::Infallible;
-
-    fn output_encoding() -> rustdds::RepresentationIdentifier {
-        rustdds::RepresentationIdentifier::CDR_LE
-    }
-
-    fn to_bytes(value: &RawSample) -> Result<rustdds::bytes::Bytes, Self::Error> {
-        Ok(raw_body(value))
-    }
-}
-
-impl rustdds::no_key::SerializerAdapter<RawSample> for RawBigEndian {
-    type Error = std::convert::Infallible;
-
-    fn output_encoding() -> rustdds::RepresentationIdentifier {
-        rustdds::RepresentationIdentifier::CDR_BE
-    }
-
-    fn to_bytes(value: &RawSample) -> Result<rustdds::bytes::Bytes, Self::Error> {
-        Ok(raw_body(value))
-    }
-}
-
-/// The rustdds deserializer adapter that keeps a received sample as its bytes: the
-/// representation identifier the sample arrived with, two zero option bytes, the body.
-#[derive(Debug)]
-pub struct RawAdapter;
-
-/// [`RawAdapter`]'s decoder.
-#[derive(Debug, Clone, Copy)]
-pub struct RawDecoder;
-
-const RAW_ENCODINGS: [rustdds::RepresentationIdentifier; 2] = [
-    rustdds::RepresentationIdentifier::CDR_LE,
-    rustdds::RepresentationIdentifier::CDR_BE,
-];
-
-impl rustdds::no_key::DeserializerAdapter<RawSample> for RawAdapter {
-    type Error = std::convert::Infallible;
-    type Decoded = RawSample;
-
-    fn supported_encodings() -> &'static [rustdds::RepresentationIdentifier] {
-        &RAW_ENCODINGS
-    }
-
-    fn transform_decoded(decoded: RawSample) -> RawSample {
-        decoded
-    }
-}
-
-impl<'de> rustdds::no_key::Decode<'de, RawSample> for RawDecoder {
-    type Error = std::convert::Infallible;
-
-    fn decode_bytes(
-        self,
-        input_bytes: &'de [u8],
-        encoding: rustdds::RepresentationIdentifier,
-    ) -> Result<RawSample, Self::Error> {
-        let mut data = Vec::with_capacity(input_bytes.len() + 4);
-        data.extend_from_slice(&encoding.to_bytes());
-        data.extend_from_slice(&[0, 0]);
-        data.extend_from_slice(input_bytes);
-        Ok(RawSample(data))
-    }
-}
-
-impl rustdds::no_key::DefaultDecoder<RawSample> for RawAdapter {
-    type Decoder = RawDecoder;
-    const DECODER: RawDecoder = RawDecoder;
-}
+/// How many times a reliable publish that finds the send window full is retried (each waits
+/// [`PUBLISH_WAIT`](super::topics::PUBLISH_WAIT)) before it counts as failed.
+pub(super) const PUBLISH_ATTEMPTS: usize = 50;
 
 /// A publisher of pre-serialized samples (see [`RawSample`]) that knows its topic.
 pub struct RawPub {
     writer: RawWriter,
-    pub(super) topic: String,
+    topic: String,
     order: CdrByteOrder,
     matched: std::cell::Cell<i32>,
     /// Whether the first sample is still to be published (and acknowledged alone).
     first: std::cell::Cell<bool>,
 }
 
-enum RawWriter {
+pub(super) enum RawWriter {
     Little(rustdds::no_key::DataWriter<RawSample, RawLittleEndian>),
     Big(rustdds::no_key::DataWriter<RawSample, RawBigEndian>),
 }
@@ -149,6 +44,17 @@ impl std::fmt::Debug for RawPub {
 }
 
 impl RawPub {
+    /// A publisher of `writer` on the resolved `topic`, of samples in `order`.
+    pub(super) fn new(writer: RawWriter, topic: String, order: CdrByteOrder) -> RawPub {
+        RawPub {
+            writer,
+            topic,
+            order,
+            matched: std::cell::Cell::new(0),
+            first: std::cell::Cell::new(true),
+        }
+    }
+
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
@@ -300,6 +206,14 @@ fn timestamp_ns(t: rustdds::Timestamp) -> u64 {
 }
 
 impl RawSub {
+    /// A subscription of `reader` on the resolved `topic`.
+    pub(super) fn new(
+        reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
+        topic: String,
+    ) -> RawSub {
+        RawSub { reader, topic }
+    }
+
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
         &self.topic
@@ -331,132 +245,5 @@ impl RawSub {
     /// All samples received so far.
     pub fn drain(&self) -> Vec<RawReceived> {
         std::iter::from_fn(|| self.try_take()).collect()
-    }
-}
-
-impl Transport {
-    /// The DDS topic for a raw publisher or subscription: `topic` resolved for this node.
-    fn raw_topic(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        qos: &QosProfile,
-    ) -> Result<(String, rustdds::Topic), TransportError> {
-        let resolved = self.resolve(topic)?;
-        let name = Name::parse(&resolved).map_err(|_| NameError {
-            name: resolved.clone(),
-            reason: "rejected by ros2-client",
-        })?;
-        let dds_topic = self
-            .node_mut()
-            .create_topic(&name, message_type_name(type_name)?, qos)
-            .map_err(create_error(format!("topic {resolved}")))?;
-        Ok((resolved, dds_topic))
-    }
-
-    /// A publisher of pre-serialized samples of `byte_order` on `topic` (resolved for this
-    /// node) of ROS type `type_name` (`pkg/msg/Type`) with `qos`. It is a DDS writer of this
-    /// node's participant, listed under the node in the ROS graph information
-    /// ([`crate::entities_info`]).
-    pub fn raw_publisher(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        qos: &QosProfile,
-        byte_order: CdrByteOrder,
-    ) -> Result<RawPub, TransportError> {
-        self.raw_writer(topic, type_name, qos, byte_order, None)
-    }
-
-    /// [`Self::raw_publisher`], with a reliable send window of `window` unacknowledged samples
-    /// (rustdds's default without).
-    pub(super) fn raw_writer(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        qos: &QosProfile,
-        byte_order: CdrByteOrder,
-        window: Option<i32>,
-    ) -> Result<RawPub, TransportError> {
-        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
-        let mut policies = rustdds::QosPolicies::from(qos);
-        if let Some(max_samples) = window {
-            // rustdds bounds the unacknowledged samples of a reliable writer by
-            // RESOURCE_LIMITS max_samples; not part of what discovery matches on.
-            policies = policies.modify_by(
-                &rustdds::QosPolicyBuilder::new()
-                    .resource_limits(rustdds::policy::ResourceLimits {
-                        max_samples,
-                        max_instances: 1,
-                        max_samples_per_instance: max_samples,
-                    })
-                    .build(),
-            );
-        }
-        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
-            what: format!("a raw publisher on {resolved}"),
-            reason: e.to_string(),
-        };
-        let publisher = self
-            ._context
-            .domain_participant()
-            .create_publisher(&policies)
-            .map_err(raw_error)?;
-        let writer = match byte_order {
-            CdrByteOrder::Little => RawWriter::Little(
-                publisher
-                    .create_datawriter_no_key::<RawSample, RawLittleEndian>(
-                        &dds_topic,
-                        Some(policies),
-                    )
-                    .map_err(raw_error)?,
-            ),
-            CdrByteOrder::Big => RawWriter::Big(
-                publisher
-                    .create_datawriter_no_key::<RawSample, RawBigEndian>(&dds_topic, Some(policies))
-                    .map_err(raw_error)?,
-            ),
-        };
-        self.list_under_node(Endpoint::Writer(ros2_client::Gid::from(match &writer {
-            RawWriter::Little(w) => rustdds::RTPSEntity::guid(w),
-            RawWriter::Big(w) => rustdds::RTPSEntity::guid(w),
-        })))?;
-        Ok(RawPub {
-            writer,
-            topic: resolved,
-            order: byte_order,
-            matched: std::cell::Cell::new(0),
-            first: std::cell::Cell::new(true),
-        })
-    }
-
-    /// A subscription to `topic` (resolved for this node) of ROS type `type_name` with `qos`
-    /// that hands out the samples' bytes; listed under the node like [`Self::raw_publisher`].
-    pub fn raw_subscription(
-        &mut self,
-        topic: &str,
-        type_name: &str,
-        qos: &QosProfile,
-    ) -> Result<RawSub, TransportError> {
-        let (resolved, dds_topic) = self.raw_topic(topic, type_name, qos)?;
-        let policies = rustdds::QosPolicies::from(qos);
-        let raw_error = |e: rustdds::dds::CreateError| TransportError::Create {
-            what: format!("a raw subscription to {resolved}"),
-            reason: e.to_string(),
-        };
-        let reader = self
-            ._context
-            .domain_participant()
-            .create_subscriber(&policies)
-            .map_err(raw_error)?
-            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&dds_topic, Some(policies))
-            .map_err(raw_error)?;
-        self.list_under_node(Endpoint::Reader(ros2_client::Gid::from(
-            rustdds::RTPSEntity::guid(&reader),
-        )))?;
-        Ok(RawSub {
-            reader,
-            topic: resolved,
-        })
     }
 }

@@ -13,8 +13,8 @@ pub const DEFAULT_NAMESPACE: &str = "/sprl";
 
 /// History depth of the per-episode topics: a whole iteration of requests or results (100 for
 /// the gate, 50 for the reacher) several times over, for the readers, which keep what they have
-/// not yet taken. The graph's writers keep every unacknowledged sample up to [`SEND_WINDOW`]
-/// whatever their depth (rustdds's reliable writers retain until acknowledged).
+/// not yet taken. The graph's writers keep every unacknowledged sample up to their send window
+/// (`SEND_WINDOW`) whatever their depth (rustdds's reliable writers retain until acknowledged).
 pub const EPISODE_HISTORY: usize = 4096;
 
 /// How long a reliable `publish` waits for room in the send window before it is retried.

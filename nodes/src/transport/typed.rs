@@ -10,18 +10,8 @@ use ros2_client::dds::rustdds;
 use sprl_msgs::SprlMessage;
 
 use super::error::TransportError;
-use super::raw::{RawPub, RawSample};
-
-/// The unacknowledged samples a graph writer may hold before a write waits for
-/// acknowledgments (RESOURCE_LIMITS max_samples; rustdds's default is 8192). A reliable
-/// reader slower than the graph (an rclpy tool, about 2000 samples a second) falls behind by
-/// up to a whole run's per-episode samples (35,900 for gate-precision); the writer keeps them
-/// for it, so that it neither loses them nor slows the run. Acknowledged samples are dropped,
-/// so with readers that keep up the writer holds few.
-pub(super) const SEND_WINDOW: i32 = 1 << 17;
-
-/// How long a publisher waits for the acknowledgments of its first sample ([`RawPub::publish`]).
-pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
+use super::raw::RawPub;
+use super::sample::RawSample;
 
 /// A typed publisher that knows its topic (see [`Transport::publisher`]).
 pub struct Pub<T: SprlMessage> {
@@ -32,14 +22,10 @@ pub struct Pub<T: SprlMessage> {
 impl<T: SprlMessage> std::fmt::Debug for Pub<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Pub")
-            .field("topic", &self.raw.topic)
+            .field("topic", &self.raw.topic())
             .finish()
     }
 }
-
-/// How many times a reliable publish that finds the send window full is retried (each waits
-/// [`PUBLISH_WAIT`]) before it counts as failed.
-pub(super) const PUBLISH_ATTEMPTS: usize = 50;
 
 impl<T: SprlMessage> Pub<T> {
     /// The resolved topic name.
@@ -51,7 +37,7 @@ impl<T: SprlMessage> Pub<T> {
     /// goes alone ([`RawPub::publish`]).
     pub fn publish(&self, message: T) -> Result<(), TransportError> {
         let bytes = sprl_msgs::encode(&message).map_err(|e| TransportError::Publish {
-            topic: self.raw.topic.clone(),
+            topic: self.raw.topic().to_string(),
             reason: format!("encoding the message: {e}"),
         })?;
         self.raw
