@@ -23,7 +23,7 @@ pub struct ExperimentArgs {
     /// Comma-separated algorithms.
     #[arg(long, value_delimiter = ',', default_value = "sprl,creps")]
     pub algorithms: Vec<String>,
-    /// Seeds per algorithm: runs seed-<first>..seed-<first + seeds - 1>.
+    /// Seeds per algorithm: runs `seed-<first>` .. `seed-<first + seeds - 1>`.
     #[arg(long, default_value_t = 20)]
     pub seeds: u64,
     /// The first seed.

@@ -2,7 +2,6 @@
 //! of other participants.
 
 use ros2_client::QosProfile;
-use ros2_client::dds::rustdds;
 
 use super::error::TransportError;
 

@@ -8,9 +8,7 @@ use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds;
 use ros2_client::qos::History;
-use ros2_client::{
-    Context, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile,
-};
+use ros2_client::{Context, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile};
 use sprl_msgs::SprlMessage;
 
 use super::discovered::{
@@ -316,7 +314,7 @@ impl Transport {
 
     /// A publisher on `spec`'s topic with `spec`'s QoS: a DDS writer of this node's participant
     /// that sends the message's CDR little-endian bytes ([`sprl_msgs::encode`]), listed under
-    /// the node like [`Self::raw_publisher`], with a send window of [`SEND_WINDOW`]. It is a rustdds writer rather than a ros2-client
+    /// the node like [`Self::raw_publisher`], with a send window of `SEND_WINDOW`. It is a rustdds writer rather than a ros2-client
     /// publisher so that a node can wait for its readers' acknowledgments before it exits
     /// ([`Pub::wait_for_acknowledgments`]); ros2-client's publisher does not offer that.
     pub fn publisher<T: SprlMessage>(

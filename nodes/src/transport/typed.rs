@@ -13,7 +13,7 @@ use super::error::TransportError;
 use super::raw::RawPub;
 use super::sample::RawSample;
 
-/// A typed publisher that knows its topic (see [`Transport::publisher`]).
+/// A typed publisher that knows its topic (see [`Transport::publisher`](super::Transport::publisher)).
 pub struct Pub<T: SprlMessage> {
     pub(super) raw: RawPub,
     pub(super) message: PhantomData<fn(T)>,
