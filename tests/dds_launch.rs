@@ -62,7 +62,10 @@ fn the_gate_script_runs_a_graph_to_the_end() {
 #[test]
 fn ctrl_c_stops_every_node() {
     let out = scratch("launch-ctrl-c").join("run");
-    let mut child = Command::new("bash")
+    // bash cannot trap a signal ignored when it started, and an asynchronous command of a
+    // non-interactive shell (`.ci/run &` in a script) starts with SIGINT ignored: restore it.
+    let mut child = Command::new("env")
+        .args(["--default-signal=INT", "bash"])
         .arg(script())
         .args(["--setting", "gate-global", "--envs", "2", "--domain", "77"])
         .args(["--out", &out.display().to_string()])
