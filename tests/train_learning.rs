@@ -6,20 +6,23 @@
 use std::process::Command;
 use std::sync::Arc;
 
+use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
 use sprl_core::roles::IterationSummary;
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, RunOptions};
+use sprl_core::sink;
 
 fn run(setting: &Setting, seed: u64, workers: usize) -> Vec<IterationSummary> {
     let env: Arc<_> = sprl_envs::build_environment(setting).expect("environment");
     let mut rows = Vec::new();
-    runner::train(setting, env, RunOptions { seed, workers }, &mut |m| {
+    let mut rows_sink = sink::from_fn(|m| {
         if let BusMessage::Update(u) = m {
             rows.push(u.summary.clone());
         }
         Ok(())
-    })
-    .expect("training runs");
+    });
+    runner::train(setting, env, RunOptions { seed, workers }, &mut rows_sink)
+        .expect("training runs");
     rows
 }
 
@@ -57,12 +60,12 @@ fn sprl_and_creps_improve_the_reward_on_the_gate() {
     }
 }
 
-/// A dual of magnitude 6.6e4 (large automatic alpha) whose Newton polish ended at a projected
-/// gradient of 2.0e-5, above the absolute 1e-5 it used to accept: the run stopped at
-/// iteration 452 (50-seed gate-global-authors experiment). Relative to the dual's magnitude
-/// the point is converged, and the run goes on (in this build profile as in release).
+/// A dual of magnitude 6.6e4 (large automatic alpha) whose Newton polish ends at a projected
+/// gradient of 2.0e-5, above an absolute 1e-5: relative to the dual's magnitude the point is
+/// converged, and the run goes on (in this build profile as in release). The seed and the
+/// iteration are in the test's name.
 #[test]
-fn a_large_dual_polished_to_its_relative_precision_does_not_stop_the_run() {
+fn gate_global_authors_seed_34_goes_past_iteration_452_on_a_dual_converged_relative_to_its_size() {
     let rows = run(&short("gate-global-authors", "sprl", 453), 34, 1);
     assert_eq!(rows.last().map(|r| r.iteration), Some(452));
 }

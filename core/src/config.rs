@@ -11,7 +11,6 @@ use serde_yaml_ng::{Mapping, Value};
 use crate::alpha::AlphaSchedule;
 use crate::features::{FeatureConfig, Features};
 use crate::gaussian::Gaussian;
-use crate::refit::RefitMode;
 
 /// The settings shipped with the project (the files of `launch_scripts/params/`), embedded
 /// so that `sprl train` needs no set-up.
@@ -88,6 +87,16 @@ pub enum ConfigError {
         /// What is wrong with it.
         reason: String,
     },
+}
+
+/// How distributions are refitted after the dual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RefitMode {
+    /// Plain weighted fits (thesis ch. 5).
+    Plain,
+    /// KL-bounded fits (appendix A.6).
+    KlBounded,
 }
 
 /// Which learner the update runs.
@@ -242,23 +251,30 @@ pub struct VarianceFloor {
     pub kl_threshold: f64,
 }
 
-/// A loaded and validated setting.
+/// A loaded and validated setting. It cannot be changed but through [`Setting::set`], which
+/// validates again, so whatever validation derived (the context distributions) holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setting {
-    /// Setting name (file stem or built-in name).
-    pub name: String,
-    /// Where it came from (file path or `builtin:<name>`), for error messages.
-    pub source: String,
-    /// The whole parameter tree after overrides (written back as `config.yaml`).
-    pub raw: Value,
-    /// Curriculum node parameters.
-    pub curriculum: CurriculumParams,
-    /// Policy node parameters.
-    pub policy: PolicyParams,
-    /// Environment node parameters, parsed by `sprl-envs`.
-    pub environment: Value,
-    /// Update node parameters.
-    pub update: UpdateParams,
+    name: String,
+    source: String,
+    raw: Value,
+    curriculum: CurriculumParams,
+    policy: PolicyParams,
+    environment: Value,
+    update: UpdateParams,
+    initial_context: Gaussian,
+    target_context: Gaussian,
+}
+
+/// The parameters of a setting as parsed, before validation.
+struct Unchecked {
+    name: String,
+    source: String,
+    raw: Value,
+    curriculum: CurriculumParams,
+    policy: PolicyParams,
+    environment: Value,
+    update: UpdateParams,
 }
 
 fn section<'a>(raw: &'a Value, name: &str, source: &str) -> Result<&'a Value, ConfigError> {
@@ -338,7 +354,7 @@ impl Setting {
                 });
             }
         }
-        let setting = Setting {
+        Unchecked {
             name: name.to_string(),
             source: source.to_string(),
             curriculum: typed(&raw, "curriculum", source)?,
@@ -346,9 +362,49 @@ impl Setting {
             environment: section(&raw, "environment", source)?.clone(),
             update: typed(&raw, "update", source)?,
             raw,
-        };
-        setting.validate()?;
-        Ok(setting)
+        }
+        .validate()
+    }
+
+    /// The same setting under another name.
+    pub fn with_name(mut self, name: &str) -> Self {
+        self.name = name.to_string();
+        self
+    }
+
+    /// Setting name (file stem or built-in name).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Where it came from (file path or `builtin:<name>`), for error messages.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The whole parameter tree after overrides (written back as `config.yaml`).
+    pub fn raw(&self) -> &Value {
+        &self.raw
+    }
+
+    /// Curriculum node parameters.
+    pub fn curriculum(&self) -> &CurriculumParams {
+        &self.curriculum
+    }
+
+    /// Policy node parameters.
+    pub fn policy(&self) -> &PolicyParams {
+        &self.policy
+    }
+
+    /// Environment node parameters, parsed by `sprl-envs`.
+    pub fn environment(&self) -> &Value {
+        &self.environment
+    }
+
+    /// Update node parameters.
+    pub fn update(&self) -> &UpdateParams {
+        &self.update
     }
 
     /// Sets one parameter, `node.name[.sub]` (e.g. `update.epsilon`), to a YAML scalar or
@@ -411,6 +467,45 @@ impl Setting {
         serde_yaml_ng::to_string(&self.raw).unwrap_or_default()
     }
 
+    /// Context dimension.
+    pub fn context_dim(&self) -> usize {
+        self.curriculum.context.lower.len()
+    }
+
+    /// `theta` bounds expanded to `theta_dim` entries.
+    pub fn theta_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        theta_bounds(&self.policy)
+    }
+
+    /// The initial context distribution `mu~_0`.
+    pub fn initial_context(&self) -> Gaussian {
+        self.initial_context.clone()
+    }
+
+    /// The target context distribution `mu`.
+    pub fn target_context(&self) -> Gaussian {
+        self.target_context.clone()
+    }
+}
+
+/// `theta` bounds of `policy` expanded to `theta_dim` entries.
+fn theta_bounds(policy: &PolicyParams) -> (Vec<f64>, Vec<f64>) {
+    let d = policy.theta_dim;
+    (
+        expand(&policy.theta_lower, d),
+        expand(&policy.theta_upper, d),
+    )
+}
+
+fn gaussian(mean: &[f64], cov: &[f64]) -> Result<Gaussian, crate::error::MathError> {
+    let d = mean.len();
+    Gaussian::new(
+        nalgebra::DVector::from_column_slice(mean),
+        nalgebra::DMatrix::from_row_slice(d, d, cov),
+    )
+}
+
+impl Unchecked {
     fn invalid(
         &self,
         parameter: &str,
@@ -425,47 +520,9 @@ impl Setting {
         }
     }
 
-    /// Context dimension.
-    pub fn context_dim(&self) -> usize {
-        self.curriculum.context.lower.len()
-    }
-
-    /// `theta` bounds expanded to `theta_dim` entries.
-    pub fn theta_bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let d = self.policy.theta_dim;
-        (
-            expand(&self.policy.theta_lower, d),
-            expand(&self.policy.theta_upper, d),
-        )
-    }
-
-    /// The initial context distribution `mu~_0`.
-    pub fn initial_context(&self) -> Gaussian {
-        self.gaussian(
-            &self.curriculum.context.initial_mean,
-            &self.curriculum.context.initial_covariance,
-        )
-        .expect("validated")
-    }
-
-    /// The target context distribution `mu`.
-    pub fn target_context(&self) -> Gaussian {
-        self.gaussian(
-            &self.curriculum.context.target_mean,
-            &self.curriculum.context.target_covariance,
-        )
-        .expect("validated")
-    }
-
-    fn gaussian(&self, mean: &[f64], cov: &[f64]) -> Result<Gaussian, crate::error::MathError> {
-        let d = mean.len();
-        Gaussian::new(
-            nalgebra::DVector::from_column_slice(mean),
-            nalgebra::DMatrix::from_row_slice(d, d, cov),
-        )
-    }
-
-    fn validate(&self) -> Result<(), ConfigError> {
+    /// Checks every parameter and derives the context distributions: the setting, or an
+    /// error naming the first parameter at fault.
+    fn validate(self) -> Result<Setting, ConfigError> {
         let c = &self.curriculum;
         let ctx = &c.context;
         let d = ctx.lower.len();
@@ -502,22 +559,10 @@ impl Setting {
                 ));
             }
         }
-        for (name, mean, cov) in [
-            ("initial", &ctx.initial_mean, &ctx.initial_covariance),
-            ("target", &ctx.target_mean, &ctx.target_covariance),
-        ] {
-            let param = format!("curriculum.context.{name}_covariance");
-            if cov.len() != d * d {
-                return Err(self.invalid(
-                    &param,
-                    format!("{} entries", cov.len()),
-                    format!("needs {} (row-major {d}x{d})", d * d),
-                ));
-            }
-            if let Err(e) = self.gaussian(mean, cov) {
-                return Err(self.invalid(&param, format!("{cov:?}"), e.to_string()));
-            }
-        }
+        let initial_context =
+            self.context_gaussian("initial", &ctx.initial_mean, &ctx.initial_covariance)?;
+        let target_context =
+            self.context_gaussian("target", &ctx.target_mean, &ctx.target_covariance)?;
         let p = &self.policy;
         if p.theta_dim == 0 {
             return Err(self.invalid("policy.theta_dim", 0, "must be at least 1"));
@@ -535,7 +580,7 @@ impl Setting {
                 ));
             }
         }
-        let (lo, hi) = self.theta_bounds();
+        let (lo, hi) = theta_bounds(p);
         if let Some(k) = (0..p.theta_dim).find(|&k| !(lo[k] < hi[k])) {
             return Err(self.invalid(
                 &format!("policy.theta_lower[{k}]"),
@@ -551,7 +596,11 @@ impl Setting {
             ));
         }
         if let Err(e) = Features::new(&p.features, d) {
-            return Err(self.invalid("policy.features", format!("{:?}", p.features), e));
+            return Err(self.invalid(
+                "policy.features",
+                format!("{:?}", p.features),
+                e.to_string(),
+            ));
         }
         let u = &self.update;
         if u.iterations == 0 {
@@ -575,7 +624,7 @@ impl Setting {
             return Err(self.invalid(
                 "update.value_features",
                 format!("{:?}", u.value_features),
-                e,
+                e.to_string(),
             ));
         }
         if let Err((field, reason)) = u.alpha.validate() {
@@ -610,7 +659,36 @@ impl Setting {
                 ));
             }
         }
-        Ok(())
+        Ok(Setting {
+            name: self.name,
+            source: self.source,
+            raw: self.raw,
+            curriculum: self.curriculum,
+            policy: self.policy,
+            environment: self.environment,
+            update: self.update,
+            initial_context,
+            target_context,
+        })
+    }
+
+    /// The `name` (`initial`, `target`) context distribution, its covariance checked.
+    fn context_gaussian(
+        &self,
+        name: &str,
+        mean: &[f64],
+        cov: &[f64],
+    ) -> Result<Gaussian, ConfigError> {
+        let d = mean.len();
+        let param = format!("curriculum.context.{name}_covariance");
+        if cov.len() != d * d {
+            return Err(self.invalid(
+                &param,
+                format!("{} entries", cov.len()),
+                format!("needs {} (row-major {d}x{d})", d * d),
+            ));
+        }
+        gaussian(mean, cov).map_err(|e| self.invalid(&param, format!("{cov:?}"), e.to_string()))
     }
 }
 

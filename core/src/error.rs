@@ -28,6 +28,9 @@ pub enum MathError {
         /// eta_mu (SPRL only).
         eta_mu: Option<f64>,
     },
+    /// A feature configuration does not fit the context.
+    #[error("shape mismatch: {0}")]
+    Features(#[from] crate::features::FeatureError),
     /// Input data are not usable (NaN rewards, empty batches...).
     #[error("invalid data: {0}")]
     InvalidData(String),

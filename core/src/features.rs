@@ -4,6 +4,46 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+/// Why a feature configuration does not fit the context; each names the field of the
+/// `features` block at fault.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// A per-dimension list has the wrong length.
+    #[error("`{field}` has {len} entries, the context has {context_dim} dimensions")]
+    Length {
+        /// The field (`grid`, `lower`, `upper`, `bandwidth`).
+        field: &'static str,
+        /// Its entries.
+        len: usize,
+        /// The context dimension.
+        context_dim: usize,
+    },
+    /// A grid dimension without centres.
+    #[error("`grid[{index}]` is 0; every dimension needs a centre")]
+    EmptyGrid {
+        /// The dimension.
+        index: usize,
+    },
+    /// A box whose lower corner is not below its upper one.
+    #[error("`lower[{index}]` = {lower} is not below `upper[{index}]` = {upper}")]
+    Bounds {
+        /// The dimension.
+        index: usize,
+        /// `lower[index]`.
+        lower: f64,
+        /// `upper[index]`.
+        upper: f64,
+    },
+    /// A bandwidth that is not positive and finite.
+    #[error("`bandwidth[{index}]` = {value} must be positive")]
+    Bandwidth {
+        /// The dimension.
+        index: usize,
+        /// `bandwidth[index]`.
+        value: f64,
+    },
+}
+
 /// The `features` parameter block of a setting.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
@@ -46,9 +86,9 @@ pub struct Features {
 }
 
 impl Features {
-    /// Builds the feature map for contexts of dimension `context_dim`, or explains (as a
-    /// message naming the field) why the configuration does not fit.
-    pub fn new(config: &FeatureConfig, context_dim: usize) -> Result<Self, String> {
+    /// Builds the feature map for contexts of dimension `context_dim`, or says (naming the
+    /// field) why the configuration does not fit.
+    pub fn new(config: &FeatureConfig, context_dim: usize) -> Result<Self, FeatureError> {
         match config {
             FeatureConfig::Linear => Ok(Self {
                 config: config.clone(),
@@ -69,30 +109,37 @@ impl Features {
                     ("upper", upper.len()),
                 ] {
                     if len != context_dim {
-                        return Err(format!(
-                            "`{name}` has {len} entries, the context has {context_dim} dimensions"
-                        ));
+                        return Err(FeatureError::Length {
+                            field: name,
+                            len,
+                            context_dim,
+                        });
                     }
                 }
-                if let Some(k) = grid.iter().position(|&n| n == 0) {
-                    return Err(format!("`grid[{k}]` is 0; every dimension needs a centre"));
+                if let Some(index) = grid.iter().position(|&n| n == 0) {
+                    return Err(FeatureError::EmptyGrid { index });
                 }
-                if let Some(k) = (0..context_dim).find(|&k| !(lower[k] < upper[k])) {
-                    return Err(format!(
-                        "`lower[{k}]` = {} is not below `upper[{k}]` = {}",
-                        lower[k], upper[k]
-                    ));
+                if let Some(index) = (0..context_dim).find(|&k| !(lower[k] < upper[k])) {
+                    return Err(FeatureError::Bounds {
+                        index,
+                        lower: lower[index],
+                        upper: upper[index],
+                    });
                 }
                 let bandwidth = match bandwidth {
                     Some(b) if b.len() != context_dim => {
-                        return Err(format!(
-                            "`bandwidth` has {} entries, the context has {context_dim} dimensions",
-                            b.len()
-                        ));
+                        return Err(FeatureError::Length {
+                            field: "bandwidth",
+                            len: b.len(),
+                            context_dim,
+                        });
                     }
                     Some(b) => {
-                        if let Some(k) = b.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
-                            return Err(format!("`bandwidth[{k}]` = {} must be positive", b[k]));
+                        if let Some(index) = b.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
+                            return Err(FeatureError::Bandwidth {
+                                index,
+                                value: b[index],
+                            });
                         }
                         b.clone()
                     }
@@ -266,6 +313,14 @@ mod tests {
             bias: true,
         };
         let err = Features::new(&cfg, 2).unwrap_err();
-        assert!(err.contains("`grid` has 1 entries"), "{err}");
+        assert_eq!(
+            err,
+            FeatureError::Length {
+                field: "grid",
+                len: 1,
+                context_dim: 2
+            }
+        );
+        assert!(err.to_string().contains("`grid` has 1 entries"), "{err}");
     }
 }

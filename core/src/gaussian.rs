@@ -185,13 +185,6 @@ impl Gaussian {
             other.log_det,
         )
     }
-
-    /// Weighted maximum-likelihood fit (thesis 4.3, "weighted maximum likelihood" of
-    /// `D_mu~`): `mean = sum w x / sum w`, `cov = sum w (x - mean)(x - mean)^T / sum w`.
-    /// Equals the KL-bounded fit of appendix A.6 with `eta = 0`.
-    pub fn fit_weighted(samples: &[DVector<f64>], weights: &[f64]) -> Result<Self, MathError> {
-        crate::refit::fit_gaussian_eta(samples, weights, None, 0.0)
-    }
 }
 
 /// Rejection sampling into a box with a final clip (the authors' bounded sampling).
@@ -284,10 +277,13 @@ mod tests {
         let mut rng = stream(7, Stream::Contexts, 0, 0);
         let n = 20_000;
         let xs: Vec<_> = (0..n).map(|_| a.sample(&mut rng)).collect();
-        let fit = Gaussian::fit_weighted(&xs, &vec![1.0; n]).expect("fit");
-        assert_relative_eq!(fit.mean()[0], 1.0, epsilon = 0.05);
-        assert_relative_eq!(fit.covariance()[(0, 1)], 0.5, epsilon = 0.05);
-        assert_relative_eq!(fit.covariance()[(1, 1)], 2.0, epsilon = 0.08);
+        let mean = xs.iter().fold(DVector::zeros(2), |m, x| m + x) / n as f64;
+        let cov = xs.iter().fold(DMatrix::zeros(2, 2), |c, x| {
+            c + (x - &mean) * (x - &mean).transpose()
+        }) / n as f64;
+        assert_relative_eq!(mean[0], 1.0, epsilon = 0.05);
+        assert_relative_eq!(cov[(0, 1)], 0.5, epsilon = 0.05);
+        assert_relative_eq!(cov[(1, 1)], 2.0, epsilon = 0.08);
         let lo = [0.5, 1.5];
         let hi = [1.5, 2.5];
         for _ in 0..1000 {

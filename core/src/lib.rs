@@ -3,13 +3,17 @@
 //! The pure learning math of Self-Paced Contextual Reinforcement Learning (SPRL, thesis ch. 4)
 //! and episodic C-REPS (thesis 4.1): Gaussian distributions, features, the linear-Gaussian
 //! policy, the duals and their minimisation, weighted and KL-bounded refits (appendix A.6),
-//! alpha schedules (appendix A.5, chapter 7), settings, and the four roles of the node graph
-//! (curriculum, policy, environment, update) with an in-process bus.
+//! alpha schedules (appendix A.5, chapter 7), settings, the four roles of the node graph
+//! (curriculum, policy, environment, update), the learner step both drivers share
+//! ([`step`]), and the in-process driver ([`runner`]) with its bus and sinks.
 //!
-//! Nothing here does network or file I/O beyond reading a parameter file; the DDS nodes,
-//! the MCAP recorder and the Rapier environments are thin shells around these types.
+//! No network I/O, and file I/O in two modules only: [`config`] reads parameter files and
+//! [`rundir`] writes the run directory (`config.yaml`, `metrics.csv`, `policy.json`,
+//! `summary.json`); the rest is pure. The DDS nodes, the MCAP recorder and the Rapier
+//! environments are thin shells around these types.
 
 pub mod alpha;
+pub mod bus;
 pub mod config;
 pub mod dual;
 pub mod env;
@@ -24,3 +28,5 @@ pub mod roles;
 pub mod rundir;
 pub mod runner;
 pub mod seed;
+pub mod sink;
+pub mod step;

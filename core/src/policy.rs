@@ -49,7 +49,7 @@ fn from_rows(r: &[Vec<f64>], what: &str) -> Result<DMatrix<f64>, MathError> {
 impl TryFrom<PolicyRepr> for LinearGaussianPolicy {
     type Error = MathError;
     fn try_from(r: PolicyRepr) -> Result<Self, MathError> {
-        let features = Features::new(&r.features, r.context_dim).map_err(MathError::Shape)?;
+        let features = Features::new(&r.features, r.context_dim)?;
         Self::new(
             features,
             from_rows(&r.mean_weights, "mean_weights")?,

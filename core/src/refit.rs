@@ -12,19 +12,10 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use crate::config::RefitMode;
 use crate::error::MathError;
 use crate::gaussian::{Gaussian, cholesky};
 use crate::policy::LinearGaussianPolicy;
-
-/// How distributions are refitted after the dual.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RefitMode {
-    /// Plain weighted fits (thesis ch. 5).
-    Plain,
-    /// KL-bounded fits (appendix A.6).
-    KlBounded,
-}
 
 /// The largest interpolation multiplier tried; if even it violates the bound, it is used
 /// and [`RefitOutcome::capped`] says so (the authors' `max_eta`).
@@ -229,15 +220,54 @@ fn ensure_kl(mut kl: impl FnMut(f64) -> f64, epsilon: f64) -> (f64, bool) {
     (hi, false)
 }
 
+/// How a refit is made: plain or KL-bounded, the bound, and the ridge of the policy fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefitParams {
+    /// Plain or KL-bounded.
+    pub mode: RefitMode,
+    /// The KL bound `epsilon` of a KL-bounded refit.
+    pub epsilon: f64,
+    /// Ridge added to the policy's weighted least squares.
+    pub ridge: f64,
+}
+
+/// The weighted samples of a joint refit: the policy's samples with their weights, and the
+/// contexts with theirs (one of each per sample).
+#[derive(Debug, Clone, Copy)]
+pub struct JointSamples<'a> {
+    /// The samples the policy is refitted from.
+    pub policy: &'a PolicySamples,
+    /// The samples' contexts, the context distribution's samples.
+    pub contexts: &'a [DVector<f64>],
+    /// The policy weights of the dual.
+    pub policy_weights: &'a [f64],
+    /// The context weights of the dual.
+    pub context_weights: &'a [f64],
+}
+
+/// The result of a joint refit.
+#[derive(Debug, Clone)]
+pub struct JointRefit {
+    /// The new policy.
+    pub policy: LinearGaussianPolicy,
+    /// The new context distribution.
+    pub context: Gaussian,
+    /// What the refit did.
+    pub outcome: RefitOutcome,
+}
+
 /// Refits the policy alone (C-REPS): plain, or under `mean_c KL(pi_old || pi_new) <= epsilon`.
 pub fn refit_policy(
     old: &LinearGaussianPolicy,
     samples: &PolicySamples,
     weights: &[f64],
-    mode: RefitMode,
-    epsilon: f64,
-    ridge: f64,
+    params: RefitParams,
 ) -> Result<(LinearGaussianPolicy, RefitOutcome), MathError> {
+    let RefitParams {
+        mode,
+        epsilon,
+        ridge,
+    } = params;
     let fit = |eta| fit_policy_eta(old, samples, weights, eta, ridge);
     let (eta, capped) = match mode {
         RefitMode::Plain => (0.0, false),
@@ -254,18 +284,23 @@ pub fn refit_policy(
 /// Refits policy and context distribution together (SPRL): plain, or under
 /// `KL(mu_old || mu_new) + mean_c KL(pi_old || pi_new) <= epsilon` with one shared `eta`
 /// (appendix A.6, the joint bound of the authors' code).
-#[allow(clippy::too_many_arguments)]
 pub fn refit_joint(
     old_policy: &LinearGaussianPolicy,
     old_context: &Gaussian,
-    samples: &PolicySamples,
-    contexts: &[DVector<f64>],
-    policy_weights: &[f64],
-    context_weights: &[f64],
-    mode: RefitMode,
-    epsilon: f64,
-    ridge: f64,
-) -> Result<(LinearGaussianPolicy, Gaussian, RefitOutcome), MathError> {
+    joint: &JointSamples<'_>,
+    params: RefitParams,
+) -> Result<JointRefit, MathError> {
+    let JointSamples {
+        policy: samples,
+        contexts,
+        policy_weights,
+        context_weights,
+    } = *joint;
+    let RefitParams {
+        mode,
+        epsilon,
+        ridge,
+    } = params;
     let fit = |eta| -> Result<(LinearGaussianPolicy, Gaussian), MathError> {
         Ok((
             fit_policy_eta(old_policy, samples, policy_weights, eta, ridge)?,
@@ -284,7 +319,11 @@ pub fn refit_joint(
     };
     let (policy, context) = fit(eta)?;
     let kl = joint_kl(&policy, &context);
-    Ok((policy, context, RefitOutcome { eta, kl, capped }))
+    Ok(JointRefit {
+        policy,
+        context,
+        outcome: RefitOutcome { eta, kl, capped },
+    })
 }
 
 /// Raises every diagonal entry of `g`'s covariance that lies below `lower[k]` to
@@ -407,18 +446,26 @@ mod tests {
         assert_relative_eq!(a[(1, 0)], 0.0, epsilon = 1e-9);
     }
 
+    fn params(mode: RefitMode, epsilon: f64) -> RefitParams {
+        RefitParams {
+            mode,
+            epsilon,
+            ridge: 1e-12,
+        }
+    }
+
     #[test]
     fn kl_bounded_fits_respect_the_bound() {
         let (old, samples, w, ctx) = toy_problem();
         let (_, plain) =
-            refit_policy(&old, &samples, &w, RefitMode::Plain, 0.1, 1e-12).expect("plain");
+            refit_policy(&old, &samples, &w, params(RefitMode::Plain, 0.1)).expect("plain");
         assert!(
             plain.kl > 0.1,
             "the toy problem must need the bound: {plain:?}"
         );
         for eps in [0.05, 0.1, 0.5] {
             let (_, out) =
-                refit_policy(&old, &samples, &w, RefitMode::KlBounded, eps, 1e-12).expect("fit");
+                refit_policy(&old, &samples, &w, params(RefitMode::KlBounded, eps)).expect("fit");
             assert!(out.kl <= eps + 1e-12, "kl {} > {eps}", out.kl);
             assert!(out.eta > 0.0 && !out.capped);
             // the bisection returns (nearly) the smallest eta: slightly less violates it
@@ -430,18 +477,17 @@ mod tests {
             DMatrix::from_row_slice(1, 1, &[0.01]),
         )
         .expect("ref");
-        let (_, g, out) = refit_joint(
-            &old,
-            &ref_ctx,
-            &samples,
-            &ctx,
-            &w,
-            &w,
-            RefitMode::KlBounded,
-            0.2,
-            1e-12,
-        )
-        .expect("joint");
+        let joint = JointSamples {
+            policy: &samples,
+            contexts: &ctx,
+            policy_weights: &w,
+            context_weights: &w,
+        };
+        let JointRefit {
+            context: g,
+            outcome: out,
+            ..
+        } = refit_joint(&old, &ref_ctx, &joint, params(RefitMode::KlBounded, 0.2)).expect("joint");
         assert!(out.kl <= 0.2 + 1e-12);
         assert!(
             g.mean()[0] > 0.0,

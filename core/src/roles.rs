@@ -16,6 +16,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Algorithm, Setting};
+use crate::dual::DualSolution;
 use crate::dual::{CrepsDual, SprlDual};
 use crate::env::{EnvError, Environment, Outcome};
 use crate::error::MathError;
@@ -23,7 +24,9 @@ use crate::features::Features;
 use crate::gaussian::Gaussian;
 use crate::lse::weights_kl;
 use crate::policy::LinearGaussianPolicy;
-use crate::refit::{PolicySamples, RefitOutcome, refit_joint, refit_policy};
+use crate::refit::{
+    JointRefit, JointSamples, PolicySamples, RefitOutcome, RefitParams, refit_joint, refit_policy,
+};
 use crate::seed::{Stream, stream};
 
 /// The contexts of one iteration (curriculum -> policy).
@@ -166,7 +169,7 @@ impl Curriculum {
     /// The curriculum of `setting` for run `seed`: starts at `mu~_0` (SPRL) or samples the
     /// target `mu` throughout (C-REPS).
     pub fn new(setting: &Setting, seed: u64) -> Self {
-        let c = &setting.curriculum;
+        let c = setting.curriculum();
         Self {
             seed,
             episodes: c.episodes_per_iteration,
@@ -209,7 +212,7 @@ impl Curriculum {
 
 /// `mu~_0` for SPRL, `mu` for C-REPS.
 fn initial_context(setting: &Setting) -> Gaussian {
-    match setting.update.algorithm {
+    match setting.update().algorithm {
         Algorithm::Sprl => setting.initial_context(),
         Algorithm::Creps => setting.target_context(),
     }
@@ -217,8 +220,8 @@ fn initial_context(setting: &Setting) -> Gaussian {
 
 /// `pi_0` of a setting.
 pub fn initial_policy(setting: &Setting) -> Result<LinearGaussianPolicy, MathError> {
-    let p = &setting.policy;
-    let features = Features::new(&p.features, setting.context_dim()).map_err(MathError::Shape)?;
+    let p = setting.policy();
+    let features = Features::new(&p.features, setting.context_dim())?;
     let mean = crate::config::expand(&p.initial_mean, p.theta_dim);
     LinearGaussianPolicy::initial(features, &mean, p.initial_variance)
 }
@@ -239,7 +242,7 @@ impl PolicyRole {
         let (lower, upper) = setting.theta_bounds();
         Ok(Self {
             seed,
-            retries: setting.policy.sampling_retries,
+            retries: setting.policy().sampling_retries,
             lower,
             upper,
             policy: initial_policy(setting)?,
@@ -373,9 +376,9 @@ pub struct Evaluator {
 impl Evaluator {
     /// The evaluator of `setting`.
     pub fn new(setting: &Setting, env: Arc<dyn Environment>) -> Self {
-        let e = &setting.update.evaluation;
+        let e = &setting.update().evaluation;
         let target = setting.target_context();
-        let c = &setting.curriculum;
+        let c = setting.curriculum();
         let mut rng = stream(e.seed, Stream::EvalContexts, 0, 0);
         let contexts = (0..e.contexts)
             .map(|_| {
@@ -398,7 +401,7 @@ impl Evaluator {
             contexts,
             lower,
             upper,
-            retries: setting.policy.sampling_retries,
+            retries: setting.policy().sampling_retries,
         }
     }
 
@@ -449,6 +452,18 @@ struct Batch {
     value_features: DMatrix<f64>,
 }
 
+/// What one algorithm's update produced, before the summary is made of it.
+#[derive(Debug)]
+struct Fit {
+    alpha: f64,
+    dual: DualSolution,
+    policy: LinearGaussianPolicy,
+    context: Gaussian,
+    policy_weights: Vec<f64>,
+    context_weights: Vec<f64>,
+    refit: RefitOutcome,
+}
+
 /// The update role: the learner.
 #[derive(Debug, Clone)]
 pub struct UpdateRole {
@@ -458,7 +473,7 @@ pub struct UpdateRole {
     context_dim: usize,
     epsilon: f64,
     buffer_len: usize,
-    refit: crate::refit::RefitMode,
+    refit: crate::config::RefitMode,
     policy_ridge: f64,
     value_ridge: f64,
     alpha: crate::alpha::AlphaSchedule,
@@ -478,14 +493,14 @@ pub struct UpdateRole {
 impl UpdateRole {
     /// The update role of `setting` for run `seed`, at `pi_0` and `mu~_0`.
     pub fn new(setting: &Setting, seed: u64) -> Result<Self, MathError> {
-        let u = &setting.update;
+        let u = setting.update();
         let d = setting.context_dim();
-        let value_features = Features::new(&u.value_features, d).map_err(MathError::Shape)?;
+        let value_features = Features::new(&u.value_features, d)?;
         let target = setting.target_context();
         // C-REPS: mean features over 10 N contexts from the target (the authors' estimate).
-        let n_mean = 10 * setting.curriculum.episodes_per_iteration;
+        let n_mean = 10 * setting.curriculum().episodes_per_iteration;
         let mut rng = stream(seed, Stream::FeatureMean, 0, 0);
-        let c = &setting.curriculum.context;
+        let c = &setting.curriculum().context;
         let samples: Vec<Vec<f64>> = (0..n_mean)
             .map(|_| {
                 target
@@ -493,7 +508,7 @@ impl UpdateRole {
                         &mut rng,
                         &c.lower,
                         &c.upper,
-                        setting.curriculum.sampling_retries,
+                        setting.curriculum().sampling_retries,
                     )
                     .iter()
                     .copied()
@@ -506,8 +521,8 @@ impl UpdateRole {
             .transpose();
         Ok(Self {
             algorithm: u.algorithm,
-            episodes: setting.curriculum.episodes_per_iteration,
-            theta_dim: setting.policy.theta_dim,
+            episodes: setting.curriculum().episodes_per_iteration,
+            theta_dim: setting.policy().theta_dim,
             context_dim: d,
             epsilon: u.epsilon,
             buffer_len: u.buffer_iterations,
@@ -660,80 +675,26 @@ impl UpdateRole {
             .collect();
         let buffer_mean_reward = rewards.iter().sum::<f64>() / m as f64;
         let samples = PolicySamples::new(&self.policy, &contexts, &thetas);
-        let (alpha, sol, policy, context, wp, wm, refit) = match self.algorithm {
-            Algorithm::Creps => {
-                let dual = CrepsDual::new(
-                    &rewards,
-                    &phi,
-                    self.feature_mean.clone(),
-                    self.epsilon,
-                    self.value_ridge,
-                )?;
-                let sol = dual.solve_from(self.last_dual.as_ref())?;
-                self.last_dual = Some(sol.clone());
-                let wp = sol.policy_weights.clone();
-                let (policy, refit) = refit_policy(
-                    &self.policy,
-                    &samples,
-                    &wp,
-                    self.refit,
-                    self.epsilon,
-                    self.policy_ridge,
-                )?;
-                (
-                    0.0,
-                    sol,
-                    policy,
-                    self.context.clone(),
-                    wp,
-                    Vec::new(),
-                    refit,
-                )
-            }
-            Algorithm::Sprl => {
-                let log_ratio: Vec<f64> = contexts
-                    .iter()
-                    .map(|c| self.target.log_pdf(c) - self.context.log_pdf(c))
-                    .collect();
-                let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
-                let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
-                let dual = SprlDual::new(
-                    &rewards,
-                    &phi,
-                    &log_ratio,
-                    alpha,
-                    self.epsilon,
-                    self.value_ridge,
-                )?;
-                let sol = dual.solve_from(self.last_dual.as_ref())?;
-                self.last_dual = Some(sol.clone());
-                let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
-                let ctx: Vec<DVector<f64>> = contexts
-                    .iter()
-                    .map(|c| DVector::from_column_slice(c))
-                    .collect();
-                let (policy, context, refit) = refit_joint(
-                    &self.policy,
-                    &self.context,
-                    &samples,
-                    &ctx,
-                    &wp,
-                    &wm,
-                    self.refit,
-                    self.epsilon,
-                    self.policy_ridge,
-                )?;
-                // The authors' floor: only while this update's KL estimate is above the
-                // threshold (run_experiment.py, `sprl_iteration_function`).
-                let context = match &self.context_variance_floor {
-                    Some(f) if kl_estimate > f.kl_threshold => {
-                        crate::refit::floor_variances(&context, &f.lower)?.0
-                    }
-                    _ => context,
-                };
-                (alpha, sol, policy, context, wp, wm, refit)
-            }
+        let Fit {
+            alpha,
+            dual: sol,
+            policy,
+            context,
+            policy_weights: wp,
+            context_weights: wm,
+            refit,
+        } = match self.algorithm {
+            Algorithm::Creps => self.fit_creps(&rewards, &phi, &samples)?,
+            Algorithm::Sprl => self.fit_sprl(
+                iteration,
+                &rewards,
+                &phi,
+                &contexts,
+                &samples,
+                buffer_mean_reward,
+            )?,
         };
+        self.last_dual = Some(sol.clone());
         let d = context.dim();
         let summary = IterationSummary {
             iteration,
@@ -766,6 +727,104 @@ impl UpdateRole {
             summary,
             policy_weights: wp,
             context_weights: wm,
+        })
+    }
+
+    fn refit_params(&self) -> RefitParams {
+        RefitParams {
+            mode: self.refit,
+            epsilon: self.epsilon,
+            ridge: self.policy_ridge,
+        }
+    }
+
+    /// C-REPS: the dual on the buffer, then the policy refit; the context distribution stays.
+    fn fit_creps(
+        &self,
+        rewards: &[f64],
+        phi: &DMatrix<f64>,
+        samples: &PolicySamples,
+    ) -> Result<Fit, MathError> {
+        let dual = CrepsDual::new(
+            rewards,
+            phi,
+            self.feature_mean.clone(),
+            self.epsilon,
+            self.value_ridge,
+        )?;
+        let sol = dual.solve_from(self.last_dual.as_ref())?;
+        let wp = sol.policy_weights.clone();
+        let (policy, refit) = refit_policy(&self.policy, samples, &wp, self.refit_params())?;
+        Ok(Fit {
+            alpha: 0.0,
+            dual: sol,
+            policy,
+            context: self.context.clone(),
+            policy_weights: wp,
+            context_weights: Vec::new(),
+            refit,
+        })
+    }
+
+    /// SPRL: alpha, the dual (4.15) on the buffer, the joint refit, then the authors'
+    /// context variance floor if the setting has one.
+    fn fit_sprl(
+        &self,
+        iteration: i64,
+        rewards: &[f64],
+        phi: &DMatrix<f64>,
+        contexts: &[&[f64]],
+        samples: &PolicySamples,
+        buffer_mean_reward: f64,
+    ) -> Result<Fit, MathError> {
+        let m = rewards.len();
+        let log_ratio: Vec<f64> = contexts
+            .iter()
+            .map(|c| self.target.log_pdf(c) - self.context.log_pdf(c))
+            .collect();
+        let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
+        let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
+        let dual = SprlDual::new(
+            rewards,
+            phi,
+            &log_ratio,
+            alpha,
+            self.epsilon,
+            self.value_ridge,
+        )?;
+        let sol = dual.solve_from(self.last_dual.as_ref())?;
+        let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
+        let ctx: Vec<DVector<f64>> = contexts
+            .iter()
+            .map(|c| DVector::from_column_slice(c))
+            .collect();
+        let joint = JointSamples {
+            policy: samples,
+            contexts: &ctx,
+            policy_weights: &wp,
+            context_weights: &wm,
+        };
+        let JointRefit {
+            policy,
+            context,
+            outcome: refit,
+        } = refit_joint(&self.policy, &self.context, &joint, self.refit_params())?;
+        // The authors' floor: only while this update's KL estimate is above the
+        // threshold (run_experiment.py, `sprl_iteration_function`).
+        let context = match &self.context_variance_floor {
+            Some(f) if kl_estimate > f.kl_threshold => {
+                crate::refit::floor_variances(&context, &f.lower)?.0
+            }
+            _ => context,
+        };
+        Ok(Fit {
+            alpha,
+            dual: sol,
+            policy,
+            context,
+            policy_weights: wp,
+            context_weights: wm,
+            refit,
         })
     }
 }

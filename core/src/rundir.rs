@@ -9,10 +9,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::gaussian::Gaussian;
 use crate::policy::LinearGaussianPolicy;
 use crate::roles::{IterationSummary, UpdateResult};
+use crate::sink::{Sink, SinkError};
 
 /// A file of the run directory could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -122,6 +124,10 @@ pub fn metrics_row(s: &IterationSummary) -> String {
 pub struct RunDir {
     dir: PathBuf,
     metrics: BufWriter<File>,
+    setting: String,
+    algorithm: String,
+    iterations: usize,
+    seed: u64,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
@@ -132,9 +138,9 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
 }
 
 impl RunDir {
-    /// Creates `dir` and writes `config.yaml` and the metrics header. Refuses a directory
-    /// that already holds `metrics.csv`.
-    pub fn create(dir: &Path, setting: &Setting) -> Result<Self, RunDirError> {
+    /// Creates `dir` for the run of `setting` with `seed` and writes `config.yaml` and the
+    /// metrics header. Refuses a directory that already holds `metrics.csv`.
+    pub fn create(dir: &Path, setting: &Setting, seed: u64) -> Result<Self, RunDirError> {
         let metrics_path = dir.join("metrics.csv");
         if metrics_path.exists() {
             return Err(RunDirError::Exists {
@@ -151,6 +157,10 @@ impl RunDir {
         Ok(Self {
             dir: dir.to_path_buf(),
             metrics,
+            setting: setting.name().to_string(),
+            algorithm: setting.update().algorithm.to_string(),
+            iterations: setting.update().iterations,
+            seed,
         })
     }
 
@@ -166,32 +176,25 @@ impl RunDir {
         self.metrics.flush().map_err(io(&path))
     }
 
-    /// [`RunDir::finish`] for a run of `setting` (with its algorithm) and `seed` whose last
-    /// update is `last`, after `wall_seconds`.
-    pub fn finish_run(
-        self,
-        setting: &Setting,
-        seed: u64,
-        last: &UpdateResult,
-        wall_seconds: f64,
-    ) -> Result<(), RunDirError> {
-        self.finish(
-            &FinalState {
-                setting: setting.name.clone(),
-                seed,
-                iteration: last.iteration,
-                policy: last.policy.clone(),
-                context: last.context.clone(),
-            },
-            &RunSummary {
-                setting: setting.name.clone(),
-                algorithm: setting.update.algorithm.to_string(),
-                seed,
-                iterations: setting.update.iterations,
-                wall_seconds,
-                last: last.summary.clone(),
-            },
-        )
+    /// [`RunDir::finish`] for the run it was created for, whose last update is `last`, after
+    /// `wall_seconds`.
+    pub fn finish_run(self, last: &UpdateResult, wall_seconds: f64) -> Result<(), RunDirError> {
+        let state = FinalState {
+            setting: self.setting.clone(),
+            seed: self.seed,
+            iteration: last.iteration,
+            policy: last.policy.clone(),
+            context: last.context.clone(),
+        };
+        let summary = RunSummary {
+            setting: self.setting.clone(),
+            algorithm: self.algorithm.clone(),
+            seed: self.seed,
+            iterations: self.iterations,
+            wall_seconds,
+            last: last.summary.clone(),
+        };
+        self.finish(&state, &summary)
     }
 
     /// Writes `policy.json` and then `summary.json`.
@@ -208,6 +211,16 @@ impl RunDir {
                 source: std::io::Error::other(e),
             })?;
             std::fs::write(&p, text).map_err(io(&p))?;
+        }
+        Ok(())
+    }
+}
+
+/// The run directory as a sink: each completed iteration becomes a metrics row.
+impl Sink for RunDir {
+    fn accept(&mut self, message: BusMessage<'_>) -> Result<(), SinkError> {
+        if let BusMessage::Update(u) = message {
+            self.record(&u.summary)?;
         }
         Ok(())
     }

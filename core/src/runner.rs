@@ -1,41 +1,16 @@
-//! The in-process graph: the four roles connected by a bus that hands each message to its
-//! receivers in a fixed order, and to an observer (progress display, metrics files, the
-//! MCAP recorder). The DDS transport replaces only the bus.
+//! The in-process driver: the four roles connected by a bus that hands each message to its
+//! receivers in a fixed order, and to a [`Sink`] (progress display, run directory, the MCAP
+//! recorder). The learner is the [`Learner`] the DDS update node drives too; the DDS
+//! transport replaces only the bus.
 
 use std::sync::Arc;
 
+use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
-use crate::error::MathError;
-use crate::roles::{
-    ContextBatch, Curriculum, EnvironmentRole, EpisodeRequest, EpisodeResult, Evaluator,
-    PolicyRole, UpdateError, UpdateResult, UpdateRole,
-};
-
-/// A message on the bus, with the topic it travels on in the DDS graph.
-#[derive(Debug, Clone, Copy)]
-pub enum BusMessage<'a> {
-    /// `contexts`: curriculum -> policy.
-    Contexts(&'a ContextBatch),
-    /// `episode_requests`: policy -> environment, update.
-    Request(&'a EpisodeRequest),
-    /// `episode_results`: environment -> update.
-    Result(&'a EpisodeResult),
-    /// `policy`, `context_distribution`, `iteration_summary`: update -> curriculum, policy.
-    Update(&'a UpdateResult),
-}
-
-impl BusMessage<'_> {
-    /// Relative topic name of the message in the DDS graph.
-    pub fn topic(&self) -> &'static str {
-        match self {
-            BusMessage::Contexts(_) => "contexts",
-            BusMessage::Request(_) => "episode_requests",
-            BusMessage::Result(_) => "episode_results",
-            BusMessage::Update(_) => "update",
-        }
-    }
-}
+use crate::roles::{Curriculum, EnvironmentRole, PolicyRole, UpdateResult, UpdateRole};
+use crate::sink::{Sink, SinkError};
+use crate::step::{Learner, StepError};
 
 /// Options of a run that are not part of the setting.
 #[derive(Debug, Clone, Copy)]
@@ -49,17 +24,10 @@ pub struct RunOptions {
 /// Why a run stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    /// The setting does not fit the environment.
-    #[error("setting `{setting}`: {reason}")]
-    Mismatch {
-        /// Setting name.
-        setting: String,
-        /// What does not fit.
-        reason: String,
-    },
-    /// The initial distributions are invalid.
+    /// The learner could not be made or could not step (a mismatch of setting and
+    /// environment, invalid initial distributions, a failed update or evaluation).
     #[error(transparent)]
-    Math(#[from] MathError),
+    Step(#[from] StepError),
     /// An episode could not be executed.
     #[error("iteration {iteration}: {source}")]
     Env {
@@ -68,12 +36,9 @@ pub enum TrainError {
         /// The cause.
         source: EnvError,
     },
-    /// An update failed.
+    /// The sink asked to stop (e.g. writing a file failed).
     #[error(transparent)]
-    Update(#[from] UpdateError),
-    /// The observer asked to stop (e.g. writing a file failed).
-    #[error("{0}")]
-    Observer(String),
+    Sink(#[from] SinkError),
 }
 
 /// The end state of a run.
@@ -85,14 +50,14 @@ pub struct TrainOutcome {
 
 /// Runs the graph in one process: pre-fills the buffer, then `iterations` updates. Every
 /// message and every completed iteration (its summary carries the evaluation) go to
-/// `observe`; an `Err` from it stops the run.
+/// `sink`; an `Err` from it stops the run.
 pub fn train(
     setting: &Setting,
     env: Arc<dyn Environment>,
     options: RunOptions,
-    observe: &mut dyn FnMut(BusMessage<'_>) -> Result<(), String>,
+    sink: &mut dyn Sink,
 ) -> Result<TrainOutcome, TrainError> {
-    train_from(setting, env, options, None, observe)
+    train_from(setting, env, options, None, sink)
 }
 
 /// Where a continued run picks up: the update role after the update of `last.iteration`
@@ -117,73 +82,45 @@ pub fn train_from(
     env: Arc<dyn Environment>,
     options: RunOptions,
     resume: Option<ResumeState>,
-    observe: &mut dyn FnMut(BusMessage<'_>) -> Result<(), String>,
+    sink: &mut dyn Sink,
 ) -> Result<TrainOutcome, TrainError> {
-    let mismatch = |reason: String| TrainError::Mismatch {
-        setting: setting.name.clone(),
-        reason,
-    };
-    if env.context_dim() != setting.context_dim() {
-        return Err(mismatch(format!(
-            "the context has {} dimensions, environment `{}` expects {}",
-            setting.context_dim(),
-            env.name(),
-            env.context_dim()
-        )));
-    }
-    if env.theta_dim() != setting.policy.theta_dim {
-        return Err(mismatch(format!(
-            "policy.theta_dim = {}, environment `{}` expects {}",
-            setting.policy.theta_dim,
-            env.name(),
-            env.theta_dim()
-        )));
-    }
-    let seed = options.seed;
-    let mut curriculum = Curriculum::new(setting, seed);
-    let mut policy = PolicyRole::new(setting, seed)?;
-    let environment = EnvironmentRole::new(env.clone(), seed);
-    let evaluator = Evaluator::new(setting, env);
-    let u = &setting.update;
-    let prefill = if u.prefill_buffer {
-        u.buffer_iterations as i64 - 1
-    } else {
-        0
-    };
-    let iterations = u.iterations as i64;
-    let stop = TrainError::Observer;
-    let (mut update, first, mut last) = match resume {
-        None => (UpdateRole::new(setting, seed)?, -prefill, None),
+    let RunOptions { seed, workers } = options;
+    let (mut learner, first, last) = match resume {
+        None => {
+            let learner = Learner::new(setting, env.clone(), seed, workers)?;
+            let first = learner.iterations().start;
+            (learner, first, None)
+        }
         Some(ResumeState { update, last }) => {
-            curriculum.adopt(last.context.clone());
-            policy.adopt(last.policy.clone());
-            (update, last.iteration + 1, Some(last))
+            let learner = Learner::resumed(setting, env.clone(), update, workers)?;
+            (learner, last.iteration + 1, Some(last))
         }
     };
-    for iteration in first..iterations {
+    let mut curriculum = Curriculum::new(setting, seed);
+    let mut policy = PolicyRole::new(setting, seed).map_err(StepError::Math)?;
+    if let Some(last) = &last {
+        curriculum.adopt(last.context.clone());
+        policy.adopt(last.policy.clone());
+    }
+    let mut last = last;
+    let environment = EnvironmentRole::new(env, seed);
+    for iteration in first..learner.iterations().end {
         let batch = curriculum.sample(iteration);
-        observe(BusMessage::Contexts(&batch)).map_err(stop)?;
+        sink.accept(BusMessage::Contexts(&batch))?;
         let requests = policy.requests(&batch);
         for r in &requests {
-            observe(BusMessage::Request(r)).map_err(stop)?;
+            sink.accept(BusMessage::Request(r))?;
         }
         let results = environment
-            .execute_all(&requests, options.workers)
+            .execute_all(&requests, workers)
             .map_err(|source| TrainError::Env { iteration, source })?;
         for r in &results {
-            observe(BusMessage::Result(r)).map_err(stop)?;
+            sink.accept(BusMessage::Result(r))?;
         }
-        let Some(mut out) = update.ingest(iteration, &requests, &results)? else {
+        let Some(out) = learner.step(iteration, &requests, &results)? else {
             continue;
         };
-        if u.evaluation.due(iteration, iterations) {
-            out.summary.eval = Some(
-                evaluator
-                    .evaluate(&out.policy, iteration, options.workers)
-                    .map_err(|source| TrainError::Env { iteration, source })?,
-            );
-        }
-        observe(BusMessage::Update(&out)).map_err(stop)?;
+        sink.accept(BusMessage::Update(&out))?;
         curriculum.adopt(out.context.clone());
         policy.adopt(out.policy.clone());
         last = Some(out);

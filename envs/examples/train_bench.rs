@@ -7,8 +7,10 @@
 
 use std::time::Instant;
 
+use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, RunOptions};
+use sprl_core::sink;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -30,19 +32,21 @@ fn main() -> anyhow::Result<()> {
             &setting,
             env.clone(),
             RunOptions { seed, workers: 1 },
-            &mut |m| {
+            &mut sink::from_fn(|m| {
                 if let BusMessage::Update(u) = m {
                     newton += u.summary.dual_iterations;
                 }
                 Ok(())
-            },
+            }),
         )?;
         let secs = start.elapsed().as_secs_f64();
         times.push(secs);
         let eval = out.last.summary.eval.expect("final evaluation");
         println!(
             "{setting_name} {algorithm} seed {seed}: {secs:.3} s, {} iterations, {newton} dual iterations, final target success {:.2} (greedy {:.2})",
-            setting.update.iterations, eval.success, eval.greedy_success
+            setting.update().iterations,
+            eval.success,
+            eval.greedy_success
         );
     }
     times.sort_by(f64::total_cmp);

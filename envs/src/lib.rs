@@ -56,16 +56,16 @@ pub fn build_environment(
     setting: &sprl_core::config::Setting,
 ) -> Result<std::sync::Arc<dyn Environment>, sprl_core::config::ConfigError> {
     let config: EnvConfig =
-        serde_yaml_ng::from_value(setting.environment.clone()).map_err(|e| {
+        serde_yaml_ng::from_value(setting.environment().clone()).map_err(|e| {
             sprl_core::config::ConfigError::Parse {
-                source_name: setting.source.clone(),
+                source_name: setting.source().to_string(),
                 message: format!("section `environment`: {e}"),
             }
         })?;
     let env = config
         .build()
         .map_err(|e| sprl_core::config::ConfigError::Invalid {
-            source_name: setting.source.clone(),
+            source_name: setting.source().to_string(),
             parameter: format!("environment.{}", e.parameter),
             value: e.value,
             reason: e.reason,

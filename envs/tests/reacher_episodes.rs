@@ -362,9 +362,9 @@ fn bad_configurations_are_build_errors() {
 fn unknown_environment_keys_are_rejected() {
     let path = params_dir().join("reacher-obstacle.yaml");
     let mut setting = Setting::load(&path).unwrap();
-    assert!(EnvConfig::deserialize(setting.environment.clone()).is_ok());
+    assert!(EnvConfig::deserialize(setting.environment().clone()).is_ok());
     setting.set("environment.kapa", "3.0").unwrap();
-    let err = EnvConfig::deserialize(setting.environment.clone()).unwrap_err();
+    let err = EnvConfig::deserialize(setting.environment().clone()).unwrap_err();
     assert!(err.to_string().contains("kapa"), "{err}");
 }
 
@@ -389,18 +389,18 @@ fn shipped_parameter_files_load_and_match_the_environment() {
     for (name, config) in expected {
         let setting = Setting::load(&dir.join(format!("{name}.yaml")))
             .unwrap_or_else(|e| panic!("{name}: {e}"));
-        let parsed = EnvConfig::deserialize(setting.environment.clone())
+        let parsed = EnvConfig::deserialize(setting.environment().clone())
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(parsed, config, "{name}: environment section");
         let env = parsed.build().unwrap();
         assert_eq!(
             env.theta_dim(),
-            setting.policy.theta_dim,
+            setting.policy().theta_dim,
             "{name}: theta_dim"
         );
         assert_eq!(
             env.context_dim(),
-            setting.curriculum.context.names.len(),
+            setting.curriculum().context.names.len(),
             "{name}"
         );
     }

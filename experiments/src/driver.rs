@@ -14,6 +14,8 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use sprl_core::config::Algorithm;
+
 use crate::error::{ExperimentError, Result};
 use crate::layout;
 
@@ -25,14 +27,14 @@ pub trait Trainer: Sync {
     /// text is refused.
     fn setting_text(&self) -> &str;
     /// The algorithms it can train.
-    fn algorithms(&self) -> Vec<String>;
+    fn algorithms(&self) -> Vec<Algorithm>;
     /// Iterations a run of `algorithm` performs (for the progress bar).
-    fn iterations(&self, algorithm: &str) -> usize;
+    fn iterations(&self, algorithm: Algorithm) -> usize;
     /// Trains one run into `dir` (which does not exist yet), calling `on_iteration` after
     /// each iteration with its number. The run must write `summary.json` last.
     fn train(
         &self,
-        algorithm: &str,
+        algorithm: Algorithm,
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
@@ -67,7 +69,7 @@ pub struct Manifest {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Job {
     /// The algorithm.
-    pub algorithm: String,
+    pub algorithm: Algorithm,
     /// The seed.
     pub seed: u64,
     /// Its directory.
@@ -82,7 +84,7 @@ pub struct Prepared {
     /// The plan.
     pub plan: Plan,
     /// Finished runs that are kept.
-    pub skipped: Vec<(String, u64)>,
+    pub skipped: Vec<(Algorithm, u64)>,
     /// Runs to do, in order (algorithm-major).
     pub jobs: Vec<Job>,
     /// Total iterations of the jobs.
@@ -100,14 +102,14 @@ pub enum Progress<'a> {
     /// A run started.
     Started {
         /// The algorithm.
-        algorithm: &'a str,
+        algorithm: Algorithm,
         /// The seed.
         seed: u64,
     },
     /// A run finished an iteration.
     Iteration {
         /// The algorithm.
-        algorithm: &'a str,
+        algorithm: Algorithm,
         /// The seed.
         seed: u64,
         /// The iteration just finished.
@@ -116,7 +118,7 @@ pub enum Progress<'a> {
     /// A run finished.
     Finished {
         /// The algorithm.
-        algorithm: &'a str,
+        algorithm: Algorithm,
         /// The seed.
         seed: u64,
         /// Wall time of the run.
@@ -125,7 +127,7 @@ pub enum Progress<'a> {
     /// A run failed.
     Failed {
         /// The algorithm.
-        algorithm: &'a str,
+        algorithm: Algorithm,
         /// The seed.
         seed: u64,
         /// Why.
@@ -137,9 +139,9 @@ pub enum Progress<'a> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {
     /// Runs trained now.
-    pub trained: Vec<(String, u64)>,
+    pub trained: Vec<(Algorithm, u64)>,
     /// Finished runs that were kept.
-    pub skipped: Vec<(String, u64)>,
+    pub skipped: Vec<(Algorithm, u64)>,
     /// Wall time of the whole call.
     pub elapsed: Duration,
 }
@@ -153,20 +155,22 @@ pub fn prepare(plan: Plan, trainer: &dyn Trainer) -> Result<Prepared> {
     if plan.algorithms.is_empty() {
         return Err(ExperimentError::Invalid("no algorithm given".into()));
     }
-    let mut seen = BTreeSet::new();
+    let known = trainer.algorithms();
+    let mut algorithms = Vec::new();
     for a in &plan.algorithms {
-        let known = trainer.algorithms();
-        if !known.contains(a) {
+        let Some(&algorithm) = known.iter().find(|k| k.to_string() == *a) else {
+            let names: Vec<String> = known.iter().map(Algorithm::to_string).collect();
             return Err(ExperimentError::Invalid(format!(
                 "unknown algorithm {a:?} (known: {})",
-                known.join(", ")
+                names.join(", ")
             )));
-        }
-        if !seen.insert(a) {
+        };
+        if algorithms.contains(&algorithm) {
             return Err(ExperimentError::Invalid(format!(
                 "algorithm {a:?} given twice"
             )));
         }
+        algorithms.push(algorithm);
     }
     if plan.seeds.is_empty() {
         return Err(ExperimentError::Invalid(
@@ -181,15 +185,15 @@ pub fn prepare(plan: Plan, trainer: &dyn Trainer) -> Result<Prepared> {
     let mut skipped = Vec::new();
     let mut jobs = Vec::new();
     let mut total_iterations = 0;
-    for a in &plan.algorithms {
+    for &a in &algorithms {
         for &seed in &plan.seeds {
-            let dir = layout::run_dir(&plan.out, a, seed);
+            let dir = layout::run_dir(&plan.out, &a.to_string(), seed);
             if layout::is_finished(&dir) {
-                skipped.push((a.clone(), seed));
+                skipped.push((a, seed));
             } else {
                 total_iterations += trainer.iterations(a) as u64;
                 jobs.push(Job {
-                    algorithm: a.clone(),
+                    algorithm: a,
                     seed,
                     restart: dir.exists(),
                     dir,
@@ -322,10 +326,10 @@ pub fn run(
                         break;
                     };
                     match run_job(job, trainer, progress) {
-                        Ok(()) => lock(&trained).push((job.algorithm.clone(), job.seed)),
+                        Ok(()) => lock(&trained).push((job.algorithm, job.seed)),
                         Err(message) => {
                             progress(Progress::Failed {
-                                algorithm: &job.algorithm,
+                                algorithm: job.algorithm,
                                 seed: job.seed,
                                 message: &message,
                             });
@@ -342,7 +346,7 @@ pub fn run(
         return Err(ExperimentError::Runs(failures));
     }
     let mut trained = trained.into_inner().unwrap_or_else(|e| e.into_inner());
-    trained.sort();
+    trained.sort_by_key(|(a, seed)| (a.to_string(), *seed));
     Ok(Report {
         trained,
         skipped: prepared.skipped.clone(),
@@ -368,24 +372,24 @@ fn run_job(
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     }
     progress(Progress::Started {
-        algorithm: &job.algorithm,
+        algorithm: job.algorithm,
         seed: job.seed,
     });
     let start = Instant::now();
     let mut on_iteration = |iteration: usize| {
         progress(Progress::Iteration {
-            algorithm: &job.algorithm,
+            algorithm: job.algorithm,
             seed: job.seed,
             iteration,
         })
     };
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        trainer.train(&job.algorithm, job.seed, &job.dir, &mut on_iteration)
+        trainer.train(job.algorithm, job.seed, &job.dir, &mut on_iteration)
     }));
     match result {
         Ok(Ok(())) if layout::is_finished(&job.dir) => {
             progress(Progress::Finished {
-                algorithm: &job.algorithm,
+                algorithm: job.algorithm,
                 seed: job.seed,
                 elapsed: start.elapsed(),
             });

@@ -56,7 +56,7 @@ pub fn experiment_setting(out: &Path) -> Result<Setting> {
 /// `summary.json`, else as in the manifest of the experiment holding it.
 pub fn run_setting(run: &Path) -> Result<Setting> {
     let path = run.join("config.yaml");
-    let mut setting =
+    let setting =
         Setting::load(&path).map_err(|e| ExperimentError::format(&path, e.to_string()))?;
     let from_summary = std::fs::read_to_string(run.join(layout::FINISHED_MARKER))
         .ok()
@@ -66,10 +66,10 @@ pub fn run_setting(run: &Path) -> Result<Setting> {
         let out = run.parent()?.parent()?;
         crate::driver::read_manifest(out).ok().map(|m| m.setting)
     };
-    if let Some(name) = from_summary.or_else(from_manifest) {
-        setting.name = name;
-    }
-    Ok(setting)
+    Ok(match from_summary.or_else(from_manifest) {
+        Some(name) => setting.with_name(&name),
+        None => setting,
+    })
 }
 
 /// The last two components of `path` (`<algorithm>/seed-<n>`), for titles.
@@ -84,7 +84,7 @@ fn short(path: &Path) -> String {
 }
 
 fn frame(setting: &Setting) -> Option<(ContextFrame, Gaussian2)> {
-    let c = &setting.curriculum.context;
+    let c = &setting.curriculum().context;
     if c.lower.len() != 2 {
         return None;
     }
@@ -138,7 +138,7 @@ pub fn plot_experiment(dir: &Path) -> Result<PlotOutput> {
         return Ok(out);
     }
     let figures = dir.join(layout::FIGURES_DIR);
-    let name = &setting.name;
+    let name = setting.name();
     let curves = LearningCurves::from_summary(
         &format!("{name}: target contexts, median and 10-90 % across seeds"),
         &summary.algorithms,
@@ -237,19 +237,19 @@ pub fn plot_run(run: &Path) -> Result<PlotOutput> {
     let mut out = PlotOutput::default();
     let setting = run_setting(run)?;
     let metrics = RunMetrics::read(&run.join(layout::METRICS_FILE))?;
-    let algorithm = setting.update.algorithm.to_string();
+    let algorithm = setting.update().algorithm.to_string();
     let figures = run.join(layout::FIGURES_DIR);
     let one = summarise(&algorithm, &[(0, metrics.clone())]);
-    let title = format!("{}: {} run {}", setting.name, algorithm, short(run));
+    let title = format!("{}: {} run {}", setting.name(), algorithm, short(run));
     let curves = LearningCurves::from_summary(&title, std::slice::from_ref(&one));
     save(&curves, figures.join("learning-curves"), &mut out)?;
     let entropy = LearningCurves::entropy_from_summary(&title, std::slice::from_ref(&one));
     save(&entropy, figures.join("context-entropy"), &mut out)?;
-    if setting.update.algorithm == sprl_core::config::Algorithm::Sprl {
+    if setting.update().algorithm == sprl_core::config::Algorithm::Sprl {
         context_figure(
             &format!(
                 "{}: context distribution of {} (3 sigma)",
-                setting.name,
+                setting.name(),
                 short(run)
             ),
             &setting,
@@ -264,7 +264,7 @@ pub fn plot_run(run: &Path) -> Result<PlotOutput> {
     }
     match trace::panels(run, &algorithm, 0) {
         Ok(Some(p)) => draw_trajectories(
-            &setting.name,
+            setting.name(),
             p.len(),
             p,
             figures.join("trajectories"),

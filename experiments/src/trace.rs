@@ -41,8 +41,8 @@ pub fn panels(run: &Path, title: &str, series: usize) -> Result<Option<Vec<Traje
     let env = build_environment(&setting)?;
     let evaluator = Evaluator::new(&setting, env.clone());
     let (lower, upper) = setting.theta_bounds();
-    let seed = setting.update.evaluation.seed;
-    let ctx = &setting.curriculum.context;
+    let seed = setting.update().evaluation.seed;
+    let ctx = &setting.curriculum().context;
     let d = ctx.lower.len();
     let narrow = (0..d).all(|k| {
         3.0 * ctx.target_covariance[k * d + k].sqrt() < NARROW * (ctx.upper[k] - ctx.lower[k])

@@ -6,10 +6,12 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
+use sprl_core::bus::BusMessage;
 use sprl_core::config::{Algorithm, Setting};
 use sprl_core::env::Environment;
 use sprl_core::rundir::RunDir;
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, RunOptions};
+use sprl_core::sink;
 use sprl_envs::EnvConfig;
 
 use crate::driver::Trainer;
@@ -26,8 +28,8 @@ pub struct SettingTrainer {
 /// The environment section of `setting`, parsed and checked to build.
 pub fn environment_config(setting: &Setting) -> Result<EnvConfig> {
     let config: EnvConfig =
-        serde_yaml_ng::from_value(setting.environment.clone()).map_err(|e| {
-            ExperimentError::Invalid(format!("{}: section `environment`: {e}", setting.source))
+        serde_yaml_ng::from_value(setting.environment().clone()).map_err(|e| {
+            ExperimentError::Invalid(format!("{}: section `environment`: {e}", setting.source()))
         })?;
     Ok(config)
 }
@@ -57,27 +59,24 @@ impl SettingTrainer {
 
 impl Trainer for SettingTrainer {
     fn setting_name(&self) -> &str {
-        &self.setting.name
+        self.setting.name()
     }
 
     fn setting_text(&self) -> &str {
         &self.text
     }
 
-    fn algorithms(&self) -> Vec<String> {
-        [Algorithm::Sprl, Algorithm::Creps]
-            .iter()
-            .map(|a| a.to_string())
-            .collect()
+    fn algorithms(&self) -> Vec<Algorithm> {
+        vec![Algorithm::Sprl, Algorithm::Creps]
     }
 
-    fn iterations(&self, _algorithm: &str) -> usize {
-        self.setting.update.iterations
+    fn iterations(&self, _algorithm: Algorithm) -> usize {
+        self.setting.update().iterations
     }
 
     fn train(
         &self,
-        algorithm: &str,
+        algorithm: Algorithm,
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
@@ -85,26 +84,26 @@ impl Trainer for SettingTrainer {
         let start = Instant::now();
         let mut setting = self.setting.clone();
         setting
-            .set("update.algorithm", algorithm)
+            .set("update.algorithm", &algorithm.to_string())
             .map_err(|e| e.to_string())?;
         let env = sprl_envs::build_environment(&setting).map_err(|e| e.to_string())?;
-        let mut run_dir = RunDir::create(dir, &setting).map_err(|e| e.to_string())?;
+        let mut run_dir = RunDir::create(dir, &setting, seed).map_err(|e| e.to_string())?;
         let options = RunOptions {
             seed,
             workers: self.workers,
         };
-        let outcome = runner::train(&setting, env, options, &mut |message| {
-            if let BusMessage::Update(update) = message {
-                run_dir.record(&update.summary).map_err(|e| e.to_string())?;
-                if update.iteration >= 0 {
-                    on_iteration(update.iteration as usize);
-                }
+        let mut progress = sink::from_fn(|message| {
+            if let BusMessage::Update(update) = message
+                && update.iteration >= 0
+            {
+                on_iteration(update.iteration as usize);
             }
             Ok(())
-        })
-        .map_err(|e| e.to_string())?;
+        });
+        let outcome = runner::train(&setting, env, options, &mut (&mut run_dir, &mut progress))
+            .map_err(|e| e.to_string())?;
         run_dir
-            .finish_run(&setting, seed, &outcome.last, start.elapsed().as_secs_f64())
+            .finish_run(&outcome.last, start.elapsed().as_secs_f64())
             .map_err(|e| e.to_string())
     }
 }

@@ -7,6 +7,7 @@ mod common;
 use std::path::Path;
 
 use common::{FakeTrainer, plan, run, temp};
+use sprl_core::config::Algorithm;
 use sprl_experiments::driver::{self, Trainer};
 use sprl_experiments::summary::Summary;
 use sprl_experiments::{ExperimentError, layout};
@@ -120,15 +121,15 @@ fn a_failing_run_is_reported_not_marked_finished_and_does_not_stop_the_others() 
         fn setting_text(&self) -> &str {
             self.0.setting_text()
         }
-        fn algorithms(&self) -> Vec<String> {
+        fn algorithms(&self) -> Vec<Algorithm> {
             self.0.algorithms()
         }
-        fn iterations(&self, a: &str) -> usize {
+        fn iterations(&self, a: Algorithm) -> usize {
             self.0.iterations(a)
         }
         fn train(
             &self,
-            a: &str,
+            a: Algorithm,
             seed: u64,
             dir: &Path,
             f: &mut dyn FnMut(usize),

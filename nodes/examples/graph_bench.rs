@@ -30,7 +30,7 @@ use std::time::Instant;
 
 use sprl_core::config::Setting;
 use sprl_core::rundir::RunDir;
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, RunOptions};
 use sprl_nodes::convert::Shapes;
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphOptions, SettingSource};
 
@@ -116,18 +116,13 @@ struct Timing {
 fn in_process(setting: &Setting, seed: u64, out: &Path) -> Result<Timing, Box<dyn Error>> {
     let start = Instant::now();
     let env = sprl_envs::build_environment(setting)?;
-    let mut dir = RunDir::create(out, setting)?;
+    let mut dir = RunDir::create(out, setting, seed)?;
     let run_start = Instant::now();
     runner::train(
         setting,
         Arc::clone(&env),
         RunOptions { seed, workers: 1 },
-        &mut |m| {
-            if let BusMessage::Update(u) = m {
-                dir.record(&u.summary).map_err(|e| e.to_string())?;
-            }
-            Ok(())
-        },
+        &mut dir,
     )?;
     let run = run_start.elapsed().as_secs_f64();
     Ok(Timing {
@@ -147,7 +142,7 @@ fn over_dds(
         setting: SettingSource::Builtin(options.setting.clone()),
         overrides: vec![(
             "update.iterations".into(),
-            setting.update.iterations.to_string(),
+            setting.update().iterations.to_string(),
         )],
         seed: options.seed,
         envs,
@@ -156,7 +151,7 @@ fn over_dds(
         domain_id: options.domain,
         run_id: None,
     })?;
-    if graph.setting().raw != setting.raw {
+    if graph.setting().raw() != setting.raw() {
         return Err("the DDS nodes resolved another setting than the in-process run".into());
     }
     let summary = graph
@@ -218,7 +213,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         setting.set("update.iterations", &n.to_string())?;
     }
     let shapes = Shapes::of(&setting);
-    let updates = setting.update.iterations;
+    let updates = setting.update().iterations;
     let all_iterations = (shapes.iterations.end - shapes.iterations.start) as usize;
     let messages = 2 * shapes.episodes * all_iterations;
 
@@ -226,8 +221,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     let load_before = load_average();
     println!(
         "graph_bench: {} {} seed {}, {updates} updates (+{} pre-fill iterations) x {} episodes, {} repetitions",
-        setting.name,
-        setting.update.algorithm,
+        setting.name(),
+        setting.update().algorithm,
         options.seed,
         all_iterations - updates,
         shapes.episodes,

@@ -19,8 +19,10 @@ use std::time::Instant;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
-use sprl_core::runner::{self, BusMessage, RunOptions};
+use sprl_core::runner::{self, RunOptions};
+use sprl_core::sink::{self, SinkError};
 use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
 use sprl_viz::{DrawResult, FONT, Figure, series_color};
 
@@ -69,10 +71,13 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
             seed: 1,
             workers: 1,
         },
-        &mut |msg| {
+        &mut sink::from_fn(|msg| {
             if let Some(rec) = recorder.as_mut() {
                 let t = Instant::now();
-                rec.record(msg).map_err(|e| e.to_string())?;
+                rec.record(msg).map_err(|e| SinkError::Record {
+                    bag: rec.dir().to_path_buf(),
+                    source: Box::new(e),
+                })?;
                 in_recorder += t.elapsed();
             }
             if let BusMessage::Update(u) = msg {
@@ -80,7 +85,7 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
                 points.push((u.iteration, start.elapsed().as_secs_f64(), bytes));
             }
             Ok(())
-        },
+        }),
     )?;
     if let Some(rec) = recorder {
         let t = Instant::now();
@@ -269,13 +274,8 @@ fn main() -> Result<(), Box<dyn Error>> {
             .map(|t| t.in_recorder)
             .collect(),
     );
-    let u = &setting.update;
-    let batches = u.iterations
-        + if u.prefill_buffer {
-            u.buffer_iterations - 1
-        } else {
-            0
-        };
+    let u = setting.update();
+    let batches = sprl_core::step::iterations(&setting).count();
     let bytes = traces
         .iter()
         .find(|t| t.recorded)

@@ -34,18 +34,12 @@ pub struct Shapes {
 impl Shapes {
     /// The shapes of `setting`'s run.
     pub fn of(setting: &Setting) -> Shapes {
-        let u = &setting.update;
-        let prefill = if u.prefill_buffer {
-            u.buffer_iterations as i64 - 1
-        } else {
-            0
-        };
         Shapes {
-            episodes: setting.curriculum.episodes_per_iteration,
+            episodes: setting.curriculum().episodes_per_iteration,
             context_dim: setting.context_dim(),
-            theta_dim: setting.policy.theta_dim,
-            iterations: -prefill..u.iterations as i64,
-            policy_features: setting.policy.features.clone(),
+            theta_dim: setting.policy().theta_dim,
+            iterations: sprl_core::step::iterations(setting),
+            policy_features: setting.policy().features.clone(),
         }
     }
 
@@ -241,8 +235,8 @@ pub fn policy_from_msg(
             format!("is {}, this run's policy features differ", m.features),
         ));
     }
-    let features =
-        Features::new(&config, shapes.context_dim).map_err(|e| check.invalid(m, "features", e))?;
+    let features = Features::new(&config, shapes.context_dim)
+        .map_err(|e| check.invalid(m, "features", e.to_string()))?;
     let (t, f) = (shapes.theta_dim, features.dim());
     check.equals(m, "theta_dim", m.theta_dim as usize, t)?;
     check.equals(m, "feature_dim", m.feature_dim as usize, f)?;

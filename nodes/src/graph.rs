@@ -19,9 +19,12 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde_yaml_ng::Value;
+use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
-use sprl_core::roles::{self, Curriculum, EnvironmentRole, Evaluator, PolicyRole, UpdateRole};
+use sprl_core::roles::{self, Curriculum, EnvironmentRole, PolicyRole};
 use sprl_core::rundir::RunDir;
+use sprl_core::sink::Sink;
+use sprl_core::step::Learner;
 use sprl_msgs::SprlMessage;
 use sprl_msgs::msg;
 
@@ -68,6 +71,12 @@ pub enum NodeError {
     /// The run directory could not be written.
     #[error(transparent)]
     RunDir(#[from] sprl_core::rundir::RunDirError),
+    /// The learner could not be made or could not step.
+    #[error(transparent)]
+    Step(#[from] sprl_core::step::StepError),
+    /// A sink of the update node (its run directory) failed.
+    #[error(transparent)]
+    Sink(#[from] sprl_core::sink::SinkError),
     /// An iteration stayed incomplete after every retry.
     #[error(
         "iteration {iteration}: {missing} episodes still missing after {retries} retries of {timeout:?}"
@@ -589,7 +598,7 @@ fn runtime_parameter_check(
 fn apply_runtime_parameters(transport: &Transport, setting: &mut Setting) -> bool {
     let mut changed = false;
     let section = setting
-        .raw
+        .raw()
         .get("update")
         .and_then(|s| s.get(crate::params::ROS_PARAMETERS))
         .and_then(Value::as_mapping)
@@ -630,20 +639,22 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     let mut c = Common::new(&startup)?;
     let mut setting = startup.setting.clone();
     let env = sprl_envs::build_environment(&setting)?;
-    let mut role = UpdateRole::new(&setting, startup.seed)?;
-    let evaluator = Evaluator::new(&setting, Arc::clone(&env));
     let RoleParams::Update(p) = &startup.params.role else {
         return Err(NodeError::WrongRole(startup.role));
     };
+    let mut learner = Learner::new(&setting, env, startup.seed, p.eval_workers as usize)?;
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
-    let eval_workers = p.eval_workers as usize;
     let linger = Duration::from_secs_f64(p.linger);
     let out = p.out.clone();
     let mut dir = if out.is_empty() {
         None
     } else {
-        Some(RunDir::create(std::path::Path::new(&out), &setting)?)
+        Some(RunDir::create(
+            std::path::Path::new(&out),
+            &setting,
+            startup.seed,
+        )?)
     };
 
     let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
@@ -703,30 +714,18 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             let reqs: Vec<_> = k.requests.into_values().collect();
             let ress: Vec<_> = k.results.into_values().collect();
             if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting) {
-                role.set_epsilon(setting.update.epsilon);
-                role.set_alpha_schedule(setting.update.alpha.clone());
+                learner.retune(setting.update());
             }
-            if let Some(mut u) = role.ingest(current, &reqs, &ress)? {
+            if let Some(u) = learner.step(current, &reqs, &ress)? {
                 let i = u.iteration;
-                if setting.update.evaluation.due(i, iterations) {
-                    u.summary.eval = Some(evaluator.evaluate(&u.policy, i, eval_workers).map_err(
-                        |source| NodeError::Env {
-                            iteration: i,
-                            episode: 0,
-                            source,
-                        },
-                    )?);
-                }
-                if let Some(d) = dir.as_mut() {
-                    d.record(&u.summary)?;
-                }
-                let algorithm = setting.update.algorithm.to_string();
+                dir.accept(BusMessage::Update(&u))?;
+                let algorithm = setting.update().algorithm.to_string();
                 let m = UpdateMessages::of(
                     SummaryContext {
                         run_id: &c.run_id,
                         iterations: iterations as u32,
                         algorithm: &algorithm,
-                        epsilon: setting.update.epsilon,
+                        epsilon: setting.update().epsilon,
                     },
                     &u,
                 );
@@ -776,12 +775,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
     }
     if let (Some(d), Some(last)) = (dir, last.as_ref()) {
-        d.finish_run(
-            &setting,
-            startup.seed,
-            last,
-            started.elapsed().as_secs_f64(),
-        )?;
+        d.finish_run(last, started.elapsed().as_secs_f64())?;
     }
     // Let reliable delivery of the last samples finish before the writers go away.
     c.flush(&[
@@ -815,7 +809,7 @@ pub fn main_for(role: crate::role::Role) -> std::process::ExitCode {
     tracing::info!(
         node = %format!("{}/{}", startup.node.namespace, startup.node.name),
         run_id = %startup.run_id,
-        setting = %startup.setting.source,
+        setting = %startup.setting.source(),
         "starting"
     );
     let outcome = match role {

@@ -390,11 +390,11 @@ impl LocalGraph {
             envs: options.envs,
             recorder: None,
         };
-        let reference = &graph.setting().raw;
+        let reference = graph.setting().raw();
         if let Some((_, s)) = graph
             .startups
             .iter()
-            .find(|(_, s)| &s.setting.raw != reference)
+            .find(|(_, s)| s.setting.raw() != reference)
         {
             return Err(LocalGraphError::SettingMismatch {
                 node: s.node.name.clone(),
@@ -712,8 +712,8 @@ mod tests {
                 "curriculum"
             ]
         );
-        assert_eq!(g.setting().update.iterations, 5);
-        assert_eq!(g.setting().update.epsilon, 0.3);
+        assert_eq!(g.setting().update().iterations, 5);
+        assert_eq!(g.setting().update().epsilon, 0.3);
         assert_eq!(g.run_id(), "gate-precision-sprl-seed7");
         assert_eq!(g.domain_id(), 120);
         for (_, s) in &g.startups {

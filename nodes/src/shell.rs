@@ -69,7 +69,11 @@ pub struct Startup {
 
 /// The default run id: setting, algorithm and seed.
 pub fn default_run_id(setting: &Setting, seed: u64) -> String {
-    format!("{}-{}-seed{seed}", setting.name, setting.update.algorithm)
+    format!(
+        "{}-{}-seed{seed}",
+        setting.name(),
+        setting.update().algorithm
+    )
 }
 
 /// Whether `name` starts with a section of the setting (`policy.theta_dim`).
@@ -224,7 +228,7 @@ where
     // Declared parameters: the node's section of the setting, then its own parameters.
     let mut declared = Vec::new();
     if let Some(Value::Mapping(section)) = setting
-        .raw
+        .raw()
         .get(default_name)
         .and_then(|s| s.get(params::ROS_PARAMETERS))
     {
@@ -309,7 +313,7 @@ mod tests {
     #[test]
     fn defaults_give_the_builtin_setting_in_sprl_namespace() {
         let s = start_with(Role::Update, "--ros-args").unwrap();
-        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.setting.name(), "gate-precision");
         assert_eq!(s.node.name, "update");
         assert_eq!(s.node.namespace, "/sprl");
         assert_eq!(s.seed, 1);
@@ -329,10 +333,11 @@ mod tests {
              -p policy:theta_dim:=3 -r __node:=update_b -r __ns:=/runs/a -p episode_timeout:=3",
         )
         .unwrap();
-        assert_eq!(s.setting.update.epsilon, 0.3);
-        assert_eq!(s.setting.policy.initial_variance, 50.0);
+        assert_eq!(s.setting.update().epsilon, 0.3);
+        assert_eq!(s.setting.policy().initial_variance, 50.0);
         assert_eq!(
-            s.setting.policy.theta_dim, 14,
+            s.setting.policy().theta_dim,
+            14,
             "a rule aimed at the policy node"
         );
         assert_eq!(s.seed, 7);
@@ -355,7 +360,7 @@ mod tests {
             &format!("--ros-args --params-file {path} -p run_id:=r1"),
         )
         .unwrap();
-        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.setting.name(), "gate-precision");
         assert_eq!(s.run_id, "r1");
         assert_eq!(s.node.name, "policy");
     }

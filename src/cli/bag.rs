@@ -141,11 +141,11 @@ fn verify(bag: &std::path::Path) -> anyhow::Result<()> {
     let replay = run
         .replay()
         .with_context(|| format!("recomputing the run in {}", bag.display()))?;
-    let total = run.setting.update.iterations;
+    let total = run.setting.update().iterations;
     println!(
         "{}: setting {}, seed {}, run id {}",
         bag.display(),
-        run.setting.name,
+        run.setting.name(),
         run.seed,
         run.run_id
     );

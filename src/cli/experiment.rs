@@ -87,7 +87,7 @@ pub fn run_experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     let total_runs = prepared.jobs.len() + prepared.skipped.len();
     eprintln!(
         "{}: {} runs ({} finished and kept, {} to train) on {jobs} threads into {}",
-        trainer.setting().name,
+        trainer.setting().name(),
         total_runs,
         prepared.skipped.len(),
         prepared.jobs.len(),

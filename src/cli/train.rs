@@ -15,9 +15,11 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use sprl_core::bus::BusMessage;
 use sprl_core::config::{Algorithm, Setting};
 use sprl_core::rundir::{RunDir, RunDirError};
-use sprl_core::runner::{self, BusMessage, ResumeState, RunOptions};
+use sprl_core::runner::{self, ResumeState, RunOptions};
+use sprl_core::sink::{Sink, SinkError};
 use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
 use sprl_nodes::bag::replay::RecordedRun;
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphError, LocalGraphOptions, SettingSource};
@@ -223,14 +225,14 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         }
     };
     let env = sprl_envs::build_environment(&setting)?;
-    let algorithm = setting.update.algorithm;
+    let algorithm = setting.update().algorithm;
     let out = match (&args.out, &resume) {
         (Some(o), _) => o.clone(),
         (None, Some(r)) => PathBuf::from(format!("runs/{}-resumed", dir_name(&r.bag)?)),
-        (None, None) => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name)),
+        (None, None) => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name())),
     };
     let bag_dir = bag_dir(&args, &out)?;
-    let mut dir = RunDir::create(&out, &setting)?;
+    let mut dir = RunDir::create(&out, &setting, seed)?;
     let mut recorder = if args.no_record {
         None
     } else {
@@ -269,17 +271,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
             .context("installing the SIGINT/SIGTERM handler")?;
     }
-    let total = setting.update.iterations as u64;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(args.quiet, setting.update().iterations as u64);
     bar.set_position(done);
     let start = Instant::now();
     let result = runner::train_from(
@@ -290,25 +282,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             workers: args.workers,
         },
         state,
-        &mut |msg| {
-            if stop.load(Ordering::SeqCst) {
-                return Err("interrupted by a signal".to_string());
-            }
-            if let Some(rec) = recorder.as_mut() {
-                rec.record(msg)
-                    .map_err(|e| format!("recording to {}: {e}", bag_dir.display()))?;
-            }
-            if let BusMessage::Update(u) = msg {
-                dir.record(&u.summary).map_err(|e| e.to_string())?;
-                let s = &u.summary;
-                bar.set_position(s.iteration as u64 + 1);
-                bar.set_message(format!(
-                    "alpha {:.3e}  reward {:8.3}  success {:.2}",
-                    s.alpha, s.mean_reward, s.success_rate
-                ));
-            }
-            Ok(())
-        },
+        &mut (
+            Interrupt(&stop),
+            recorder.as_mut(),
+            &mut dir,
+            Progress(&bar),
+        ),
     );
     bar.finish_and_clear();
     let finished = recorder.map(|rec| {
@@ -344,8 +323,55 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     let last = outcome.last;
     let wall = start.elapsed().as_secs_f64();
-    dir.finish_run(&setting, seed, &last, wall)?;
+    dir.finish_run(&last, wall)?;
     print_summary(&setting, seed, &last.summary, wall, &out, &bag_note)
+}
+
+/// Stops the run at the next message once a signal has set the flag.
+struct Interrupt<'a>(&'a AtomicBool);
+
+impl Sink for Interrupt<'_> {
+    fn accept(&mut self, _: BusMessage<'_>) -> Result<(), SinkError> {
+        if self.0.load(Ordering::SeqCst) {
+            return Err(SinkError::Interrupted);
+        }
+        Ok(())
+    }
+}
+
+/// The progress bar as a sink: each update moves it and shows alpha, reward and success.
+struct Progress<'a>(&'a ProgressBar);
+
+impl Sink for Progress<'_> {
+    fn accept(&mut self, message: BusMessage<'_>) -> Result<(), SinkError> {
+        if let BusMessage::Update(u) = message {
+            let s = &u.summary;
+            self.0.set_position(s.iteration as u64 + 1);
+            self.0
+                .set_message(progress_message(s.alpha, s.mean_reward, s.success_rate));
+        }
+        Ok(())
+    }
+}
+
+/// The progress bar's message: alpha, mean reward and success rate of the last update.
+fn progress_message(alpha: f64, reward: f64, success: f64) -> String {
+    format!("alpha {alpha:.3e}  reward {reward:8.3}  success {success:.2}")
+}
+
+/// A progress bar of `total` iterations (hidden when `quiet`).
+fn progress_bar(quiet: bool, total: u64) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar
 }
 
 /// The summary line of a finished run (the same for both transports).
@@ -362,9 +388,9 @@ fn print_summary(
         .context("the last iteration is always evaluated")?;
     println!(
         "{} {} seed {seed}: {} iterations in {wall:.2} s; target success {:.2} (greedy {:.2}), reward {:.3}; results in {}{bag_note}",
-        setting.name,
-        setting.update.algorithm,
-        setting.update.iterations,
+        setting.name(),
+        setting.update().algorithm,
+        setting.update().iterations,
         eval.success,
         eval.greedy_success,
         eval.reward,
@@ -404,9 +430,7 @@ fn show_progress(bar: &ProgressBar, metrics: &Path) {
     let cells: Vec<&str> = text.lines().last().unwrap_or_default().split(',').collect();
     let number = |i: usize| cells.get(i).and_then(|c| c.parse::<f64>().ok());
     if let (Some(alpha), Some(reward), Some(success)) = (number(1), number(4), number(5)) {
-        bar.set_message(format!(
-            "alpha {alpha:.3e}  reward {reward:8.3}  success {success:.2}"
-        ));
+        bar.set_message(progress_message(alpha, reward, success));
     }
 }
 
@@ -415,10 +439,10 @@ fn show_progress(bar: &ProgressBar, metrics: &Path) {
 fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     let setting = resolve_setting(&args)?;
     let seed = args.seed;
-    let algorithm = setting.update.algorithm;
+    let algorithm = setting.update().algorithm;
     let out = match &args.out {
         Some(o) => o.clone(),
-        None => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name)),
+        None => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name())),
     };
     // The update node refuses such a directory too, but only after the others have started.
     if out.join("metrics.csv").exists() {
@@ -439,7 +463,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
         domain_id: None,
         run_id: None,
     })?;
-    if graph.setting().raw != setting.raw {
+    if graph.setting().raw() != setting.raw() {
         bail!(
             "the DDS nodes resolved another setting than `sprl train` from the same options \
              (compare {} with the in-process run's); not starting",
@@ -457,16 +481,7 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
             .context("installing the SIGINT/SIGTERM handler")?;
     }
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(setting.update.iterations as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar(args.quiet, setting.update().iterations as u64);
     let domain = graph.domain_id();
     let metrics = out.join("metrics.csv");
     let start = Instant::now();

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use sprl_core::config::Algorithm;
 use sprl_experiments::driver::{self, Plan, Progress, Trainer};
 use sprl_experiments::metrics::SCALAR_COLUMNS;
 
@@ -41,20 +42,23 @@ impl Trainer for FakeTrainer {
     fn setting_text(&self) -> &str {
         &self.text
     }
-    fn algorithms(&self) -> Vec<String> {
-        vec!["sprl".into(), "creps".into()]
+    fn algorithms(&self) -> Vec<Algorithm> {
+        vec![Algorithm::Sprl, Algorithm::Creps]
     }
-    fn iterations(&self, _: &str) -> usize {
+    fn iterations(&self, _: Algorithm) -> usize {
         self.iterations
     }
     fn train(
         &self,
-        algorithm: &str,
+        algorithm: Algorithm,
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
     ) -> Result<(), String> {
-        self.calls.lock().unwrap().push((algorithm.into(), seed));
+        self.calls
+            .lock()
+            .unwrap()
+            .push((algorithm.to_string(), seed));
         std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
         let mut header: Vec<String> = SCALAR_COLUMNS.iter().map(|s| s.to_string()).collect();
         header.extend(
@@ -69,7 +73,11 @@ impl Trainer for FakeTrainer {
             .map(String::from),
         );
         let mut text = header.join(",") + "\n";
-        let speed = if algorithm == "sprl" { 0.1 } else { 0.03 };
+        let speed = if algorithm == Algorithm::Sprl {
+            0.1
+        } else {
+            0.03
+        };
         for it in 0..self.iterations {
             let s = ((it as f64 * speed) * (1.0 + 0.1 * seed as f64)).min(1.0);
             let eval = if it % 3 == 0 || it + 1 == self.iterations {

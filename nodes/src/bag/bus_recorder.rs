@@ -1,5 +1,5 @@
 //! Recording a run to a rosbag2 bag: every message of the in-process bus
-//! ([`sprl_core::runner::BusMessage`]) converted to its `sprl_msgs` type with [`crate::convert`],
+//! ([`sprl_core::bus::BusMessage`]) converted to its `sprl_msgs` type with [`crate::convert`],
 //! encoded as CDR and written on the topic the DDS graph carries it on (namespace `/sprl`),
 //! with the QoS of [`crate::transport`] ([`crate::bag::qos::offered_qos`]). An update fans out to `weights`, `policy`,
 //! `context_distribution` and `summary`, in the order the update node publishes them, and the
@@ -11,8 +11,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
-use sprl_core::runner::BusMessage;
+use sprl_core::sink::{Sink, SinkError};
 use sprl_msgs::{CdrError, SprlMessage, msg};
 use sprl_rosbag::{BagError, BagMetadata, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
@@ -165,7 +166,10 @@ impl Recorder {
     ) -> Result<Self, RecordError> {
         let mut custom = BTreeMap::new();
         custom.insert(CUSTOM_SETTING.to_string(), run.setting.to_yaml());
-        custom.insert(CUSTOM_SETTING_NAME.to_string(), run.setting.name.clone());
+        custom.insert(
+            CUSTOM_SETTING_NAME.to_string(),
+            run.setting.name().to_string(),
+        );
         custom.insert(CUSTOM_SEED.to_string(), run.seed.to_string());
         custom.insert(CUSTOM_RUN_ID.to_string(), run.run_id.to_string());
         if let Some(from) = run.resumed_from {
@@ -202,7 +206,7 @@ impl Recorder {
         ]
         .into_iter()
         .collect();
-        let u = &run.setting.update;
+        let u = run.setting.update();
         Ok(Self {
             bag,
             topics,
@@ -319,6 +323,16 @@ impl Recorder {
     /// Finishes the bag (summary, footer, metadata.yaml, lock released).
     pub fn finish(self) -> Result<BagMetadata, RecordError> {
         Ok(self.bag.finish()?)
+    }
+}
+
+/// The recorder as a sink of the in-process runner: every message goes to the bag.
+impl Sink for Recorder {
+    fn accept(&mut self, message: BusMessage<'_>) -> Result<(), SinkError> {
+        self.record(message).map_err(|e| SinkError::Record {
+            bag: self.dir().to_path_buf(),
+            source: Box::new(e),
+        })
     }
 }
 

@@ -154,7 +154,7 @@ impl RecorderSpec {
         let mut custom_data = BTreeMap::new();
         if let (Some(s), Some(id)) = (&setting, &run_id) {
             custom_data.insert(CUSTOM_SETTING.to_string(), s.to_yaml());
-            custom_data.insert(CUSTOM_SETTING_NAME.to_string(), s.name.clone());
+            custom_data.insert(CUSTOM_SETTING_NAME.to_string(), s.name().to_string());
             custom_data.insert(CUSTOM_SEED.to_string(), seed.to_string());
             custom_data.insert(CUSTOM_RUN_ID.to_string(), id.clone());
         }

@@ -282,12 +282,7 @@ impl RecordedRun {
 
     /// The first iteration of the run (the first pre-fill batch).
     pub fn first_iteration(&self) -> i64 {
-        let u = &self.setting.update;
-        if u.prefill_buffer {
-            1 - u.buffer_iterations as i64
-        } else {
-            0
-        }
+        sprl_core::step::iterations(&self.setting).start
     }
 
     /// Recomputes the run from the recorded episodes, from the first pre-fill batch up to the
@@ -295,7 +290,7 @@ impl RecordedRun {
     /// every update with the recorded one; stops at the first difference.
     pub fn replay(&self) -> Result<Replay, ReplayError> {
         let s = &self.setting;
-        let episodes = s.curriculum.episodes_per_iteration;
+        let episodes = s.curriculum().episodes_per_iteration;
         let mut role = UpdateRole::new(s, self.seed)?;
         let mut out = Replay {
             checked: 0,
@@ -304,14 +299,14 @@ impl RecordedRun {
             summaries: Vec::new(),
             state: None,
         };
-        let algorithm = s.update.algorithm.to_string();
+        let algorithm = s.update().algorithm.to_string();
         let context = SummaryContext {
             run_id: &self.run_id,
-            iterations: s.update.iterations as u32,
+            iterations: s.update().iterations as u32,
             algorithm: &algorithm,
-            epsilon: s.update.epsilon,
+            epsilon: s.update().epsilon,
         };
-        for iteration in self.first_iteration()..s.update.iterations as i64 {
+        for iteration in sprl_core::step::iterations(s) {
             let Some(rec) = self
                 .iterations
                 .get(&iteration)

@@ -1,0 +1,29 @@
+//! The messages of one run, each with the topic it travels on in the DDS graph: what the
+//! in-process runner hands to its [`Sink`](crate::sink::Sink).
+
+use crate::roles::{ContextBatch, EpisodeRequest, EpisodeResult, UpdateResult};
+
+/// A message on the bus, with the topic it travels on in the DDS graph.
+#[derive(Debug, Clone, Copy)]
+pub enum BusMessage<'a> {
+    /// `contexts`: curriculum -> policy.
+    Contexts(&'a ContextBatch),
+    /// `episode_requests`: policy -> environment, update.
+    Request(&'a EpisodeRequest),
+    /// `episode_results`: environment -> update.
+    Result(&'a EpisodeResult),
+    /// `policy`, `context_distribution`, `iteration_summary`: update -> curriculum, policy.
+    Update(&'a UpdateResult),
+}
+
+impl BusMessage<'_> {
+    /// Relative topic name of the message in the DDS graph.
+    pub fn topic(&self) -> &'static str {
+        match self {
+            BusMessage::Contexts(_) => "contexts",
+            BusMessage::Request(_) => "episode_requests",
+            BusMessage::Result(_) => "episode_results",
+            BusMessage::Update(_) => "update",
+        }
+    }
+}

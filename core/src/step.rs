@@ -1,0 +1,155 @@
+//! One learner step: the update role and the evaluator of a run behind one call, with the
+//! run's iteration range and the check that the environment fits the setting. The
+//! in-process runner ([`crate::runner`]) and the DDS update node drive the same step; each
+//! only gathers an iteration's episodes its own way.
+
+use std::ops::Range;
+use std::sync::Arc;
+
+use crate::config::{EvaluationParams, Setting, UpdateParams};
+use crate::env::{EnvError, Environment};
+use crate::error::MathError;
+use crate::roles::{
+    EpisodeRequest, EpisodeResult, Evaluator, UpdateError, UpdateResult, UpdateRole,
+};
+
+/// Why the learner could not be made or could not step.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    /// The setting does not fit the environment.
+    #[error("setting `{setting}`: {reason}")]
+    Mismatch {
+        /// Setting name.
+        setting: String,
+        /// What does not fit.
+        reason: String,
+    },
+    /// The initial distributions are invalid.
+    #[error(transparent)]
+    Math(#[from] MathError),
+    /// An update failed.
+    #[error(transparent)]
+    Update(#[from] UpdateError),
+    /// An evaluation episode could not be executed.
+    #[error("iteration {iteration}: {source}")]
+    Evaluation {
+        /// Iteration.
+        iteration: i64,
+        /// The cause.
+        source: EnvError,
+    },
+}
+
+/// The iterations of a run of `setting`: the pre-fill batches (negative, when
+/// `update.prefill_buffer` is set: `buffer_iterations - 1` of them) and then
+/// `update.iterations` updates from 0 on.
+pub fn iterations(setting: &Setting) -> Range<i64> {
+    let u = setting.update();
+    let prefill = if u.prefill_buffer {
+        u.buffer_iterations as i64 - 1
+    } else {
+        0
+    };
+    -prefill..u.iterations as i64
+}
+
+/// Checks that `env` takes the contexts and the policy parameters of `setting`.
+pub fn check_dimensions(setting: &Setting, env: &dyn Environment) -> Result<(), StepError> {
+    let mismatch = |reason: String| StepError::Mismatch {
+        setting: setting.name().to_string(),
+        reason,
+    };
+    if env.context_dim() != setting.context_dim() {
+        return Err(mismatch(format!(
+            "the context has {} dimensions, environment `{}` expects {}",
+            setting.context_dim(),
+            env.name(),
+            env.context_dim()
+        )));
+    }
+    if env.theta_dim() != setting.policy().theta_dim {
+        return Err(mismatch(format!(
+            "policy.theta_dim = {}, environment `{}` expects {}",
+            setting.policy().theta_dim,
+            env.name(),
+            env.theta_dim()
+        )));
+    }
+    Ok(())
+}
+
+/// The learner of one run: takes each iteration's episodes, updates, and evaluates the new
+/// policy when the evaluation protocol says so.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    update: UpdateRole,
+    evaluator: Evaluator,
+    evaluation: EvaluationParams,
+    iterations: Range<i64>,
+    workers: usize,
+}
+
+impl Learner {
+    /// The learner of a new run of `setting` with `seed` on `env`, evaluating on `workers`
+    /// threads (results do not depend on it).
+    pub fn new(
+        setting: &Setting,
+        env: Arc<dyn Environment>,
+        seed: u64,
+        workers: usize,
+    ) -> Result<Self, StepError> {
+        Self::resumed(setting, env, UpdateRole::new(setting, seed)?, workers)
+    }
+
+    /// The learner of a run of `setting` continued with `update`, the update role of the same
+    /// setting and seed after the updates so far.
+    pub fn resumed(
+        setting: &Setting,
+        env: Arc<dyn Environment>,
+        update: UpdateRole,
+        workers: usize,
+    ) -> Result<Self, StepError> {
+        check_dimensions(setting, env.as_ref())?;
+        Ok(Self {
+            update,
+            evaluator: Evaluator::new(setting, env),
+            evaluation: setting.update().evaluation.clone(),
+            iterations: iterations(setting),
+            workers,
+        })
+    }
+
+    /// The run's iterations ([`iterations`]).
+    pub fn iterations(&self) -> Range<i64> {
+        self.iterations.clone()
+    }
+
+    /// Takes the episodes of `iteration` (sorted by episode). A pre-fill iteration only fills
+    /// the buffer and returns `None`; an update returns its result, its summary carrying the
+    /// evaluation when one is due.
+    pub fn step(
+        &mut self,
+        iteration: i64,
+        requests: &[EpisodeRequest],
+        results: &[EpisodeResult],
+    ) -> Result<Option<UpdateResult>, StepError> {
+        let Some(mut out) = self.update.ingest(iteration, requests, results)? else {
+            return Ok(None);
+        };
+        if self.evaluation.due(iteration, self.iterations.end) {
+            out.summary.eval = Some(
+                self.evaluator
+                    .evaluate(&out.policy, iteration, self.workers)
+                    .map_err(|source| StepError::Evaluation { iteration, source })?,
+            );
+        }
+        Ok(Some(out))
+    }
+
+    /// Takes the parameters that may change while a run goes on (the KL bound and the alpha
+    /// schedule) from `update`, for the updates from the next on.
+    pub fn retune(&mut self, update: &UpdateParams) {
+        self.update.set_epsilon(update.epsilon);
+        self.update.set_alpha_schedule(update.alpha.clone());
+    }
+}
