@@ -3,9 +3,10 @@
 //! node binaries run it ([`crate::graph`]), on loopback in the domain of `ROS_DOMAIN_ID` (or
 //! [`LocalGraphOptions::domain_id`]).
 //!
-//! This module only wires: it builds every node's ROS 2 command line from what the user gave
-//! (setting, `-p` overrides, seed, run id, run directory), starts the nodes through
-//! [`crate::shell::start`] like the binaries do, and joins them. The first node that fails
+//! This module only wires: it resolves the setting once from what the user gave (setting,
+//! overrides), gives every node its typed start-up ([`crate::shell::startup`], what the
+//! binaries make of their command lines: the setting, the node's own parameters, its name)
+//! and joins them. The first node that fails
 //! stops the others ([`crate::shell::Startup::stop`]) and its error, naming the node, is the
 //! outcome. The update node writes the run directory, as it does in the separate-process
 //! graph, so the metrics are bit-identical to the in-process runner's with the same seed.
@@ -21,7 +22,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use serde_yaml_ng::Value;
 use sprl_core::config::Setting;
 use sprl_core::rundir::RunSummary;
 
@@ -29,9 +29,10 @@ use std::time::{Duration, Instant};
 
 use crate::bag::recorder_node::{self as recorder, RecordReport, RecorderError, RecorderSpec};
 use crate::graph::{self, NodeError};
-use crate::node_params::{CommonParams, EnvironmentParams, RecorderParams, UpdateParams};
+use crate::node_params::{NodeParams, RecorderParams, RoleParams, RunParams};
 use crate::role::Role;
 use crate::shell::{self, Startup, StartupError};
+use crate::transport::{self, DEFAULT_NAMESPACE, NodeSpec};
 
 /// Participants that discover each other on loopback without multicast (ids 0 to 11).
 const UNICAST_PARTICIPANTS: usize = 12;
@@ -80,21 +81,16 @@ pub enum LocalGraphError {
         /// What is wrong.
         reason: &'static str,
     },
-    /// A node's command line was refused at start-up.
-    #[error("{node} node, command line {args:?}: {source}")]
+    /// The setting could not be loaded, or an override is invalid.
+    #[error("local DDS graph: {0}")]
+    Setting(#[from] sprl_core::config::ConfigError),
+    /// A node could not start (its DDS domain).
+    #[error("{node} node: {source}")]
     Startup {
         /// The node.
         node: String,
-        /// The command line it was given.
-        args: Vec<String>,
         /// The cause.
         source: Box<StartupError>,
-    },
-    /// The nodes resolved different settings from the same arguments.
-    #[error("{node} node resolved another setting than the update node from the same arguments")]
-    SettingMismatch {
-        /// The node that differs.
-        node: String,
     },
     /// A node's thread could not be started.
     #[error("starting the thread of the {node} node: {source}")]
@@ -118,14 +114,6 @@ pub enum LocalGraphError {
     Recorder {
         /// Its error.
         source: Box<RecorderError>,
-    },
-    /// The recorder resolved another run id than the nodes from the same arguments.
-    #[error("the recorder node resolved run id {recorder:?}, the nodes {nodes:?}")]
-    RunIdMismatch {
-        /// The recorder's.
-        recorder: String,
-        /// The nodes'.
-        nodes: String,
     },
     /// A node's thread panicked.
     #[error("{node} node panicked: {message}")]
@@ -151,12 +139,11 @@ pub enum LocalGraphError {
 /// The graph, every node's start-up done and checked, ready to run.
 #[derive(Debug)]
 pub struct LocalGraph {
-    startups: Vec<(Vec<String>, Startup)>,
+    startups: Vec<Startup>,
     stop: Arc<AtomicBool>,
     out: Option<PathBuf>,
-    common: Vec<String>,
     envs: usize,
-    recorder: Option<(Vec<String>, RecorderSpec)>,
+    recorder: Option<RecorderSpec>,
 }
 
 /// What [`LocalGraph::run_recorded`] leaves.
@@ -173,43 +160,23 @@ pub struct GraphRun {
 /// summary and its linger) before it is told to stop.
 const RECORDER_GRACE: Duration = Duration::from_secs(10);
 
-/// A string as one YAML scalar, so that `-p name:=<it>` reads back exactly this string.
-fn yaml_string(text: &str) -> String {
-    serde_yaml_ng::to_string(&Value::String(text.to_string()))
-        .unwrap_or_default()
-        .trim_end()
-        .to_string()
-}
-
 fn path_text(option: &'static str, path: &Path) -> Result<String, LocalGraphError> {
-    let text = path.to_str().ok_or_else(|| LocalGraphError::Option {
-        option,
-        value: path.display().to_string(),
-        reason: "not valid UTF-8, so not a ROS 2 parameter",
-    })?;
-    if text.contains('\n') {
-        return Err(LocalGraphError::Option {
+    path.to_str()
+        .map(str::to_string)
+        .ok_or_else(|| LocalGraphError::Option {
             option,
-            value: text.to_string(),
-            reason: "contains a line break",
-        });
-    }
-    Ok(text.to_string())
+            value: path.display().to_string(),
+            reason: "not valid UTF-8, so not a ROS 2 parameter",
+        })
 }
 
-/// The ROS 2 command line every node of the graph gets (setting, overrides, seed, run id).
-fn common_args(options: &LocalGraphOptions) -> Result<Vec<String>, LocalGraphError> {
-    let mut a = vec!["--ros-args".to_string()];
-    match &options.setting {
-        SettingSource::Builtin(name) => {
-            a.push("-p".into());
-            a.push(format!("setting:={}", yaml_string(name)));
-        }
-        SettingSource::File(path) => {
-            a.push("--params-file".into());
-            a.push(path_text("params file", path)?);
-        }
-    }
+/// The setting of the graph: the built-in setting or the parameter file, with the overrides
+/// applied in order (as `sprl train` applies them in process).
+fn resolve_setting(options: &LocalGraphOptions) -> Result<Setting, LocalGraphError> {
+    let mut setting = match &options.setting {
+        SettingSource::Builtin(name) => Setting::builtin(name)?,
+        SettingSource::File(path) => Setting::load(path)?,
+    };
     for (name, value) in &options.overrides {
         if !sprl_core::config::SECTIONS
             .iter()
@@ -221,16 +188,23 @@ fn common_args(options: &LocalGraphOptions) -> Result<Vec<String>, LocalGraphErr
                 reason: "the name must start with a node section (curriculum., policy., environment., update.)",
             });
         }
-        a.push("-p".into());
-        a.push(format!("{name}:={value}"));
+        setting.set(name, value)?;
     }
-    a.push("-p".into());
-    a.push(format!("seed:={}", options.seed));
-    if let Some(id) = &options.run_id {
-        a.push("-p".into());
-        a.push(format!("run_id:={}", yaml_string(id)));
+    Ok(setting)
+}
+
+/// Who the run is, for every node and the recorder: the seed, the run id if given, and the
+/// built-in setting's name (as `-p setting:=NAME` would give it).
+fn run_params(options: &LocalGraphOptions) -> RunParams {
+    let mut run = RunParams {
+        seed: options.seed,
+        run_id: options.run_id.clone().unwrap_or_default(),
+        ..RunParams::default()
+    };
+    if let SettingSource::Builtin(name) = &options.setting {
+        run.setting = name.clone();
     }
-    Ok(a)
+    run
 }
 
 /// The node names (as `launch_scripts/graph.sh` names them) and roles of a graph with `envs`
@@ -244,30 +218,33 @@ fn nodes(envs: usize) -> Vec<(String, Role)> {
     v
 }
 
-/// Each node's own arguments on top of [`common_args`]: the parameters of its table
-/// ([`crate::node_params`]) that differ from the role's defaults.
-fn role_args(
+/// The own parameters of node `index` (among its role's) of `role`: the role's defaults
+/// with the run's seed and run id, the update node's run directory and evaluation threads,
+/// each environment node's share, and whom the policy node waits for.
+fn node_params(
     options: &LocalGraphOptions,
     role: Role,
     index: usize,
     out: Option<&str>,
-) -> Vec<String> {
-    match role {
-        Role::Update => UpdateParams {
-            eval_workers: options.eval_workers as u64,
-            out: out.unwrap_or_default().to_string(),
-            ..UpdateParams::default()
+) -> NodeParams {
+    let mut params = NodeParams::for_role(role);
+    params.run = run_params(options);
+    match &mut params.role {
+        RoleParams::Update(p) => {
+            p.eval_workers = options.eval_workers as u64;
+            p.out = out.unwrap_or_default().to_string();
         }
-        .rules_against(&UpdateParams::default()),
-        Role::Environment => EnvironmentParams {
-            worker_index: index as u64,
-            workers: options.envs as u64,
+        RoleParams::Environment(p) => {
+            p.worker_index = index as u64;
+            p.workers = options.envs as u64;
         }
-        .rules_against(&EnvironmentParams::default()),
-        // Every environment node and the update node subscribe to the requests.
-        Role::Policy => wait_for_nodes(role, readers_of_requests(options.envs)),
-        Role::Curriculum => Vec::new(),
+        RoleParams::None => {}
     }
+    // Every environment node and the update node subscribe to the requests.
+    if role == Role::Policy {
+        params.common.wait_for_nodes = readers_of_requests(options.envs);
+    }
+    params
 }
 
 /// The nodes that read the policy node's episode requests in a graph of `envs` environment
@@ -278,35 +255,39 @@ fn readers_of_requests(envs: usize) -> Vec<String> {
         .collect()
 }
 
-/// The `-p` rule setting the `wait_for_nodes` of a node of `role` to `nodes` (none if that is
-/// its default).
-fn wait_for_nodes(role: Role, nodes: Vec<String>) -> Vec<String> {
-    CommonParams {
-        wait_for_nodes: nodes,
-        ..CommonParams::for_role(role)
-    }
-    .rules_against(&CommonParams::for_role(role))
-}
-
-/// Runs a node's start-up from `args` in the graph's domain, with the graph's stop flag.
+/// The typed start-up of node `name` of `role` with its own parameters `params`, in the
+/// graph's domain (`None`: `ROS_DOMAIN_ID`), with the graph's stop flag.
 fn start_node(
     name: &str,
     role: Role,
-    args: Vec<String>,
+    setting: &Setting,
+    params: NodeParams,
     domain_id: Option<u16>,
     stop: &Arc<AtomicBool>,
-) -> Result<(Vec<String>, Startup), LocalGraphError> {
-    let mut startup =
-        shell::start(role, args.clone()).map_err(|source| LocalGraphError::Startup {
-            node: name.to_string(),
-            args: args.clone(),
-            source: Box::new(source),
-        })?;
-    if let Some(domain) = domain_id {
-        startup.node.domain_id = domain;
-    }
+) -> Result<Startup, LocalGraphError> {
+    let node = node_spec(name, domain_id).map_err(|source| LocalGraphError::Startup {
+        node: name.to_string(),
+        source: Box::new(source),
+    })?;
+    let mut startup = shell::startup(role, setting.clone(), params, node);
     startup.stop = Some(Arc::clone(stop));
-    Ok((args, startup))
+    Ok(startup)
+}
+
+/// Node `name` in the default namespace, without remaps, in domain `domain_id` (`None`:
+/// `ROS_DOMAIN_ID`, as the node binaries read it).
+fn node_spec(name: &str, domain_id: Option<u16>) -> Result<NodeSpec, StartupError> {
+    Ok(NodeSpec {
+        name: name.to_string(),
+        namespace: DEFAULT_NAMESPACE.to_string(),
+        remaps: Vec::new(),
+        domain_id: match domain_id {
+            Some(d) => d,
+            None => transport::domain_id_from_env()?,
+        },
+        parameters: Vec::new(),
+        parameter_check: None,
+    })
 }
 
 fn run_node(startup: Startup) -> Result<(), NodeError> {
@@ -364,7 +345,7 @@ impl LocalGraph {
                  the later ones may not discover the others"
             );
         }
-        let common = common_args(options)?;
+        let setting = resolve_setting(options)?;
         let out = options
             .out
             .as_deref()
@@ -374,33 +355,26 @@ impl LocalGraph {
         let mut startups = Vec::new();
         let mut env_index = 0;
         for (name, role) in nodes(options.envs) {
-            let mut args = common.clone();
-            args.extend(role_args(options, role, env_index, out.as_deref()));
+            let params = node_params(options, role, env_index, out.as_deref());
             if role == Role::Environment {
                 env_index += 1;
             }
-            args.extend(["-r".to_string(), format!("__node:={name}")]);
-            startups.push(start_node(&name, role, args, options.domain_id, &stop)?);
+            startups.push(start_node(
+                &name,
+                role,
+                &setting,
+                params,
+                options.domain_id,
+                &stop,
+            )?);
         }
-        let graph = LocalGraph {
+        Ok(LocalGraph {
             startups,
             stop,
             out: options.out.clone(),
-            common,
             envs: options.envs,
             recorder: None,
-        };
-        let reference = graph.setting().raw();
-        if let Some((_, s)) = graph
-            .startups
-            .iter()
-            .find(|(_, s)| s.setting.raw() != reference)
-        {
-            return Err(LocalGraphError::SettingMismatch {
-                node: s.node.name.clone(),
-            });
-        }
-        Ok(graph)
+        })
     }
 
     /// Adds the `recorder` node, recording the graph to the bag directory `bag` (which must
@@ -423,73 +397,74 @@ impl LocalGraph {
                 source: Box::new(RecorderError::BagExists(bag.to_path_buf())),
             });
         }
-        let mut args = self.common.clone();
-        args.extend(
-            RecorderParams {
-                bag: path_text("bag", bag)?,
-                max_file_size: max_file_size.unwrap_or(0),
-                ..RecorderParams::default()
-            }
-            .rules_against(&RecorderParams::default()),
-        );
-        args.extend(["-r".to_string(), format!("__node:={}", recorder::NODE_NAME)]);
-        let mut spec =
-            RecorderSpec::from_args(args.clone()).map_err(|source| LocalGraphError::Recorder {
+        let first = &self.startups[0];
+        let params = RecorderParams {
+            bag: path_text("bag", bag)?,
+            max_file_size: max_file_size.unwrap_or(0),
+            seed: first.seed,
+            run_id: first.run_id.clone(),
+            ..RecorderParams::default()
+        };
+        let node = node_spec(recorder::NODE_NAME, Some(self.domain_id())).map_err(|source| {
+            LocalGraphError::Startup {
+                node: recorder::NODE_NAME.to_string(),
                 source: Box::new(source),
-            })?;
-        spec.node.domain_id = self.domain_id();
-        if spec.run_id.as_deref() != Some(self.run_id()) {
-            return Err(LocalGraphError::RunIdMismatch {
-                recorder: spec.run_id.unwrap_or_default(),
-                nodes: self.run_id().to_string(),
-            });
-        }
+            }
+        })?;
+        let spec = RecorderSpec::new(&params, Some(self.setting()), node).map_err(|source| {
+            LocalGraphError::Recorder {
+                source: Box::new(source),
+            }
+        })?;
         // Every node waits for the recorder too, besides the nodes that read its output.
         let domain = Some(self.domain_id());
         let stop = Arc::clone(&self.stop);
         let recorder = recorder::NODE_NAME.to_string();
-        for (line, startup) in self.startups.iter_mut() {
-            let mut wanted = match startup.role {
+        for startup in self.startups.iter_mut() {
+            let mut params = startup.params.clone();
+            params.common.wait_for_nodes = match startup.role {
                 Role::Policy => readers_of_requests(self.envs),
                 Role::Environment => vec!["update".to_string()],
                 Role::Curriculum => vec!["policy".to_string()],
                 Role::Update => Vec::new(),
             };
-            wanted.push(recorder.clone());
-            let mut again = line.clone();
-            again.extend(wait_for_nodes(startup.role, wanted));
+            params.common.wait_for_nodes.push(recorder.clone());
             let name = startup.node.name.clone();
-            (*line, *startup) = start_node(&name, startup.role, again, domain, &stop)?;
+            let setting = startup.setting.clone();
+            *startup = start_node(&name, startup.role, &setting, params, domain, &stop)?;
         }
-        self.recorder = Some((args, spec));
+        self.recorder = Some(spec);
         Ok(())
     }
 
     /// The setting every node runs (after the overrides).
     pub fn setting(&self) -> &Setting {
-        &self.startups[0].1.setting
+        &self.startups[0].setting
     }
 
     /// The run id every message carries.
     pub fn run_id(&self) -> &str {
-        &self.startups[0].1.run_id
+        &self.startups[0].run_id
     }
 
     /// The DDS domain of the graph.
     pub fn domain_id(&self) -> u16 {
-        self.startups[0].1.node.domain_id
+        self.startups[0].node.domain_id
     }
 
-    /// Each node's name and ROS 2 command line, in start order (the recorder first, if any).
-    pub fn command_lines(&self) -> impl Iterator<Item = (&str, &[String])> {
+    /// Each node's name, in start order (the recorder first, if any).
+    pub fn node_names(&self) -> impl Iterator<Item = &str> {
         self.recorder
             .iter()
-            .map(|(args, s)| (s.node.name.as_str(), args.as_slice()))
-            .chain(
-                self.startups
-                    .iter()
-                    .map(|(args, s)| (s.node.name.as_str(), args.as_slice())),
-            )
+            .map(|s| s.node.name.as_str())
+            .chain(self.startups.iter().map(|s| s.node.name.as_str()))
+    }
+
+    /// Each graph node's name and own parameters, in start order.
+    pub fn node_params(&self) -> impl Iterator<Item = (&str, &NodeParams)> {
+        self.startups
+            .iter()
+            .map(|s| (s.node.name.as_str(), &s.params))
     }
 
     /// Setting this flag stops every node at its next poll (for SIGINT handlers); the run
@@ -522,7 +497,7 @@ impl LocalGraph {
         let mut recording = None;
         std::thread::scope(|scope| {
             let mut recorder_handle = None;
-            if let Some((_, spec)) = &self.recorder {
+            if let Some(spec) = &self.recorder {
                 let stop = Arc::clone(&self.stop);
                 let fail = &fail;
                 let recorder_stop = &recorder_stop;
@@ -562,7 +537,7 @@ impl LocalGraph {
                 }
             }
             let mut handles = Vec::new();
-            for (_, startup) in self.startups {
+            for startup in self.startups {
                 if self.stop.load(Ordering::SeqCst) {
                     break;
                 }
@@ -700,7 +675,7 @@ mod tests {
     #[test]
     fn every_node_gets_the_setting_seed_and_its_own_share() {
         let g = LocalGraph::prepare(&options(3)).unwrap();
-        let names: Vec<&str> = g.command_lines().map(|(n, _)| n).collect();
+        let names: Vec<&str> = g.node_names().collect();
         assert_eq!(
             names,
             [
@@ -716,12 +691,12 @@ mod tests {
         assert_eq!(g.setting().update().epsilon, 0.3);
         assert_eq!(g.run_id(), "gate-precision-sprl-seed7");
         assert_eq!(g.domain_id(), 120);
-        for (_, s) in &g.startups {
+        for s in &g.startups {
             assert_eq!(s.seed, 7);
             assert_eq!(s.node.domain_id, 120);
             assert!(s.stop.is_some());
         }
-        let RoleParams::Update(update) = &g.startups[0].1.params.role else {
+        let RoleParams::Update(update) = &g.startups[0].params.role else {
             panic!("the update node first");
         };
         // A path that YAML would read as a number stays a string.
@@ -729,22 +704,22 @@ mod tests {
         assert_eq!(update.eval_workers, 2);
         let shares: Vec<(u64, u64)> = g.startups[1..4]
             .iter()
-            .map(|(_, s)| match &s.params.role {
+            .map(|s| match &s.params.role {
                 RoleParams::Environment(p) => (p.worker_index, p.workers),
                 other => panic!("not an environment node: {other:?}"),
             })
             .collect();
         assert_eq!(shares, [(0, 3), (1, 3), (2, 3)]);
         // Without a recorder each environment node waits for the update node only.
-        for (_, env) in &g.startups[1..4] {
+        for env in &g.startups[1..4] {
             assert_eq!(wanted(env), ["update"]);
         }
         assert_eq!(
-            wanted(&g.startups[4].1),
+            wanted(&g.startups[4]),
             ["update", "environment_0", "environment_1", "environment_2"]
         );
-        assert_eq!(wanted(&g.startups[5].1), ["policy"]);
-        assert!(wanted(&g.startups[0].1).is_empty());
+        assert_eq!(wanted(&g.startups[5]), ["policy"]);
+        assert!(wanted(&g.startups[0]).is_empty());
     }
 
     #[test]
@@ -758,10 +733,7 @@ mod tests {
         let mut o = options(1);
         o.overrides.push(("update.epsilon".into(), "-1".into()));
         let e = LocalGraph::prepare(&o).unwrap_err();
-        assert!(
-            matches!(&e, LocalGraphError::Startup { node, .. } if node == "update"),
-            "{e}"
-        );
+        assert!(matches!(&e, LocalGraphError::Setting(_)), "{e}");
         assert!(e.to_string().contains("epsilon"), "{e}");
     }
 
@@ -770,9 +742,9 @@ mod tests {
         let mut g = LocalGraph::prepare(&options(2)).unwrap();
         let bag = std::env::temp_dir().join("sprl-local-graph-no-such-bag");
         g.record_to(&bag).unwrap();
-        let names: Vec<&str> = g.command_lines().map(|(n, _)| n).collect();
+        let names: Vec<&str> = g.node_names().collect();
         assert_eq!(names[0], "recorder", "{names:?}");
-        let (_, spec) = g.recorder.as_ref().unwrap();
+        let spec = g.recorder.as_ref().unwrap();
         assert_eq!(spec.bag.as_deref(), Some(bag.as_path()));
         assert_eq!(spec.run_id.as_deref(), Some("gate-precision-sprl-seed7"));
         assert_eq!(spec.node.domain_id, 120);
@@ -780,7 +752,7 @@ mod tests {
             spec.custom_data[crate::bag::bus_recorder::CUSTOM_SETTING].contains("epsilon: 0.3"),
             "the overrides reach the bag's setting"
         );
-        let policy = &g.startups[3].1;
+        let policy = &g.startups[3];
         assert_eq!(policy.role, Role::Policy);
         // Two environment nodes, the update node and the recorder.
         assert_eq!(
@@ -790,14 +762,10 @@ mod tests {
         assert!(policy.stop.is_some());
         // Each environment node waits for the update node and the recorder, the curriculum
         // node for the policy node and the recorder, the update node for the recorder.
-        let curriculum = &g.startups[4].1;
+        let curriculum = &g.startups[4];
         assert_eq!(wanted(curriculum), ["policy", "recorder"]);
-        assert_eq!(wanted(&g.startups[0].1), ["recorder"]);
-        for (_, env) in g
-            .startups
-            .iter()
-            .filter(|(_, s)| s.role == Role::Environment)
-        {
+        assert_eq!(wanted(&g.startups[0]), ["recorder"]);
+        for env in g.startups.iter().filter(|s| s.role == Role::Environment) {
             assert_eq!(wanted(env), ["update", "recorder"]);
             assert!(env.stop.is_some());
         }

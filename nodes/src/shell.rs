@@ -219,6 +219,15 @@ where
         Some(s) => s,
         None => Setting::builtin("")?,
     };
+    Ok(startup(role, setting, params, line.node_spec(Vec::new())?))
+}
+
+/// The start-up of a node of `role` from typed parts, without a command line: the setting
+/// after overrides, the node's own parameters, and its name, namespace, remaps and domain
+/// (`node`; its declared parameters are made here). What [`start`] makes of a command line,
+/// and what an in-process launcher ([`crate::local_graph`]) gives directly.
+pub fn startup(role: Role, setting: Setting, params: NodeParams, mut node: NodeSpec) -> Startup {
+    let default_name = role.section();
     let seed = params.run.seed;
     let run_id = match params.run.run_id.as_str() {
         "" => default_run_id(&setting, seed),
@@ -249,8 +258,8 @@ where
         }
     }
 
-    let node = line.node_spec(declared)?;
-    Ok(Startup {
+    node.parameters = declared;
+    Startup {
         role,
         setting,
         node,
@@ -258,7 +267,7 @@ where
         run_id,
         params,
         stop: None,
-    })
+    }
 }
 
 /// Starts logging to stderr and `/rosout` ([`install_logging`]): `RUST_LOG` if set, else the

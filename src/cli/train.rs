@@ -473,8 +473,8 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     if !args.no_record {
         graph.record_split(&bag_dir, args.bag_split_size)?;
     }
-    for (node, line) in graph.command_lines() {
-        tracing::debug!(node, "ros args: {}", line.join(" "));
+    for (node, params) in graph.node_params() {
+        tracing::debug!(node, "parameters: {params:?}");
     }
     {
         let stop = graph.stop_handle();

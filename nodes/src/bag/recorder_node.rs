@@ -41,6 +41,7 @@ use std::time::{Duration, Instant};
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use serde_yaml_ng::Value;
+use sprl_core::config::Setting;
 use sprl_msgs::{SprlMessage, msg};
 use sprl_rosbag::{BagError, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
@@ -133,6 +134,17 @@ impl RecorderSpec {
     {
         let line = CommandLine::read(args, NODE_NAME, None, RecorderParams::default().mapping())?;
         let p = RecorderParams::read(&line.own).map_err(StartupError::from)?;
+        Self::new(&p, line.setting()?.as_ref(), line.node_spec(Vec::new())?)
+    }
+
+    /// The recorder of its parameters `p`, the run's `setting` if it knows it (for the run id
+    /// and the bag's custom data) and its node's name, namespace, remaps and domain: what
+    /// [`RecorderSpec::from_args`] reads from a command line, given directly.
+    pub fn new(
+        p: &RecorderParams,
+        setting: Option<&Setting>,
+        node: NodeSpec,
+    ) -> Result<Self, RecorderError> {
         let seconds = |key: &str, x: f64| -> Result<f64, RecorderError> {
             if x < 0.0 {
                 let reason = "expected a non-negative number of seconds";
@@ -145,14 +157,13 @@ impl RecorderSpec {
         let seed = p.seed;
         let max_file_size = (p.max_file_size > 0).then_some(p.max_file_size);
         let stop_after_summary = p.stop_after_summary;
-        let setting = line.setting()?;
-        let run_id = match (p.run_id.clone(), &setting) {
+        let run_id = match (p.run_id.clone(), setting) {
             (id, _) if !id.is_empty() => Some(id),
             (_, Some(s)) => Some(crate::shell::default_run_id(s, seed)),
             (_, None) => None,
         };
         let mut custom_data = BTreeMap::new();
-        if let (Some(s), Some(id)) = (&setting, &run_id) {
+        if let (Some(s), Some(id)) = (setting, &run_id) {
             custom_data.insert(CUSTOM_SETTING.to_string(), s.to_yaml());
             custom_data.insert(CUSTOM_SETTING_NAME.to_string(), s.name().to_string());
             custom_data.insert(CUSTOM_SEED.to_string(), seed.to_string());
@@ -163,7 +174,7 @@ impl RecorderSpec {
             .map(PathBuf::from);
         let max = seconds("max_seconds", p.max_seconds)?;
         Ok(Self {
-            node: line.node_spec(Vec::new())?,
+            node,
             bag,
             run_id,
             custom_data,
