@@ -85,35 +85,36 @@ pub fn metrics_header(d: usize) -> String {
 }
 
 fn opt(v: Option<f64>) -> String {
-    v.map_or_else(String::new, |x| format!("{x:e}"))
+    v.map_or_else(String::new, |x| x.to_string())
 }
 
-/// One metrics row, in the order of [`metrics_header`]; floats in shortest round-trip form.
+/// One metrics row, in the order of [`metrics_header`]; floats as the shortest decimal that
+/// reads back to the same value (`0`, `0.99`, `1e-10` is `0.0000000001`).
 pub fn metrics_row(s: &IterationSummary) -> String {
     let mut cells = vec![
         s.iteration.to_string(),
-        format!("{:e}", s.alpha),
-        format!("{:e}", s.eta_p),
+        s.alpha.to_string(),
+        s.eta_p.to_string(),
         opt(s.eta_mu),
-        format!("{:e}", s.mean_reward),
-        format!("{:e}", s.success_rate),
+        s.mean_reward.to_string(),
+        s.success_rate.to_string(),
         opt(s.eval.map(|e| e.reward)),
         opt(s.eval.map(|e| e.success)),
         opt(s.eval.map(|e| e.greedy_success)),
-        format!("{:e}", s.kl_to_target),
-        format!("{:e}", s.context_entropy),
+        s.kl_to_target.to_string(),
+        s.context_entropy.to_string(),
     ];
-    cells.extend(s.context_mean.iter().map(|v| format!("{v:e}")));
-    cells.extend(s.context_cov.iter().map(|v| format!("{v:e}")));
+    cells.extend(s.context_mean.iter().map(|v| v.to_string()));
+    cells.extend(s.context_cov.iter().map(|v| v.to_string()));
     cells.extend([
-        format!("{:e}", s.buffer_mean_reward),
-        format!("{:e}", s.policy_entropy),
-        format!("{:e}", s.dual_value),
+        s.buffer_mean_reward.to_string(),
+        s.policy_entropy.to_string(),
+        s.dual_value.to_string(),
         s.dual_iterations.to_string(),
-        format!("{:e}", s.policy_weights_kl),
+        s.policy_weights_kl.to_string(),
         opt(s.context_weights_kl),
-        format!("{:e}", s.refit.eta),
-        format!("{:e}", s.refit.kl),
+        s.refit.eta.to_string(),
+        s.refit.kl.to_string(),
         u8::from(s.refit.capped).to_string(),
     ]);
     cells.join(",")
