@@ -9,10 +9,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::gaussian::Gaussian;
 use crate::policy::LinearGaussianPolicy;
 use crate::roles::{IterationSummary, UpdateResult};
+use crate::sink::{Sink, SinkError};
 
 /// A file of the run directory could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -83,35 +85,36 @@ pub fn metrics_header(d: usize) -> String {
 }
 
 fn opt(v: Option<f64>) -> String {
-    v.map_or_else(String::new, |x| format!("{x:e}"))
+    v.map_or_else(String::new, |x| x.to_string())
 }
 
-/// One metrics row, in the order of [`metrics_header`]; floats in shortest round-trip form.
+/// One metrics row, in the order of [`metrics_header`]; floats as the shortest decimal that
+/// reads back to the same value (`0`, `0.99`, `1e-10` is `0.0000000001`).
 pub fn metrics_row(s: &IterationSummary) -> String {
     let mut cells = vec![
         s.iteration.to_string(),
-        format!("{:e}", s.alpha),
-        format!("{:e}", s.eta_p),
+        s.alpha.to_string(),
+        s.eta_p.to_string(),
         opt(s.eta_mu),
-        format!("{:e}", s.mean_reward),
-        format!("{:e}", s.success_rate),
+        s.mean_reward.to_string(),
+        s.success_rate.to_string(),
         opt(s.eval.map(|e| e.reward)),
         opt(s.eval.map(|e| e.success)),
         opt(s.eval.map(|e| e.greedy_success)),
-        format!("{:e}", s.kl_to_target),
-        format!("{:e}", s.context_entropy),
+        s.kl_to_target.to_string(),
+        s.context_entropy.to_string(),
     ];
-    cells.extend(s.context_mean.iter().map(|v| format!("{v:e}")));
-    cells.extend(s.context_cov.iter().map(|v| format!("{v:e}")));
+    cells.extend(s.context_mean.iter().map(|v| v.to_string()));
+    cells.extend(s.context_cov.iter().map(|v| v.to_string()));
     cells.extend([
-        format!("{:e}", s.buffer_mean_reward),
-        format!("{:e}", s.policy_entropy),
-        format!("{:e}", s.dual_value),
+        s.buffer_mean_reward.to_string(),
+        s.policy_entropy.to_string(),
+        s.dual_value.to_string(),
         s.dual_iterations.to_string(),
-        format!("{:e}", s.policy_weights_kl),
+        s.policy_weights_kl.to_string(),
         opt(s.context_weights_kl),
-        format!("{:e}", s.refit.eta),
-        format!("{:e}", s.refit.kl),
+        s.refit.eta.to_string(),
+        s.refit.kl.to_string(),
         u8::from(s.refit.capped).to_string(),
     ]);
     cells.join(",")
@@ -122,6 +125,10 @@ pub fn metrics_row(s: &IterationSummary) -> String {
 pub struct RunDir {
     dir: PathBuf,
     metrics: BufWriter<File>,
+    setting: String,
+    algorithm: String,
+    iterations: usize,
+    seed: u64,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
@@ -132,9 +139,9 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
 }
 
 impl RunDir {
-    /// Creates `dir` and writes `config.yaml` and the metrics header. Refuses a directory
-    /// that already holds `metrics.csv`.
-    pub fn create(dir: &Path, setting: &Setting) -> Result<Self, RunDirError> {
+    /// Creates `dir` for the run of `setting` with `seed` and writes `config.yaml` and the
+    /// metrics header. Refuses a directory that already holds `metrics.csv`.
+    pub fn create(dir: &Path, setting: &Setting, seed: u64) -> Result<Self, RunDirError> {
         let metrics_path = dir.join("metrics.csv");
         if metrics_path.exists() {
             return Err(RunDirError::Exists {
@@ -151,6 +158,10 @@ impl RunDir {
         Ok(Self {
             dir: dir.to_path_buf(),
             metrics,
+            setting: setting.name().to_string(),
+            algorithm: setting.update().algorithm.to_string(),
+            iterations: setting.update().iterations,
+            seed,
         })
     }
 
@@ -166,32 +177,25 @@ impl RunDir {
         self.metrics.flush().map_err(io(&path))
     }
 
-    /// [`RunDir::finish`] for a run of `setting` (with its algorithm) and `seed` whose last
-    /// update is `last`, after `wall_seconds`.
-    pub fn finish_run(
-        self,
-        setting: &Setting,
-        seed: u64,
-        last: &UpdateResult,
-        wall_seconds: f64,
-    ) -> Result<(), RunDirError> {
-        self.finish(
-            &FinalState {
-                setting: setting.name.clone(),
-                seed,
-                iteration: last.iteration,
-                policy: last.policy.clone(),
-                context: last.context.clone(),
-            },
-            &RunSummary {
-                setting: setting.name.clone(),
-                algorithm: setting.update.algorithm.to_string(),
-                seed,
-                iterations: setting.update.iterations,
-                wall_seconds,
-                last: last.summary.clone(),
-            },
-        )
+    /// [`RunDir::finish`] for the run it was created for, whose last update is `last`, after
+    /// `wall_seconds`.
+    pub fn finish_run(self, last: &UpdateResult, wall_seconds: f64) -> Result<(), RunDirError> {
+        let state = FinalState {
+            setting: self.setting.clone(),
+            seed: self.seed,
+            iteration: last.iteration,
+            policy: last.policy.clone(),
+            context: last.context.clone(),
+        };
+        let summary = RunSummary {
+            setting: self.setting.clone(),
+            algorithm: self.algorithm.clone(),
+            seed: self.seed,
+            iterations: self.iterations,
+            wall_seconds,
+            last: last.summary.clone(),
+        };
+        self.finish(&state, &summary)
     }
 
     /// Writes `policy.json` and then `summary.json`.
@@ -208,6 +212,16 @@ impl RunDir {
                 source: std::io::Error::other(e),
             })?;
             std::fs::write(&p, text).map_err(io(&p))?;
+        }
+        Ok(())
+    }
+}
+
+/// The run directory as a sink: each completed iteration becomes a metrics row.
+impl Sink for RunDir {
+    fn accept(&mut self, message: BusMessage<'_>) -> Result<(), SinkError> {
+        if let BusMessage::Update(u) = message {
+            self.record(&u.summary)?;
         }
         Ok(())
     }

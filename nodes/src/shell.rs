@@ -69,7 +69,11 @@ pub struct Startup {
 
 /// The default run id: setting, algorithm and seed.
 pub fn default_run_id(setting: &Setting, seed: u64) -> String {
-    format!("{}-{}-seed{seed}", setting.name, setting.update.algorithm)
+    format!(
+        "{}-{}-seed{seed}",
+        setting.name(),
+        setting.update().algorithm
+    )
 }
 
 /// Whether `name` starts with a section of the setting (`policy.theta_dim`).
@@ -215,6 +219,15 @@ where
         Some(s) => s,
         None => Setting::builtin("")?,
     };
+    Ok(startup(role, setting, params, line.node_spec(Vec::new())?))
+}
+
+/// The start-up of a node of `role` from typed parts, without a command line: the setting
+/// after overrides, the node's own parameters, and its name, namespace, remaps and domain
+/// (`node`; its declared parameters are made here). What [`start`] makes of a command line,
+/// and what an in-process launcher ([`crate::local_graph`]) gives directly.
+pub fn startup(role: Role, setting: Setting, params: NodeParams, mut node: NodeSpec) -> Startup {
+    let default_name = role.section();
     let seed = params.run.seed;
     let run_id = match params.run.run_id.as_str() {
         "" => default_run_id(&setting, seed),
@@ -224,7 +237,7 @@ where
     // Declared parameters: the node's section of the setting, then its own parameters.
     let mut declared = Vec::new();
     if let Some(Value::Mapping(section)) = setting
-        .raw
+        .raw()
         .get(default_name)
         .and_then(|s| s.get(params::ROS_PARAMETERS))
     {
@@ -245,8 +258,8 @@ where
         }
     }
 
-    let node = line.node_spec(declared)?;
-    Ok(Startup {
+    node.parameters = declared;
+    Startup {
         role,
         setting,
         node,
@@ -254,7 +267,7 @@ where
         run_id,
         params,
         stop: None,
-    })
+    }
 }
 
 /// Starts logging to stderr and `/rosout` ([`install_logging`]): `RUST_LOG` if set, else the
@@ -309,7 +322,7 @@ mod tests {
     #[test]
     fn defaults_give_the_builtin_setting_in_sprl_namespace() {
         let s = start_with(Role::Update, "--ros-args").unwrap();
-        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.setting.name(), "gate-precision");
         assert_eq!(s.node.name, "update");
         assert_eq!(s.node.namespace, "/sprl");
         assert_eq!(s.seed, 1);
@@ -329,10 +342,11 @@ mod tests {
              -p policy:theta_dim:=3 -r __node:=update_b -r __ns:=/runs/a -p episode_timeout:=3",
         )
         .unwrap();
-        assert_eq!(s.setting.update.epsilon, 0.3);
-        assert_eq!(s.setting.policy.initial_variance, 50.0);
+        assert_eq!(s.setting.update().epsilon, 0.3);
+        assert_eq!(s.setting.policy().initial_variance, 50.0);
         assert_eq!(
-            s.setting.policy.theta_dim, 14,
+            s.setting.policy().theta_dim,
+            14,
             "a rule aimed at the policy node"
         );
         assert_eq!(s.seed, 7);
@@ -355,7 +369,7 @@ mod tests {
             &format!("--ros-args --params-file {path} -p run_id:=r1"),
         )
         .unwrap();
-        assert_eq!(s.setting.name, "gate-precision");
+        assert_eq!(s.setting.name(), "gate-precision");
         assert_eq!(s.run_id, "r1");
         assert_eq!(s.node.name, "policy");
     }
