@@ -11,8 +11,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::MathError;
-use crate::lse::softmax;
-use crate::optim::{self, Evaluation, NewtonOptions};
+use crate::lse::{softmax, weights_kl};
+use crate::optim::{self, BoundedStep, Evaluation, NewtonOptions};
 
 /// Lower bound on the temperatures `eta`, `eta_p`, `eta_mu` (the authors' 1e-10).
 pub const ETA_MIN: f64 = 1e-10;
@@ -207,12 +207,71 @@ fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64> {
 const DUAL_NEWTON: NewtonOptions = NewtonOptions {
     max_iterations: 100,
     grad_tolerance: 1e-9,
-    stall_tolerance: 1e-6,
+    stall_tolerance: 1e-7,
+    bounded_step: BoundedStep::Absolute(LOG_TEMPERATURE_STEP),
 };
+
+/// Newton on the whole SPRL dual from a warm start ([`SprlDual::solve_from`]): 30 steps
+/// before the nested search takes over (warm-started Newton converges in 3 to 20 steps on
+/// the gate; more means its quadratic model does not fit).
+const WARM_NEWTON: NewtonOptions = NewtonOptions {
+    max_iterations: 30,
+    ..DUAL_NEWTON
+};
+
+/// The most a Newton step of [`minimize_dual`] changes a log-temperature: a factor `e^5`.
+const LOG_TEMPERATURE_STEP: f64 = 5.0;
+
+/// An evaluation over `(eta_1, .., eta_k, rest)` turned into one over
+/// `(ln eta_1, .., ln eta_k, rest)` (chain rule, `d eta / d ln eta = eta`): gradient
+/// `eta_i g_i`, Hessian `eta_i eta_j H_ij`, `eta_i H_ir`, and on the diagonal the map's
+/// second derivative `eta_i g_i` where it is positive. Where it is negative (a KL over its
+/// bound) it would make the Hessian indefinite; it vanishes at an interior optimum, so
+/// leaving it out keeps Newton's quadratic convergence. Where the KL term is nearly linear
+/// in `eta` (weights close to uniform) the kept term gives steps of about one e-fold.
+fn in_log_temperatures(e: Evaluation, eta: &[f64]) -> Evaluation {
+    let k = eta.len();
+    let mut grad = e.grad;
+    let raw: Vec<f64> = (0..k).map(|i| grad[i]).collect();
+    for i in 0..k {
+        grad[i] *= eta[i];
+    }
+    let hess = e.hess.map(|mut h| {
+        let n = h.nrows();
+        for i in 0..k {
+            for j in 0..n {
+                h[(i, j)] *= eta[i];
+                h[(j, i)] *= eta[i];
+            }
+            h[(i, i)] += (eta[i] * raw[i]).max(0.0);
+        }
+        h
+    });
+    Evaluation {
+        value: e.value,
+        grad,
+        hess,
+    }
+}
+
+/// The scaled value weights `nu' = nu t / t'` that keep `omega = t nu` when the context
+/// temperature changes from `t` to `t'`.
+fn v0_nu(nu: &DVector<f64>, t: f64, t_new: f64) -> DVector<f64> {
+    nu * (t / t_new)
+}
+
+/// The gradient over `(eta, rest)` from one over `(ln eta, rest)` at `y`.
+fn from_log_temperatures(y: &DVector<f64>, grad: &DVector<f64>, k: usize) -> DVector<f64> {
+    let mut g = grad.clone();
+    for i in 0..k {
+        g[i] /= y[i].exp();
+    }
+    g
+}
 
 /// What [`minimize_dual`] found.
 struct DualMinimum {
-    /// The minimiser `(eta_1, .., eta_k, omega)`.
+    /// The minimiser `(eta_1, .., eta_k, rest)` in the solver's coordinates.
     x: DVector<f64>,
     value: f64,
     /// Newton steps plus L-BFGS iterations.
@@ -222,38 +281,40 @@ struct DualMinimum {
     lbfgs_iterations: usize,
 }
 
-/// Minimises a dual over `x = (eta_1, .., eta_k, omega)` with `eta >= ETA_MIN`, from `x0`
-/// (temperatures as logs), to a projected gradient below `1e-9`, or below `1e-6` where the
-/// value no longer changes in machine precision (a small temperature scales its term down):
-/// for the temperatures this is the KL constraint `|epsilon - KL| <= 1e-9` (resp. `1e-6`) or
-/// the bound active, for `omega` the match of the reweighted feature means.
+/// Minimises a dual over `x = (eta_1, .., eta_k, rest)` with `eta >= ETA_MIN`, from `x0`
+/// (temperatures as logs), to a projected gradient below `1e-9`, or below `1e-7` where
+/// neither the value nor the gradient changes any more in machine precision. The gradient
+/// tested is `natural(x, grad)`, the dual's gradient in `(eta, omega)` (the solver may work
+/// in other coordinates, [`SprlDual::evaluate_scaled`]): for the temperatures this is the
+/// KL constraint `|epsilon - KL|` or the bound active, for `omega` the match of the
+/// reweighted feature means.
 ///
 /// First Newton with the exact Hessian and the bounds as an active set
-/// ([`optim::minimize`]): from the previous iteration's solution it converges in a handful
-/// of steps. Where the weights of a term collapse onto a few samples (a small temperature
-/// meeting new samples) the dual is nearly piecewise linear on the scale of the step and
-/// Newton's line search stalls; then L-BFGS over `(ln eta, omega)` ([`optim::lbfgs`]),
-/// which copes with that at the price of many more iterations, restarts from `x0`, and
-/// Newton polishes its result to the tolerance above (to [`polish_tolerance`] where the
-/// dual's magnitude, `1e4` and more at large alpha, leaves its gradient too few exact digits). The L-BFGS iterations are reported
-/// ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the error carries
-/// the numbers.
+/// ([`optim::minimize_natural`]): from the previous iteration's solution it converges in a
+/// handful of steps. Where the weights of a term collapse onto a few samples (a small
+/// temperature meeting new samples) the dual is nearly piecewise linear on the scale of the
+/// step and Newton's line search stalls; then L-BFGS over `(ln eta, rest)`
+/// ([`optim::lbfgs`]), which copes with that at the price of many more iterations, restarts
+/// from `x0`, and Newton polishes its result to the tolerance above. The L-BFGS iterations
+/// are reported ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the
+/// error carries the numbers. Whether the result keeps the KL bounds is checked by the
+/// caller ([`check_bound`]).
 fn minimize_dual(
     evaluate: impl Fn(&DVector<f64>, bool) -> Evaluation,
+    natural: impl Fn(&DVector<f64>, &DVector<f64>) -> DVector<f64>,
     x0: DVector<f64>,
     k: usize,
 ) -> Result<DualMinimum, MathError> {
-    let to_eta = |x: &DVector<f64>| {
-        let mut e = x.clone();
-        for i in 0..k {
-            e[i] = x[i].exp();
-        }
-        e
-    };
     let lower: Vec<f64> = (0..x0.len())
-        .map(|i| if i < k { ETA_MIN } else { f64::NEG_INFINITY })
+        .map(|i| {
+            if i < k {
+                ETA_MIN.ln()
+            } else {
+                f64::NEG_INFINITY
+            }
+        })
         .collect();
-    let newton = optim::minimize(&evaluate, to_eta(&x0), &lower, DUAL_NEWTON);
+    let newton = optim::minimize_natural(&evaluate, x0.clone(), &lower, DUAL_NEWTON, &natural);
     let (newton_iterations, newton_evaluations) = match newton {
         Ok(r) => {
             return Ok(DualMinimum {
@@ -266,39 +327,22 @@ fn minimize_dual(
         }
         Err(f) => (f.last.iterations, f.last.evaluations),
     };
-    let log_lower: Vec<f64> = lower
-        .iter()
-        .map(|l| if l.is_finite() { l.ln() } else { *l })
-        .collect();
     let r = optim::lbfgs(
         |x| {
-            let e = evaluate(&to_eta(x), false);
-            let mut g = e.grad;
-            // chain rule for eta = exp(rho)
-            for i in 0..k {
-                g[i] *= x[i].exp();
-            }
-            (e.value, g)
+            let e = evaluate(x, false);
+            (e.value, e.grad)
         },
         x0,
-        &log_lower,
-        100_000,
+        &lower,
+        LBFGS_ITERATIONS,
         1e-9,
     )
     .map_err(|e| dual_failed_log(e, k == 2))?;
-    // L-BFGS over log-temperatures stops on the log-space gradient, eta (epsilon - KL),
-    // which is small whenever eta is, KL bound violated or not; Newton from its result
-    // (near the optimum, where its model fits) restores the tolerance on epsilon - KL.
-    let polish = optim::minimize(&evaluate, to_eta(&r.x), &lower, DUAL_NEWTON).or_else(|f| {
-        // Where even Newton cannot get below 1e-6 (a dual of magnitude 1e4 to 1e5 at large
-        // alpha: its gradient is not exact to more digits), accept its last point at
-        // `polish_tolerance`; fail otherwise.
-        if f.last.grad_norm < polish_tolerance(f.last.value) {
-            Ok(f.last)
-        } else {
-            Err(dual_failed(f, k == 2))
-        }
-    })?;
+    // L-BFGS stops on the log-space gradient, eta (epsilon - KL), which is small whenever
+    // eta is, KL bound violated or not; Newton from its result (near the optimum, where its
+    // model fits) restores the tolerance on epsilon - KL.
+    let polish = optim::minimize_natural(&evaluate, r.x, &lower, DUAL_NEWTON, &natural)
+        .map_err(|f| dual_failed_log(f, k == 2))?;
     Ok(DualMinimum {
         x: polish.x,
         value: polish.value,
@@ -308,15 +352,38 @@ fn minimize_dual(
     })
 }
 
-/// The projected gradient at which [`minimize_dual`] accepts the last point of a Newton
-/// polish that did not converge, for a dual of value `value`: the tolerance L-BFGS itself
-/// accepts on a stall, `1e-5`, or `1e-9` relative to the dual's magnitude where that is
-/// larger. A dual of magnitude `1e4` and more (large alpha) has too few exact digits in its
-/// gradient for an absolute tolerance: SPRL on gate-global-authors, seed 34, iteration 452
-/// ended with a dual of 6.6e4 and a projected gradient of 2.0e-5 after 100 Newton steps, its
-/// context temperature on the floor.
-fn polish_tolerance(value: f64) -> f64 {
-    1e-5_f64.max(1e-9 * value.abs())
+/// The step in `ln eta_mu` between two solves of the continuation to its bound in
+/// [`SprlDual::solve_from`]: a decade.
+const CONTINUATION_STEP: f64 = std::f64::consts::LN_10;
+
+/// The most L-BFGS iterations [`minimize_dual`] spends before it reports a failure.
+const LBFGS_ITERATIONS: usize = 20_000;
+
+/// How far a solution's KL may exceed its bound `epsilon`, relative to `epsilon`.
+pub const BOUND_TOLERANCE: f64 = 1e-6;
+
+/// Checks that sample weights keep the KL bound of (4.3) (the policy weights) or (4.12)
+/// (the context weights), `KL(w || uniform) <= epsilon (1 + BOUND_TOLERANCE)`: a solution
+/// that does not is an error with its numbers, never handed to a refit.
+fn check_bound(
+    weights: &[f64],
+    epsilon: f64,
+    term: &'static str,
+    temperature: f64,
+    iterations: usize,
+) -> Result<(), MathError> {
+    let kl = weights_kl(weights);
+    if kl <= epsilon * (1.0 + BOUND_TOLERANCE) {
+        Ok(())
+    } else {
+        Err(MathError::BoundViolated {
+            term,
+            kl,
+            epsilon,
+            temperature,
+            iterations,
+        })
+    }
 }
 
 /// [`dual_failed`] for a minimisation over log-temperatures: reports `eta`, not `ln eta`.
@@ -500,9 +567,18 @@ impl<'a> CrepsDual<'a> {
                     .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
             }
         }
-        let m = minimize_dual(|x, h| self.evaluate(x, h), x0, 1)?;
+        let m = minimize_dual(
+            |y, h| {
+                let mut x = y.clone();
+                x[0] = y[0].exp();
+                in_log_temperatures(self.evaluate(&x, h), &[x[0]])
+            },
+            |y, g| from_log_temperatures(y, g, 1),
+            x0,
+            1,
+        )?;
         let mut sol = DualSolution {
-            eta_p: m.x[0],
+            eta_p: m.x[0].exp(),
             eta_mu: None,
             omega: m.x.rows(1, f).into_owned(),
             value: m.value,
@@ -514,6 +590,13 @@ impl<'a> CrepsDual<'a> {
             context_potential: None,
         };
         sol.policy_weights = self.weights(&sol);
+        check_bound(
+            &sol.policy_weights,
+            self.epsilon,
+            "policy",
+            sol.eta_p,
+            sol.iterations,
+        )?;
         Ok(sol)
     }
 
@@ -608,6 +691,87 @@ impl<'a> SprlDual<'a> {
         Evaluation { value, grad, hess }
     }
 
+    /// The context temperature `t = alpha + eta_mu` of (4.15).
+    fn context_temperature(&self, eta_mu: f64) -> f64 {
+        self.alpha + eta_mu
+    }
+
+    /// `G` of (4.15) in the solver's coordinates `y = (eta_p, eta_mu, nu)` with the value
+    /// weights scaled by the context temperature, `omega = t nu`, `t = alpha + eta_mu`; its
+    /// gradient and (optionally) Hessian.
+    ///
+    /// Why: in `omega` the context term's exponents are `(beta_i + omega^T phi_i) / t`. As
+    /// `t` falls to `1e-10` (small alpha, `eta_mu` on its bound) the variation of `V` across
+    /// the samples must shrink with `t` while `V` itself stays of the rewards' size, so
+    /// `V_i / t` reaches `1e12` and loses all its digits, and the Newton and L-BFGS steps of
+    /// cold starts stall or crawl. In `nu` the exponents are `beta_i / t + nu^T phi_i`, of
+    /// order one at every `t`, and `V = t nu^T phi` keeps its variation where it belongs.
+    ///
+    /// With `g`, `H` the gradient and Hessian of [`SprlDual::evaluate`] at
+    /// `x = (eta_p, eta_mu, t nu)` and the Jacobian `J` of the map, `d omega / d eta_mu =
+    /// nu`, `d omega / d nu = t I` (chain rule):
+    /// - `dG/d eta_p = g_p`, `dG/d eta_mu = g_mu + nu^T g_w`, `dG/d nu = t g_w`;
+    /// - the Hessian returned is `J^T H J`: `H_nn = t^2 H_ww`, `H_n,mu = t (H_w,mu + H_ww
+    ///   nu)`, `H_n,p = t H_w,p`, `H_mu,mu = H_mu,mu + 2 nu^T H_w,mu + nu^T H_ww nu`,
+    ///   `H_mu,p = H_mu,p + nu^T H_w,p`, `H_pp = H_pp`.
+    ///
+    /// The exact Hessian in `y` adds `g_w` to `H_n,mu` (the map's one second derivative,
+    /// `d^2 omega_a / d eta_mu d nu_a = 1`). Away from the optimum that term makes it
+    /// indefinite (the dual is convex in `x`, not in `y`), and at `t = 1e-10` against
+    /// `H_nn` of order `t` it dominates; `J^T H J` is positive semi-definite, and since the
+    /// term vanishes with `g_w` at the optimum, Newton keeps its quadratic convergence.
+    pub fn evaluate_scaled(&self, y: &DVector<f64>, hess: bool) -> Evaluation {
+        let f = y.len() - 2;
+        let t = self.context_temperature(y[1]);
+        let nu = y.rows(2, f);
+        let mut x = y.clone();
+        x.rows_mut(2, f).copy_from(&(nu * t));
+        let e = self.evaluate(&x, hess);
+        let g_w = e.grad.rows(2, f);
+        let mut grad = e.grad.clone();
+        grad[1] += nu.dot(&g_w);
+        grad.rows_mut(2, f).copy_from(&(g_w * t));
+        let hess = e.hess.map(|h| {
+            let h_ww = h.view((2, 2), (f, f));
+            let h_wmu = h.view((2, 1), (f, 1));
+            let h_wp = h.view((2, 0), (f, 1));
+            let h_ww_nu = h_ww * nu;
+            let mut out = h.clone();
+            out.view_mut((2, 2), (f, f)).copy_from(&(h_ww * (t * t)));
+            let n_mu = (h_wmu + &h_ww_nu) * t;
+            let n_p = h_wp * t;
+            for a in 0..f {
+                out[(2 + a, 1)] = n_mu[a];
+                out[(1, 2 + a)] = n_mu[a];
+                out[(2 + a, 0)] = n_p[a];
+                out[(0, 2 + a)] = n_p[a];
+            }
+            out[(1, 1)] = h[(1, 1)] + 2.0 * nu.dot(&h_wmu.column(0)) + nu.dot(&h_ww_nu);
+            let mu_p = h[(1, 0)] + nu.dot(&h_wp.column(0));
+            out[(1, 0)] = mu_p;
+            out[(0, 1)] = mu_p;
+            out
+        });
+        Evaluation {
+            value: e.value,
+            grad,
+            hess,
+        }
+    }
+
+    /// The gradient of [`SprlDual::evaluate`] at the point `y` of
+    /// [`SprlDual::evaluate_scaled`], from the gradient `grad` there (inverting its chain
+    /// rule): `g_w = (dG/d nu) / t`, `g_mu = dG/d eta_mu - nu^T g_w`.
+    fn natural_gradient(&self, y: &DVector<f64>, grad: &DVector<f64>) -> DVector<f64> {
+        let f = y.len() - 2;
+        let t = self.context_temperature(y[1]);
+        let g_w = grad.rows(2, f) / t;
+        let mut g = grad.clone();
+        g[1] -= y.rows(2, f).dot(&g_w);
+        g.rows_mut(2, f).copy_from(&g_w);
+        g
+    }
+
     /// Minimises the dual.
     ///
     /// For `alpha > 0`: Newton with L-BFGS behind it over `(eta_p, eta_mu, omega)`
@@ -638,7 +802,8 @@ impl<'a> SprlDual<'a> {
         }
         // Start: the previous solution; after the alpha = 0 limit, its first-order value
         // function alpha nu* with eta_mu on its bound; else the authors' start (both
-        // temperatures 1000, omega by ridge regression).
+        // temperatures 1000, omega by ridge regression). In the solver's coordinates
+        // (ln eta_p, ln eta_mu, omega / t).
         let f = self.phi.ncols();
         let mut x0 = DVector::zeros(f + 2);
         let warm = warm.filter(|w| w.omega.len() == f);
@@ -646,30 +811,229 @@ impl<'a> SprlDual<'a> {
             .filter(|w| w.eta_mu == Some(0.0))
             .and_then(|w| w.context_potential.as_ref().map(|nu| (w.eta_p, nu)))
             .filter(|(_, nu)| nu.len() == f);
-        match warm.filter(|w| w.eta_mu.is_some_and(|e| e > 0.0)) {
+        let omega0 = match warm.filter(|w| w.eta_mu.is_some_and(|e| e > 0.0)) {
             None if limit.is_some() => {
                 let (eta_p, nu) = limit.expect("checked");
                 x0[0] = eta_p.ln();
                 x0[1] = ETA_MIN.ln();
-                x0.rows_mut(2, f).copy_from(&(nu * self.alpha));
+                nu * self.alpha
             }
             Some(w) => {
                 x0[0] = w.eta_p.ln();
                 x0[1] = w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln();
-                x0.rows_mut(2, f).copy_from(&w.omega);
+                w.omega.clone()
             }
             None => {
                 x0[0] = 1000f64.ln();
                 x0[1] = 1000f64.ln();
-                x0.rows_mut(2, f)
-                    .copy_from(&ridge_regression(self.phi, self.rewards, 0.1)?);
+                ridge_regression(self.phi, self.rewards, 0.1)?
             }
-        }
-        let m = minimize_dual(|x, h| self.evaluate(x, h), x0, 2)?;
+        };
+        let t0 = self.context_temperature(x0[1].exp());
+        x0.rows_mut(2, f).copy_from(&(omega0 / t0));
+        let exp_temperatures = |y: &DVector<f64>| {
+            let mut x = y.clone();
+            x[0] = y[0].exp();
+            x[1] = y[1].exp();
+            x
+        };
+        let full = |y: &DVector<f64>, h: bool| {
+            let x = exp_temperatures(y);
+            in_log_temperatures(self.evaluate_scaled(&x, h), &[x[0], x[1]])
+        };
+        let natural = |y: &DVector<f64>, g: &DVector<f64>| {
+            self.natural_gradient(&exp_temperatures(y), &from_log_temperatures(y, g, 2))
+        };
+        // The two cases of the KKT conditions in eta_mu, each a better-posed problem than
+        // both at once: eta_mu on its bound with the context KL at most epsilon, or eta_mu
+        // inside with the context KL on epsilon. With eta_mu held, t is fixed and the dual
+        // is convex in (eta_p, nu); once eta_mu is far below alpha it no longer changes t
+        // and a joint Newton step can only crawl towards the bound. So the bound is tried
+        // first where the start is on or near it (or cold), and the inside from the
+        // bound's solution when its context KL is over epsilon.
+        // eta_mu held at `ln_eta_mu`, from `y`.
+        let held = |y: &DVector<f64>, ln_eta_mu: f64| -> Result<DualMinimum, MathError> {
+            let pin = |z: &DVector<f64>| {
+                let mut y = DVector::zeros(f + 2);
+                y[0] = z[0];
+                y[1] = ln_eta_mu;
+                y.rows_mut(2, f).copy_from(&z.rows(1, f));
+                y
+            };
+            let unpin = |v: &DVector<f64>| v.clone().remove_row(1);
+            let m = minimize_dual(
+                |z, h| {
+                    let e = full(&pin(z), h);
+                    Evaluation {
+                        value: e.value,
+                        grad: unpin(&e.grad),
+                        hess: e.hess.map(|h| h.remove_row(1).remove_column(1)),
+                    }
+                },
+                |z, g| {
+                    let mut gy = pin(g);
+                    gy[1] = 0.0;
+                    unpin(&natural(&pin(z), &gy))
+                },
+                unpin(y),
+                1,
+            )?;
+            Ok(DualMinimum { x: pin(&m.x), ..m })
+        };
+        // h'(ln eta_mu): the dual minimised over (eta_p, nu) with eta_mu held is a convex
+        // function h of eta_mu (a partial minimum of a jointly convex function), and its
+        // derivative is dG/d eta_mu there, epsilon - KL of the context weights; it rises
+        // with eta_mu.
+        let slope = |m: &DualMinimum| natural(&m.x, &full(&m.x, false).grad)[1];
+        let tolerance = 1e-9;
+        let nested = |y: &DVector<f64>| -> Result<DualMinimum, MathError> {
+            let floor = ETA_MIN.ln();
+            let mut total = (0, 0, 0);
+            let mut solve =
+                |from: &DVector<f64>, s: f64| -> Result<(DualMinimum, f64), MathError> {
+                    let m = held(from, s)?;
+                    total = (
+                        total.0 + m.iterations,
+                        total.1 + m.evaluations,
+                        total.2 + m.lbfgs_iterations,
+                    );
+                    let g = slope(&m);
+                    Ok((m, g))
+                };
+            // Start where the context weights of the start's value function have about
+            // the KL epsilon (its Gaussian approximation, as `temperature_start`): above,
+            // they are close to uniform, below, they collapse onto a few samples, where
+            // Newton in nu crawls from a far start.
+            let v0 = self.phi * (y.rows(2, f) * self.context_temperature(y[1].exp()));
+            let exponents: Vec<f64> = self
+                .context_terms
+                .iter()
+                .zip(v0.iter())
+                .map(|(b, v)| b + v)
+                .collect();
+            let t_c = temperature_start(&exponents, self.epsilon);
+            let mut s = (t_c - self.alpha).max(ETA_MIN).ln();
+            let mut start = y.clone();
+            start[1] = s;
+            start.rows_mut(2, f).copy_from(
+                &(v0_nu(
+                    &y.rows(2, f).into_owned(),
+                    self.context_temperature(y[1].exp()),
+                    self.context_temperature(s.exp()),
+                )),
+            );
+            let (mut m, mut g) = solve(&start, s)?;
+            // Bracket the root of h' by decades, or reach the bound with h' >= 0 there.
+            let (mut lo, mut hi): (Option<(f64, f64)>, Option<(f64, f64)>) = (None, None);
+            let mut decades = 0;
+            loop {
+                if g.abs() <= tolerance || (s <= floor && g >= 0.0) {
+                    let (iterations, evaluations, lbfgs_iterations) = total;
+                    return Ok(DualMinimum {
+                        iterations,
+                        evaluations,
+                        lbfgs_iterations,
+                        ..m
+                    });
+                }
+                if g > 0.0 {
+                    hi = Some((s, g));
+                } else {
+                    lo = Some((s, g));
+                }
+                if let (Some(_), Some(_)) = (lo, hi) {
+                    break;
+                }
+                decades += 1;
+                if decades > 40 {
+                    return Err(MathError::DualFailed {
+                        iterations: total.0,
+                        reason: "no eta_mu within 40 decades keeps the context KL".into(),
+                        value: m.value,
+                        grad_norm: g.abs(),
+                        eta_p: m.x[0].exp(),
+                        eta_mu: Some(s.exp()),
+                    });
+                }
+                s = if g > 0.0 {
+                    (s - CONTINUATION_STEP).max(floor)
+                } else {
+                    s + CONTINUATION_STEP
+                };
+                (m, g) = solve(&m.x, s)?;
+            }
+            // Regula falsi with the Illinois modification on the bracket.
+            let (mut lo, mut hi) = (lo.expect("bracketed"), hi.expect("bracketed"));
+            let mut side = 0i8;
+            for _ in 0..100 {
+                let next = lo.0 - lo.1 * (hi.0 - lo.0) / (hi.1 - lo.1);
+                (m, g) = solve(&m.x, next)?;
+                if g.abs() <= tolerance || (hi.0 - lo.0).abs() <= 1e-12 {
+                    let (iterations, evaluations, lbfgs_iterations) = total;
+                    return Ok(DualMinimum {
+                        iterations,
+                        evaluations,
+                        lbfgs_iterations,
+                        ..m
+                    });
+                }
+                if g > 0.0 {
+                    hi = (next, g);
+                    if side == 1 {
+                        lo.1 *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    lo = (next, g);
+                    if side == -1 {
+                        hi.1 *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+            Err(MathError::DualFailed {
+                iterations: total.0,
+                reason: "the search for eta_mu did not converge in 100 steps".into(),
+                value: m.value,
+                grad_norm: g.abs(),
+                eta_p: m.x[0].exp(),
+                eta_mu: Some(s.exp()),
+            })
+        };
+        // Warm: Newton on the whole dual, which from the previous iteration's solution
+        // converges in a handful of steps; where it does not, and from the authors' start,
+        // the nested search above.
+        let lower = [ETA_MIN.ln(), ETA_MIN.ln()]
+            .into_iter()
+            .chain(std::iter::repeat_n(f64::NEG_INFINITY, f))
+            .collect::<Vec<_>>();
+        let joint = warm
+            .is_some()
+            .then(|| optim::minimize_natural(&full, x0.clone(), &lower, WARM_NEWTON, &natural));
+        let m = match joint {
+            Some(Ok(r)) => DualMinimum {
+                x: r.x,
+                value: r.value,
+                iterations: r.iterations,
+                evaluations: r.evaluations,
+                lbfgs_iterations: 0,
+            },
+            Some(Err(failure)) => {
+                let m = nested(&x0)?;
+                DualMinimum {
+                    iterations: failure.last.iterations + m.iterations,
+                    evaluations: failure.last.evaluations + m.evaluations,
+                    ..m
+                }
+            }
+            None => nested(&x0)?,
+        };
+        let (eta_p, eta_mu) = (m.x[0].exp(), m.x[1].exp());
+        let t = self.context_temperature(eta_mu);
         let mut sol = DualSolution {
-            eta_p: m.x[0],
-            eta_mu: Some(m.x[1]),
-            omega: m.x.rows(2, f).into_owned(),
+            eta_p,
+            eta_mu: Some(eta_mu),
+            omega: m.x.rows(2, f) * t,
             value: m.value,
             iterations: m.iterations,
             evaluations: m.evaluations,
@@ -681,6 +1045,20 @@ impl<'a> SprlDual<'a> {
         let (wp, wm) = self.weights(&sol);
         sol.policy_weights = wp;
         sol.context_weights = wm;
+        check_bound(
+            &sol.policy_weights,
+            self.epsilon,
+            "policy",
+            sol.eta_p,
+            sol.iterations,
+        )?;
+        check_bound(
+            &sol.context_weights,
+            self.epsilon,
+            "context",
+            t,
+            sol.iterations,
+        )?;
         Ok(sol)
     }
 
@@ -737,12 +1115,15 @@ impl<'a> SprlDual<'a> {
         )
         .map_err(|e| dual_failed(e, true))?;
         let q = softmax((self.phi * &q_fit.x).as_slice());
+        let iterations = r.iterations + q_fit.iterations;
+        check_bound(&p, self.epsilon, "policy", eta_p, iterations)?;
+        check_bound(&q, self.epsilon, "context", ETA_MIN, iterations)?;
         Ok(DualSolution {
             eta_p,
             eta_mu: Some(0.0),
             omega: DVector::zeros(f),
             value: r.value,
-            iterations: r.iterations + q_fit.iterations,
+            iterations,
             evaluations: r.evaluations + q_fit.evaluations,
             lbfgs_iterations: 0,
             policy_weights: p,
@@ -776,18 +1157,6 @@ impl<'a> SprlDual<'a> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_polish_tolerance_is_absolute_for_small_duals_and_relative_for_large_ones() {
-        assert_eq!(polish_tolerance(0.0), 1e-5);
-        assert_eq!(polish_tolerance(-3.0e3), 1e-5);
-        assert_eq!(polish_tolerance(1.0e4), 1e-5);
-        // The dual of gate-global-authors, seed 34, iteration 452: its last gradient passes.
-        let t = polish_tolerance(6.595948255804376e4);
-        assert!((t - 6.595948255804376e-5).abs() < 1e-18, "{t}");
-        assert!(1.9813746121144504e-5 < t);
-        assert_eq!(polish_tolerance(-2.0e5), 2.0e-4);
-    }
-    use crate::lse::weights_kl;
     use crate::seed::{Stream, stream};
     use approx::assert_relative_eq;
     use rand::Rng;
@@ -864,6 +1233,58 @@ mod tests {
     }
 
     #[test]
+    fn the_scaled_sprl_dual_has_the_value_gradient_and_gauss_newton_hessian_of_the_chain_rule() {
+        let (r, phi, ratio) = problem(50, 4, 2);
+        for alpha in [1e-3, 0.7, 50.0] {
+            let d = SprlDual::new(&r, &phi, &ratio, alpha, 0.4, 1e-5).expect("dual");
+            let y = DVector::from_vec(vec![2.0, 1.5, 1.0, -0.5, 3.0, 0.2]);
+            // The exact Hessian in y adds g_w to the (nu, eta_mu) entries of J^T H J.
+            let exact = |y: &DVector<f64>, h: bool| {
+                let mut e = d.evaluate_scaled(y, h);
+                let g_w = d.natural_gradient(y, &e.grad).rows(2, 4).into_owned();
+                if let Some(hh) = e.hess.as_mut() {
+                    for a in 0..4 {
+                        hh[(2 + a, 1)] += g_w[a];
+                        hh[(1, 2 + a)] += g_w[a];
+                    }
+                }
+                e
+            };
+            finite_difference_check(exact, y.clone());
+            // the same dual at omega = t nu, and its natural gradient is the plain one
+            let t = alpha + y[1];
+            let mut x = y.clone();
+            x.rows_mut(2, 4).copy_from(&(y.rows(2, 4) * t));
+            let (plain, scaled) = (d.evaluate(&x, false), d.evaluate_scaled(&y, false));
+            assert_eq!(plain.value, scaled.value);
+            let natural = d.natural_gradient(&y, &scaled.grad);
+            for i in 0..6 {
+                assert_relative_eq!(natural[i], plain.grad[i], epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn a_solution_over_its_kl_bound_is_an_error_with_its_numbers() {
+        // point mass on one of 4 samples: KL = log 4 > 0.5
+        let err = check_bound(&[1.0, 0.0, 0.0, 0.0], 0.5, "context", 2.0, 7).unwrap_err();
+        let MathError::BoundViolated {
+            term, kl, epsilon, ..
+        } = &err
+        else {
+            panic!("{err}");
+        };
+        assert_eq!((*term, *epsilon), ("context", 0.5));
+        assert_relative_eq!(*kl, 4f64.ln(), epsilon = 1e-15);
+        assert!(err.to_string().contains("context weights have KL"), "{err}");
+        // on the bound within the tolerance passes, beyond it fails
+        let w = [0.7, 0.1, 0.1, 0.1];
+        let kl = weights_kl(&w);
+        assert!(check_bound(&w, kl / (1.0 + 0.5 * BOUND_TOLERANCE), "policy", 1.0, 1).is_ok());
+        assert!(check_bound(&w, kl / (1.0 + 2.0 * BOUND_TOLERANCE), "policy", 1.0, 1).is_err());
+    }
+
+    #[test]
     fn creps_optimum_puts_the_weights_kl_on_the_bound() {
         let (r, phi, _) = problem(200, 3, 3);
         let phi_bar = phi.row_mean().transpose();
@@ -912,9 +1333,10 @@ mod tests {
                 assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-6);
             }
         }
-        // At alpha = 1e-6 Newton stalls from this start and L-BFGS takes over (the path
-        // under test; seeds found by a scan); the others converge by Newton alone.
-        assert!(lbfgs > 0, "no solve needed L-BFGS");
+        // In omega's coordinates Newton stalled at alpha = 1e-6 from this start and L-BFGS
+        // took over; with the value weights scaled by the context temperature
+        // (`evaluate_scaled`) Newton converges alone.
+        assert_eq!(lbfgs, 0, "L-BFGS was needed");
     }
 
     #[test]

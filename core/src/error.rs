@@ -11,11 +11,11 @@ pub enum MathError {
     NotPositiveDefinite(String),
     /// The dual minimisation did not converge.
     #[error(
-        "dual minimisation failed after {iterations} Newton steps: {reason} \
+        "dual minimisation failed after {iterations} steps of its last stage: {reason} \
          (dual value {value:e}, gradient max-norm {grad_norm:e}, eta_p {eta_p:e}, eta_mu {eta_mu:?})"
     )]
     DualFailed {
-        /// Newton steps taken.
+        /// Steps (Newton steps or L-BFGS iterations) of the stage that failed.
         iterations: usize,
         /// Why it stopped.
         reason: String,
@@ -27,6 +27,23 @@ pub enum MathError {
         eta_p: f64,
         /// eta_mu (SPRL only).
         eta_mu: Option<f64>,
+    },
+    /// A solved dual whose weights exceed their KL bound (thesis (4.3) or (4.12)).
+    #[error(
+        "the dual's {term} weights have KL {kl:e} over their bound epsilon {epsilon} \
+         (temperature {temperature:e}, after {iterations} steps)"
+    )]
+    BoundViolated {
+        /// `policy` or `context`.
+        term: &'static str,
+        /// `KL(w || uniform)` of the weights.
+        kl: f64,
+        /// The bound.
+        epsilon: f64,
+        /// The term's temperature (`eta_p`, or `alpha + eta_mu`).
+        temperature: f64,
+        /// Minimiser steps taken.
+        iterations: usize,
     },
     /// Input data are not usable (NaN rewards, empty batches...).
     #[error("invalid data: {0}")]

@@ -28,6 +28,19 @@ pub struct NewtonOptions {
     /// Also converged when the value no longer changes in machine precision (or no step
     /// lowers it) at a projected gradient below this.
     pub stall_tolerance: f64,
+    /// How far one step may move a variable with a lower bound.
+    pub bounded_step: BoundedStep,
+}
+
+/// The step limit of the variables with a lower bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BoundedStep {
+    /// The variables are positive scales: each may shrink by at most a factor of 10 per
+    /// step, so that a far start does not jump onto the bound.
+    Relative,
+    /// The variables are logarithms of scales: each may move by at most this much per step
+    /// (either way).
+    Absolute(f64),
 }
 
 impl Default for NewtonOptions {
@@ -36,6 +49,7 @@ impl Default for NewtonOptions {
             max_iterations: 200,
             grad_tolerance: 1e-8,
             stall_tolerance: 1e-6,
+            bounded_step: BoundedStep::Relative,
         }
     }
 }
@@ -143,21 +157,28 @@ pub fn minimize(
     lower: &[f64],
     options: NewtonOptions,
 ) -> Result<NewtonResult, NewtonFailure> {
-    minimize_scaled(f, x0, lower, options, |_, _| 1.0)
+    minimize_natural(f, x0, lower, options, |_, g| g.clone())
 }
 
-/// [`minimize`] with a convergence test on the gradient scaled per variable:
-/// `scale(x, i) * grad_i` (for a reparametrised problem whose natural gradient is known).
-pub fn minimize_scaled(
+/// [`minimize`] for a reparametrised problem, with the convergence tests on the gradient
+/// in the problem's natural coordinates: `natural(x, grad)` maps the gradient in `x` to
+/// that one (the tolerances are meant there), and its projection is taken with `x`'s bounds
+/// (each bounded variable of `x` is one of the natural coordinates).
+///
+/// Where a step's predicted decrease is within the value's rounding (a value of magnitude
+/// `1e7` has about `1e-9` absolute precision, and a Newton step near the optimum lowers it
+/// by less), the Armijo test cannot tell a good step from a bad one; there a trial point is
+/// also accepted when it lowers the natural projected gradient, which Newton does
+/// quadratically near the optimum.
+pub fn minimize_natural(
     mut f: impl FnMut(&DVector<f64>, bool) -> Evaluation,
     x0: DVector<f64>,
     lower: &[f64],
     options: NewtonOptions,
-    scale: impl Fn(&DVector<f64>, usize) -> f64,
+    natural: impl Fn(&DVector<f64>, &DVector<f64>) -> DVector<f64>,
 ) -> Result<NewtonResult, NewtonFailure> {
     let projected_grad_norm = |x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]| {
-        let scaled = DVector::from_fn(g.len(), |i, _| g[i] * scale(x, i));
-        projected_grad_norm(x, &scaled, lower)
+        projected_grad_norm(x, &natural(x, g), lower)
     };
     let n = x0.len();
     let mut x = x0;
@@ -232,6 +253,17 @@ pub fn minimize_scaled(
             current = f(&x, false);
             continue;
         }
+        let mut step = step;
+        if let BoundedStep::Absolute(limit) = options.bounded_step {
+            // Clip each bounded variable's move on its own: scaling the whole step down
+            // for one variable whose Newton move is far (a temperature that no longer
+            // matters, its curvature nearly zero) would stall all the others.
+            for i in 0..n {
+                if lower[i].is_finite() {
+                    step[i] = step[i].clamp(-limit, limit);
+                }
+            }
+        }
         let slope = current.grad.dot(&step);
         if slope >= 0.0 {
             return Err(NewtonFailure {
@@ -239,18 +271,24 @@ pub fn minimize_scaled(
                 last: result(&x, &current, iteration, evaluations),
             });
         }
-        // Keep bounded variables feasible; let them shrink by at most a factor of 10 per
-        // step so that a far start does not jump onto the bound.
+        // Keep bounded variables feasible, and within their step limit.
         let mut t_max: f64 = 1.0;
         for i in 0..n {
-            if lower[i].is_finite() && step[i] < 0.0 {
-                let room = (x[i] - lower[i]).max(0.0);
-                let limit = if x[i] > 0.0 {
-                    room.min(0.9 * x[i])
-                } else {
-                    room
-                };
-                t_max = t_max.min(limit / -step[i]);
+            if !lower[i].is_finite() {
+                continue;
+            }
+            match options.bounded_step {
+                BoundedStep::Relative if step[i] < 0.0 => {
+                    let room = (x[i] - lower[i]).max(0.0);
+                    let limit = if x[i] > 0.0 {
+                        room.min(0.9 * x[i])
+                    } else {
+                        room
+                    };
+                    t_max = t_max.min(limit / -step[i]);
+                }
+                // clipped above; the trial points are projected onto the bounds below
+                BoundedStep::Relative | BoundedStep::Absolute(_) => {}
             }
         }
         let mut t = t_max;
@@ -262,7 +300,14 @@ pub fn minimize_scaled(
             }
             evaluations += 1;
             let e = f(&trial, false);
-            if e.value.is_finite() && e.value <= current.value + 1e-4 * t * slope {
+            let within_rounding = -t * slope <= 1e3 * f64::EPSILON * (1.0 + current.value.abs());
+            let accept = if within_rounding {
+                e.grad.iter().all(|g| g.is_finite())
+                    && projected_grad_norm(&trial, &e.grad, lower) < pg
+            } else {
+                e.value <= current.value + 1e-4 * t * slope
+            };
+            if e.value.is_finite() && accept {
                 accepted = Some((trial, e));
                 break;
             }
@@ -273,9 +318,12 @@ pub fn minimize_scaled(
                 x = trial;
                 let previous = current.value;
                 current = e;
-                // Stalled at machine precision on a nearly stationary point: converged.
+                // Stalled at machine precision on a nearly stationary point, the gradient
+                // no longer falling either: converged.
+                let pg_new = projected_grad_norm(&x, &current.grad, lower);
                 if (previous - current.value).abs() <= 1e-13 * (1.0 + previous.abs())
-                    && projected_grad_norm(&x, &current.grad, lower) < options.stall_tolerance
+                    && pg_new < options.stall_tolerance
+                    && pg_new > 0.5 * pg
                 {
                     return Ok(result(&x, &current, iteration + 1, evaluations));
                 }
