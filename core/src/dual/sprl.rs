@@ -1,0 +1,393 @@
+//! The stable SPRL dual (thesis (4.15)).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::context_search::ContextSearch;
+use super::kernels::tr_dot;
+use super::minimize::{DualMinimum, dual_failed};
+use super::term::{lse_term, terms_hessian};
+use super::{
+    DualSolution, ETA_MIN, check_bound, check_inputs, ridge_regression, temperature_start,
+};
+use crate::error::MathError;
+use crate::lse::softmax;
+use crate::optim::{self, Evaluation, NewtonOptions};
+
+/// The sample-based stable SPRL dual (4.15)
+/// `G(eta_p, eta_mu, omega) = eta_p epsilon + eta_p log((1/N) sum exp((R_i - omega^T phi_i)/eta_p))
+///  + eta_mu epsilon + (alpha + eta_mu) log((1/N) sum exp((alpha (log mu(c_i) - log mu~_i(c_i)) + omega^T phi_i)/(alpha + eta_mu)))
+///  + lambda |omega|^2`.
+#[derive(Debug, Clone)]
+pub struct SprlDual<'a> {
+    rewards: &'a [f64],
+    phi: &'a DMatrix<f64>,
+    /// `alpha (log mu(c_i) - log mu~_i(c_i))`.
+    context_terms: Vec<f64>,
+    alpha: f64,
+    epsilon: f64,
+    regularizer: f64,
+}
+
+impl<'a> SprlDual<'a> {
+    /// The dual for samples `(R_i, phi(c_i))`, the log density ratios
+    /// `log mu(c_i) - log mu~_i(c_i)` of target and current context distribution, penalty
+    /// `alpha >= 0`, KL bound `epsilon` and regulariser `lambda`.
+    pub fn new(
+        rewards: &'a [f64],
+        phi: &'a DMatrix<f64>,
+        log_ratio: &[f64],
+        alpha: f64,
+        epsilon: f64,
+        regularizer: f64,
+    ) -> Result<Self, MathError> {
+        check_inputs(rewards, phi, epsilon)?;
+        if log_ratio.len() != rewards.len() {
+            return Err(MathError::Shape("one log density ratio per sample".into()));
+        }
+        if !(alpha >= 0.0 && alpha.is_finite()) {
+            return Err(MathError::InvalidData(format!(
+                "alpha {alpha} must be >= 0"
+            )));
+        }
+        if let Some((i, r)) = log_ratio.iter().enumerate().find(|(_, r)| !r.is_finite()) {
+            return Err(MathError::InvalidData(format!(
+                "log density ratio {i} is {r}"
+            )));
+        }
+        Ok(Self {
+            rewards,
+            phi,
+            context_terms: log_ratio.iter().map(|r| alpha * r).collect(),
+            alpha,
+            epsilon,
+            regularizer,
+        })
+    }
+
+    /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`.
+    pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
+        let (eta_p, eta_mu) = (x[0], x[1]);
+        let f = x.len() - 2;
+        let w = x.rows(2, f).into_owned();
+        let values = self.phi * &w;
+        let tp = lse_term(self.rewards, -1.0, &values, eta_p);
+        let tm = lse_term(&self.context_terms, 1.0, &values, self.alpha + eta_mu);
+        let value =
+            (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
+        let mut grad = DVector::zeros(x.len());
+        grad[0] = self.epsilon + tp.d_t;
+        grad[1] = self.epsilon + tm.d_t;
+        // d/domega: -Phi^T p + Phi^T q, as one product.
+        let d_w = tr_dot(self.phi, &(&tm.weights - &tp.weights));
+        grad.rows_mut(2, f)
+            .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
+        let hess = hess.then(|| {
+            let mut h = terms_hessian(&[&tp, &tm], self.phi);
+            for j in 2..x.len() {
+                h[(j, j)] += 2.0 * self.regularizer;
+            }
+            h
+        });
+        Evaluation { value, grad, hess }
+    }
+
+    /// `alpha (log mu(c_i) - log mu~_i(c_i))`, the context term's offsets.
+    pub(super) fn context_terms(&self) -> &[f64] {
+        &self.context_terms
+    }
+
+    /// The value features.
+    pub(super) fn phi(&self) -> &DMatrix<f64> {
+        self.phi
+    }
+
+    /// The KL bound.
+    pub(super) fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// The penalty alpha.
+    pub(super) fn alpha(&self) -> f64 {
+        self.alpha
+    }
+
+    /// The context temperature `t = alpha + eta_mu` of (4.15).
+    pub(super) fn context_temperature(&self, eta_mu: f64) -> f64 {
+        self.alpha + eta_mu
+    }
+
+    /// `G` of (4.15) in the solver's coordinates `y = (eta_p, eta_mu, nu)` with the value
+    /// weights scaled by the context temperature, `omega = t nu`, `t = alpha + eta_mu`; its
+    /// gradient and (optionally) Hessian.
+    ///
+    /// Why: in `omega` the context term's exponents are `(beta_i + omega^T phi_i) / t`. As
+    /// `t` falls to `1e-10` (small alpha, `eta_mu` on its bound) the variation of `V` across
+    /// the samples must shrink with `t` while `V` itself stays of the rewards' size, so
+    /// `V_i / t` reaches `1e12` and loses all its digits, and the Newton and L-BFGS steps of
+    /// cold starts stall or crawl. In `nu` the exponents are `beta_i / t + nu^T phi_i`, of
+    /// order one at every `t`, and `V = t nu^T phi` keeps its variation where it belongs.
+    ///
+    /// With `g`, `H` the gradient and Hessian of [`SprlDual::evaluate`] at
+    /// `x = (eta_p, eta_mu, t nu)` and the Jacobian `J` of the map, `d omega / d eta_mu =
+    /// nu`, `d omega / d nu = t I` (chain rule):
+    /// - `dG/d eta_p = g_p`, `dG/d eta_mu = g_mu + nu^T g_w`, `dG/d nu = t g_w`;
+    /// - the Hessian returned is `J^T H J`: `H_nn = t^2 H_ww`, `H_n,mu = t (H_w,mu + H_ww
+    ///   nu)`, `H_n,p = t H_w,p`, `H_mu,mu = H_mu,mu + 2 nu^T H_w,mu + nu^T H_ww nu`,
+    ///   `H_mu,p = H_mu,p + nu^T H_w,p`, `H_pp = H_pp`.
+    ///
+    /// The exact Hessian in `y` adds `g_w` to `H_n,mu` (the map's one second derivative,
+    /// `d^2 omega_a / d eta_mu d nu_a = 1`). Away from the optimum that term makes it
+    /// indefinite (the dual is convex in `x`, not in `y`), and at `t = 1e-10` against
+    /// `H_nn` of order `t` it dominates; `J^T H J` is positive semi-definite, and since the
+    /// term vanishes with `g_w` at the optimum, Newton keeps its quadratic convergence.
+    pub fn evaluate_scaled(&self, y: &DVector<f64>, hess: bool) -> Evaluation {
+        let f = y.len() - 2;
+        let t = self.context_temperature(y[1]);
+        let nu = y.rows(2, f);
+        let mut x = y.clone();
+        x.rows_mut(2, f).copy_from(&(nu * t));
+        let e = self.evaluate(&x, hess);
+        let g_w = e.grad.rows(2, f);
+        let mut grad = e.grad.clone();
+        grad[1] += nu.dot(&g_w);
+        grad.rows_mut(2, f).copy_from(&(g_w * t));
+        let hess = e.hess.map(|h| {
+            let h_ww = h.view((2, 2), (f, f));
+            let h_wmu = h.view((2, 1), (f, 1));
+            let h_wp = h.view((2, 0), (f, 1));
+            let h_ww_nu = h_ww * nu;
+            let mut out = h.clone();
+            out.view_mut((2, 2), (f, f)).copy_from(&(h_ww * (t * t)));
+            let n_mu = (h_wmu + &h_ww_nu) * t;
+            let n_p = h_wp * t;
+            for a in 0..f {
+                out[(2 + a, 1)] = n_mu[a];
+                out[(1, 2 + a)] = n_mu[a];
+                out[(2 + a, 0)] = n_p[a];
+                out[(0, 2 + a)] = n_p[a];
+            }
+            out[(1, 1)] = h[(1, 1)] + 2.0 * nu.dot(&h_wmu.column(0)) + nu.dot(&h_ww_nu);
+            let mu_p = h[(1, 0)] + nu.dot(&h_wp.column(0));
+            out[(1, 0)] = mu_p;
+            out[(0, 1)] = mu_p;
+            out
+        });
+        Evaluation {
+            value: e.value,
+            grad,
+            hess,
+        }
+    }
+
+    /// The gradient of [`SprlDual::evaluate`] at the point `y` of
+    /// [`SprlDual::evaluate_scaled`], from the gradient `grad` there (inverting its chain
+    /// rule): `g_w = (dG/d nu) / t`, `g_mu = dG/d eta_mu - nu^T g_w`.
+    pub(super) fn natural_gradient(&self, y: &DVector<f64>, grad: &DVector<f64>) -> DVector<f64> {
+        let f = y.len() - 2;
+        let t = self.context_temperature(y[1]);
+        let g_w = grad.rows(2, f) / t;
+        let mut g = grad.clone();
+        g[1] -= y.rows(2, f).dot(&g_w);
+        g.rows_mut(2, f).copy_from(&g_w);
+        g
+    }
+
+    /// Minimises the dual.
+    ///
+    /// For `alpha > 0`: Newton with L-BFGS behind it over `(eta_p, eta_mu, omega)`
+    /// (`minimize_dual`), from the authors' start (see [`SprlDual::solve_from`]).
+    ///
+    /// For `alpha = 0` the minimum of (4.15) lies on the boundary `eta_mu -> 0`, where the
+    /// dual is not smooth: writing `V = b + t y` with `t = eta_mu` and `y = Phi nu`, the bias
+    /// `b` cancels and `G = G_REPS(eta_p) + t (epsilon + log mean exp(y) - E_p[y]) + O(t^2)`,
+    /// whose bracket is `epsilon - KL(q || uniform) >= 0` at its minimiser (the policy weights
+    /// `p` are feasible for the KL ball). So `V` is constant at the optimum, the policy
+    /// weights are those of REPS on the joint (`w^pi ∝ exp(R / eta_p)`), and the context
+    /// weights are the limit `q = softmax(Phi nu*)` with `nu*` the minimiser of
+    /// `log mean exp(Phi nu) - p^T Phi nu`: the maximum-entropy reweighting of the contexts
+    /// whose feature means match the policy weights' (the stationarity condition in
+    /// `omega` of (4.15)). This limit is what any minimiser of (4.15) approaches as it
+    /// converges; it is computed directly here.
+    pub fn solve(&self) -> Result<DualSolution, MathError> {
+        self.solve_from(None)
+    }
+
+    /// [`SprlDual::solve`], for `alpha > 0` started from a previous solution when given
+    /// (the previous iteration's: the buffer changes by one batch per iteration, so it is
+    /// close; after the `alpha = 0` limit, from `omega = alpha nu*`), else from the
+    /// authors' start.
+    pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
+        if self.alpha == 0.0 {
+            return self.solve_alpha_zero();
+        }
+        // Start: the previous solution; after the alpha = 0 limit, its first-order value
+        // function alpha nu* with eta_mu on its bound; else the authors' start (both
+        // temperatures 1000, omega by ridge regression). In the solver's coordinates
+        // (ln eta_p, ln eta_mu, omega / t).
+        let f = self.phi.ncols();
+        let mut x0 = DVector::zeros(f + 2);
+        let warm = warm.filter(|w| w.omega.len() == f);
+        let limit = warm
+            .filter(|w| w.eta_mu == Some(0.0))
+            .and_then(|w| w.context_potential.as_ref().map(|nu| (w.eta_p, nu)))
+            .filter(|(_, nu)| nu.len() == f);
+        let omega0 = match warm.filter(|w| w.eta_mu.is_some_and(|e| e > 0.0)) {
+            None if limit.is_some() => {
+                let (eta_p, nu) = limit.expect("checked");
+                x0[0] = eta_p.ln();
+                x0[1] = ETA_MIN.ln();
+                nu * self.alpha
+            }
+            Some(w) => {
+                x0[0] = w.eta_p.ln();
+                x0[1] = w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln();
+                w.omega.clone()
+            }
+            None => {
+                x0[0] = 1000f64.ln();
+                x0[1] = 1000f64.ln();
+                ridge_regression(self.phi, self.rewards, 0.1)?
+            }
+        };
+        let t0 = self.context_temperature(x0[1].exp());
+        x0.rows_mut(2, f).copy_from(&(omega0 / t0));
+        // Warm: Newton on the whole dual, which from the previous iteration's solution
+        // converges in a handful of steps; where it does not, and from the authors' start,
+        // the nested search over the context temperature.
+        let search = ContextSearch::new(self, f);
+        let m = match warm.map(|_| search.joint(&x0)) {
+            Some(Ok(m)) => m,
+            Some(Err((steps, evaluations))) => {
+                let m = search.nested(&x0)?;
+                DualMinimum {
+                    iterations: steps + m.iterations,
+                    evaluations: evaluations + m.evaluations,
+                    ..m
+                }
+            }
+            None => search.nested(&x0)?,
+        };
+        let (eta_p, eta_mu) = (m.x[0].exp(), m.x[1].exp());
+        let t = self.context_temperature(eta_mu);
+        let mut sol = DualSolution {
+            eta_p,
+            eta_mu: Some(eta_mu),
+            omega: m.x.rows(2, f) * t,
+            value: m.value,
+            iterations: m.iterations,
+            evaluations: m.evaluations,
+            lbfgs_iterations: m.lbfgs_iterations,
+            policy_weights: Vec::new(),
+            context_weights: Vec::new(),
+            context_potential: None,
+        };
+        let (wp, wm) = self.weights(&sol);
+        sol.policy_weights = wp;
+        sol.context_weights = wm;
+        check_bound(
+            &sol.policy_weights,
+            self.epsilon,
+            "policy",
+            sol.eta_p,
+            sol.iterations,
+        )?;
+        check_bound(
+            &sol.context_weights,
+            self.epsilon,
+            "context",
+            t,
+            sol.iterations,
+        )?;
+        Ok(sol)
+    }
+
+    /// The `alpha = 0` limit of [`SprlDual::solve`].
+    fn solve_alpha_zero(&self) -> Result<DualSolution, MathError> {
+        let n = self.rewards.len();
+        let f = self.phi.ncols();
+        // REPS on the joint: min_eta eta eps + eta log mean exp(R / eta).
+        let zero = DVector::zeros(n);
+        let eps = self.epsilon;
+        let reps = |x: &DVector<f64>, h: bool| {
+            let t = lse_term(self.rewards, -1.0, &zero, x[0]);
+            Evaluation {
+                value: x[0] * eps + t.value,
+                grad: DVector::from_element(1, eps + t.d_t),
+                hess: h.then(|| DMatrix::from_element(1, 1, t.temperature_curvature())),
+            }
+        };
+        let x0 = DVector::from_element(1, temperature_start(self.rewards, eps));
+        let r = optim::minimize(reps, x0, &[ETA_MIN], NewtonOptions::default())
+            .map_err(|e| dual_failed(e, true))?;
+        let eta_p = r.x[0];
+        let z: Vec<f64> = self.rewards.iter().map(|v| v / eta_p).collect();
+        let p = softmax(&z);
+        // Maximum-entropy context weights matching the policy weights' feature means.
+        let moments = self.phi.tr_mul(&DVector::from_column_slice(&p));
+        let zeros = vec![0.0; n];
+        let ridge = 1e-12;
+        let projection = |nu: &DVector<f64>, h: bool| {
+            let values = self.phi * nu;
+            let t = lse_term(&zeros, 1.0, &values, 1.0);
+            Evaluation {
+                value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
+                grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
+                hess: h.then(|| {
+                    let mut hh = terms_hessian(&[&t], self.phi)
+                        .view((1, 1), (f, f))
+                        .into_owned();
+                    for j in 0..f {
+                        hh[(j, j)] += ridge;
+                    }
+                    hh
+                }),
+            }
+        };
+        let q_fit = optim::minimize(
+            projection,
+            DVector::zeros(f),
+            &vec![f64::NEG_INFINITY; f],
+            NewtonOptions {
+                grad_tolerance: 1e-9,
+                ..NewtonOptions::default()
+            },
+        )
+        .map_err(|e| dual_failed(e, true))?;
+        let q = softmax((self.phi * &q_fit.x).as_slice());
+        let iterations = r.iterations + q_fit.iterations;
+        check_bound(&p, self.epsilon, "policy", eta_p, iterations)?;
+        check_bound(&q, self.epsilon, "context", ETA_MIN, iterations)?;
+        Ok(DualSolution {
+            eta_p,
+            eta_mu: Some(0.0),
+            omega: DVector::zeros(f),
+            value: r.value,
+            iterations,
+            evaluations: r.evaluations + q_fit.evaluations,
+            lbfgs_iterations: 0,
+            policy_weights: p,
+            context_weights: q,
+            context_potential: Some(q_fit.x),
+        })
+    }
+
+    /// Normalised policy weights `w^pi_i ∝ exp(delta_i / eta_p)` and context weights
+    /// `w^mu_i ∝ exp(beta(c_i) / (alpha + eta_mu))` (Algorithm 2 and (4.14)).
+    pub fn weights(&self, sol: &DualSolution) -> (Vec<f64>, Vec<f64>) {
+        let v = self.phi * &sol.omega;
+        let t = self.alpha + sol.eta_mu.unwrap_or(ETA_MIN);
+        let zp: Vec<f64> = self
+            .rewards
+            .iter()
+            .zip(v.iter())
+            .map(|(r, vi)| (r - vi) / sol.eta_p)
+            .collect();
+        let zm: Vec<f64> = self
+            .context_terms
+            .iter()
+            .zip(v.iter())
+            .map(|(b, vi)| (b + vi) / t)
+            .collect();
+        (softmax(&zp), softmax(&zm))
+    }
+}
