@@ -57,14 +57,49 @@ fn sprl_and_creps_improve_the_reward_on_the_gate() {
     }
 }
 
-/// A dual of magnitude 6.6e4 (large automatic alpha) whose Newton polish ended at a projected
-/// gradient of 2.0e-5, above the absolute 1e-5 it used to accept: the run stopped at
-/// iteration 452 (50-seed gate-global-authors experiment). Relative to the dual's magnitude
-/// the point is converged, and the run goes on (in this build profile as in release).
+/// Seed 34 of gate-global-authors met a dual of magnitude 6.6e4 (large automatic alpha) at
+/// iteration 452, whose minimisation in `omega`'s coordinates could not get its gradient below
+/// the tolerance: the run stopped there (50-seed experiment). In the scaled coordinates it
+/// converges, and the run goes on (in this build profile as in release).
 #[test]
-fn a_large_dual_polished_to_its_relative_precision_does_not_stop_the_run() {
+fn gate_global_authors_seed_34_runs_past_the_large_dual_of_iteration_452() {
     let rows = run(&short("gate-global-authors", "sprl", 453), 34, 1);
     assert_eq!(rows.last().map(|r| r.iteration), Some(452));
+}
+
+/// Every shipped setting, with SPRL and C-REPS, for a stretch in which alpha walks from 0 to
+/// 1e6: every update's weights keep their KL bounds, `KL <= epsilon (1 + 1e-6)` (the dual
+/// checks it where it accepts a solution, and the run would stop otherwise).
+#[test]
+fn every_shipped_setting_keeps_the_kl_bounds_while_alpha_walks_from_0_to_1e6() {
+    for (name, _) in sprl_core::config::BUILTIN {
+        for algorithm in ["sprl", "creps"] {
+            let mut s = short(name, algorithm, 14);
+            s.set(
+                "update.alpha",
+                "{mode: steps, iterations: [0, 2, 4, 6, 8, 10, 12], \
+                 values: [0.0, 1.0e-12, 1.0e-6, 1.0e-2, 2.5, 1.0e4, 1.0e6]}",
+            )
+            .expect("alpha schedule");
+            s.set("update.evaluation.every", "1000")
+                .expect("evaluation");
+            let epsilon = s.update.epsilon;
+            let bound = epsilon * (1.0 + sprl_core::dual::BOUND_TOLERANCE);
+            let rows = run(&s, 5, 2);
+            assert_eq!(rows.len(), 14, "{name} {algorithm}");
+            for r in &rows {
+                let kls = [Some(r.policy_weights_kl), r.context_weights_kl];
+                for kl in kls.into_iter().flatten() {
+                    assert!(
+                        kl <= bound,
+                        "{name} {algorithm} iteration {} (alpha {}): KL {kl} over {epsilon}",
+                        r.iteration,
+                        r.alpha
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[test]

@@ -299,10 +299,14 @@ mod tests {
                 .solve_from(Some(&warm))
                 .expect("solves from the warm start");
             lbfgs += sol.lbfgs_iterations;
-            // within the minimiser's tolerance (1e-6 where the value stalls)
+            // within the bound check's tolerance
             for w in [&sol.policy_weights, &sol.context_weights] {
                 assert_relative_eq!(w.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
-                assert!(weights_kl(w) <= 0.4 + 1e-6, "KL {}", weights_kl(w));
+                assert!(
+                    weights_kl(w) <= 0.4 * (1.0 + BOUND_TOLERANCE),
+                    "KL {}",
+                    weights_kl(w)
+                );
             }
             let a = phi.tr_mul(&DVector::from_column_slice(&sol.policy_weights));
             let b = phi.tr_mul(&DVector::from_column_slice(&sol.context_weights));
@@ -325,22 +329,20 @@ mod tests {
             let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
             assert_relative_eq!(wp.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             assert_relative_eq!(wm.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
-            // L-BFGS stops at a projected gradient below 1e-5 (alpha > 0)
-            assert!(
-                weights_kl(&wp) <= 0.4 + 1e-5,
-                "policy KL {}",
-                weights_kl(&wp)
-            );
-            assert!(
-                weights_kl(&wm) <= 0.4 + 1e-5,
-                "context KL {}",
-                weights_kl(&wm)
-            );
+            // within the bound check's tolerance, and on the bound where the temperature
+            // is inside (|epsilon - KL| <= 1e-9 at convergence)
+            for (w, eta) in [(&wp, Some(sol.eta_p)), (&wm, sol.eta_mu)] {
+                let kl = weights_kl(w);
+                assert!(kl <= 0.4 * (1.0 + BOUND_TOLERANCE), "KL {kl}");
+                if eta.is_some_and(|e| e > 10.0 * ETA_MIN) {
+                    assert_relative_eq!(kl, 0.4, epsilon = 1e-8);
+                }
+            }
             // the two weightings agree on the features (stationarity in omega)
             let a = phi.tr_mul(&DVector::from_column_slice(&wp));
             let b = phi.tr_mul(&DVector::from_column_slice(&wm));
             for j in 0..3 {
-                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-5);
+                assert_relative_eq!(a[j] - b[j], 2e-5 * sol.omega[j], epsilon = 1e-8);
             }
         }
     }
