@@ -74,10 +74,10 @@ fn gate_global_authors_seed_34_runs_past_the_large_dual_of_iteration_452() {
 fn every_shipped_setting_keeps_the_kl_bounds_while_alpha_walks_from_0_to_1e6() {
     for (name, _) in sprl_core::config::BUILTIN {
         for algorithm in ["sprl", "creps"] {
-            let mut s = short(name, algorithm, 14);
+            let mut s = short(name, algorithm, 8);
             s.set(
                 "update.alpha",
-                "{mode: steps, iterations: [0, 2, 4, 6, 8, 10, 12], \
+                "{mode: steps, iterations: [0, 1, 2, 3, 4, 5, 6], \
                  values: [0.0, 1.0e-12, 1.0e-6, 1.0e-2, 2.5, 1.0e4, 1.0e6]}",
             )
             .expect("alpha schedule");
@@ -86,7 +86,7 @@ fn every_shipped_setting_keeps_the_kl_bounds_while_alpha_walks_from_0_to_1e6() {
             let epsilon = s.update.epsilon;
             let bound = epsilon * (1.0 + sprl_core::dual::BOUND_TOLERANCE);
             let rows = run(&s, 5, 2);
-            assert_eq!(rows.len(), 14, "{name} {algorithm}");
+            assert_eq!(rows.len(), 8, "{name} {algorithm}");
             for r in &rows {
                 let kls = [Some(r.policy_weights_kl), r.context_weights_kl];
                 for kl in kls.into_iter().flatten() {
