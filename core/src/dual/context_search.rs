@@ -77,8 +77,8 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
             .natural_gradient(&Self::temperatures(y), &from_log_temperatures(y, g, 2))
     }
 
-    /// Newton on the whole dual from `y0`: `None` where it does not converge within
-    /// [`WARM_NEWTON`]'s steps, with the steps and evaluations it spent.
+    /// Newton on the whole dual from `y0`; where it does not converge within
+    /// [`WARM_NEWTON`]'s steps, the steps and evaluations it spent.
     pub(super) fn joint(&self, y0: &DVector<f64>) -> Result<DualMinimum, (usize, usize)> {
         let lower: Vec<f64> = [ETA_MIN.ln(), ETA_MIN.ln()]
             .into_iter()
@@ -178,7 +178,9 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
         };
         let mut h = solve(&start, s)?;
         // Bracket the root of h' by decades, or reach the bound with h' >= 0 there.
-        let (mut below, mut above): (Option<(f64, f64)>, Option<(f64, f64)>) = (None, None);
+        // (ln eta_mu, h') where h' < 0 and where h' > 0
+        let mut below: Option<(f64, f64)> = None;
+        let mut above: Option<(f64, f64)> = None;
         let mut decades = 0;
         let found = loop {
             if h.slope.abs() <= SLOPE_TOLERANCE || (s <= floor && h.slope >= 0.0) {
