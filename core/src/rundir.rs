@@ -85,36 +85,47 @@ pub fn metrics_header(d: usize) -> String {
 }
 
 fn opt(v: Option<f64>) -> String {
-    v.map_or_else(String::new, |x| x.to_string())
+    v.map_or_else(String::new, decimal)
 }
 
-/// One metrics row, in the order of [`metrics_header`]; floats as the shortest decimal that
-/// reads back to the same value (`0`, `0.99`, `1e-10` is `0.0000000001`).
+/// A float as the shorter of its two shortest round-trip forms, plain (`0`, `0.99`) or with an
+/// exponent (`1e-10`, `6.6e4`): either reads back to the same value; plain on a tie.
+fn decimal(x: f64) -> String {
+    let plain = x.to_string();
+    let exponent = format!("{x:e}");
+    if exponent.len() < plain.len() {
+        exponent
+    } else {
+        plain
+    }
+}
+
+/// One metrics row, in the order of [`metrics_header`]; floats as [`decimal`] writes them.
 pub fn metrics_row(s: &IterationSummary) -> String {
     let mut cells = vec![
         s.iteration.to_string(),
-        s.alpha.to_string(),
-        s.eta_p.to_string(),
+        decimal(s.alpha),
+        decimal(s.eta_p),
         opt(s.eta_mu),
-        s.mean_reward.to_string(),
-        s.success_rate.to_string(),
+        decimal(s.mean_reward),
+        decimal(s.success_rate),
         opt(s.eval.map(|e| e.reward)),
         opt(s.eval.map(|e| e.success)),
         opt(s.eval.map(|e| e.greedy_success)),
-        s.kl_to_target.to_string(),
-        s.context_entropy.to_string(),
+        decimal(s.kl_to_target),
+        decimal(s.context_entropy),
     ];
-    cells.extend(s.context_mean.iter().map(|v| v.to_string()));
-    cells.extend(s.context_cov.iter().map(|v| v.to_string()));
+    cells.extend(s.context_mean.iter().map(|&v| decimal(v)));
+    cells.extend(s.context_cov.iter().map(|&v| decimal(v)));
     cells.extend([
-        s.buffer_mean_reward.to_string(),
-        s.policy_entropy.to_string(),
-        s.dual_value.to_string(),
+        decimal(s.buffer_mean_reward),
+        decimal(s.policy_entropy),
+        decimal(s.dual_value),
         s.dual_iterations.to_string(),
-        s.policy_weights_kl.to_string(),
+        decimal(s.policy_weights_kl),
         opt(s.context_weights_kl),
-        s.refit.eta.to_string(),
-        s.refit.kl.to_string(),
+        decimal(s.refit.eta),
+        decimal(s.refit.kl),
         u8::from(s.refit.capped).to_string(),
     ]);
     cells.join(",")
@@ -224,5 +235,27 @@ impl Sink for RunDir {
             self.record(&u.summary)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decimal;
+
+    #[test]
+    fn a_float_is_written_in_the_shorter_of_its_plain_and_exponent_forms_and_reads_back() {
+        for (x, text) in [
+            (0.0, "0"),
+            (0.99, "0.99"),
+            (108.987, "108.987"),
+            (1e-10, "1e-10"),
+            (66000.0, "66000"),
+            (1e6, "1e6"),
+            (-2.5e-7, "-2.5e-7"),
+            (0.1 + 0.2, "0.30000000000000004"),
+        ] {
+            assert_eq!(decimal(x), text);
+            assert_eq!(text.parse::<f64>().expect("reads back"), x);
+        }
     }
 }
