@@ -100,7 +100,8 @@ fn decimal(x: f64) -> String {
     }
 }
 
-/// One metrics row, in the order of [`metrics_header`]; floats as [`decimal`] writes them.
+/// One metrics row, in the order of [`metrics_header`]; each float in the shorter of its
+/// plain and exponent round-trip forms (`0.99`, `1e-10`).
 pub fn metrics_row(s: &IterationSummary) -> String {
     let mut cells = vec![
         s.iteration.to_string(),
