@@ -8,6 +8,7 @@
 # Usage: experiments/bench/side_by_side.sh AUTHORS_CHECKOUT AUTHORS_PYTHON [PAIRS]
 #   AUTHORS_CHECKOUT: a checkout of https://github.com/psclklnk/self-paced-rl (not in this repo)
 #   AUTHORS_PYTHON: a python with numpy, scipy, matplotlib and scikit-learn
+#   SPRL=path runs a given sprl binary instead of building the release one
 # The authors' run_experiment.py imports mpi4py, cma and tensorflow, which the gate runs with
 # SPRL never use: stand-in modules for those three are put first on the path, and np.float
 # (removed in numpy 2) is set to float before the import (shared/NOTES.md).
@@ -16,8 +17,12 @@ authors="$(cd "$1" && pwd)"
 python="$2"
 pairs="${3:-3}"
 cd "$(dirname "$0")/../.."
-cargo build --release --quiet -p sprl
-sprl="$PWD/target/release/sprl"
+if [ -n "${SPRL:-}" ]; then
+  sprl="$SPRL"
+else
+  cargo build --release --quiet -p sprl
+  sprl="$PWD/target/release/sprl"
+fi
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$work/stubs/mpi4py"
