@@ -399,12 +399,12 @@ fn bag_messages(dir: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
     read_bag(&dir.join("bag")).messages
 }
 
-/// Ignored: it fails 3 of 5 runs at 8732b97 on this machine and 2 of 5 after it (README,
+/// Ignored: it fails 3 of 5 runs at 8732b97 on this machine and 3 of 5 after it (README,
 /// "Not done yet": a run can stall at a pre-fill iteration, or log rustdds' `Cannot remove
 /// ... Full` at shutdown, with the foreign rclpy nodes present). Run it with
 /// `cargo test --test ros2_graph foreign -- --ignored` and the environment `.ci/test` exports.
 #[test]
-#[ignore = "fails 3 of 5 runs at 8732b97 here: a pre-fill stall or a rustdds shutdown error with foreign rclpy nodes (README, Not done yet)"]
+#[ignore = "fails 3 of 5 runs at 8732b97 and after it here: a pre-fill stall or a rustdds shutdown error with foreign rclpy nodes (README, Not done yet)"]
 fn foreign_rclpy_participants_change_neither_metrics_nor_bag() {
     const ITERATIONS: u32 = 30;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
