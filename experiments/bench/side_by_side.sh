@@ -56,9 +56,11 @@ for i in $(seq 1 "$pairs"); do
   (cd "$work" && PYTHONPATH="$work/stubs:$authors" "$python" "$work/authors.py" >"$work/authors.log" 2>&1) \
     || { tail -20 "$work/authors.log" >&2; exit 1; }
   t1=$(now)
-  "$sprl" train --setting gate-precision-authors --seed 1 --no-record >/dev/null 2>&1
+  "$sprl" train --setting gate-precision-authors --seed 1 --no-record --quiet --out "$work/a$i" >"$work/a$i.log" 2>&1 \
+    || { tail -5 "$work/a$i.log" >&2; exit 1; }
   t2=$(now)
-  "$sprl" train --setting gate-precision --seed 1 --no-record >/dev/null 2>&1
+  "$sprl" train --setting gate-precision --seed 1 --no-record --quiet --out "$work/t$i" >"$work/t$i.log" 2>&1 \
+    || { tail -5 "$work/t$i.log" >&2; exit 1; }
   t3=$(now)
   a=$(echo "$t1 - $t0" | bc -l); b=$(echo "$t2 - $t1" | bc -l); c=$(echo "$t3 - $t2" | bc -l)
   ra=$(echo "$a / $b" | bc -l); rt=$(echo "$a / $c" | bc -l)
