@@ -188,7 +188,7 @@ impl Gaussian {
 }
 
 /// Rejection sampling into a box with a final clip (the authors' bounded sampling).
-pub(crate) fn sample_within<R: Rng + ?Sized>(
+fn sample_within<R: Rng + ?Sized>(
     rng: &mut R,
     retries: usize,
     lower: &[f64],

@@ -30,7 +30,18 @@ pub struct NewtonOptions {
     pub stall_tolerance: f64,
     /// How far one step may move a variable with a lower bound.
     pub bounded_step: BoundedStep,
+    /// Chord steps: after a step that shrank the projected gradient to at most
+    /// [`CHORD_CONTRACTION`] of its value, the next step reuses that step's Hessian instead
+    /// of evaluating a new one. Near the optimum Newton's Hessian changes little from step
+    /// to step, and for the duals it costs about as much as the number of features times a
+    /// gradient; a chord step whose line search fails, or that does not contract, is taken
+    /// again with a fresh Hessian.
+    pub chord: bool,
 }
+
+/// The contraction of the projected gradient a step must reach for the next one to reuse
+/// its Hessian ([`NewtonOptions::chord`]).
+pub const CHORD_CONTRACTION: f64 = 0.25;
 
 /// The step limit of the variables with a lower bound.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +61,7 @@ impl Default for NewtonOptions {
             grad_tolerance: 1e-8,
             stall_tolerance: 1e-6,
             bounded_step: BoundedStep::Relative,
+            chord: false,
         }
     }
 }
@@ -188,6 +200,10 @@ pub fn minimize_natural(
     let mut evaluations = 1;
     // The Hessian is only computed where a step is taken, not at the converged point.
     let mut current = f(&x, false);
+    // The Hessian of the last step, while chord steps may reuse it.
+    let mut stale: Option<DMatrix<f64>> = None;
+    // Whether the Hessian of this step is a reused one.
+    let mut chord_step;
     let result = |x: &DVector<f64>, e: &Evaluation, it: usize, evals: usize| NewtonResult {
         x: x.clone(),
         value: e.value,
@@ -195,7 +211,15 @@ pub fn minimize_natural(
         evaluations: evals,
         grad_norm: projected_grad_norm(x, &e.grad, lower),
     };
-    for iteration in 0..options.max_iterations {
+    // Chord steps are cheap: the budget counts the steps with a fresh Hessian, and all
+    // steps together may be four times as many.
+    let (mut hessians, steps) = if options.chord {
+        (0, 4 * options.max_iterations)
+    } else {
+        (0, options.max_iterations)
+    };
+    let mut taken = steps;
+    for iteration in 0..steps {
         if !current.value.is_finite() || current.grad.iter().any(|g| !g.is_finite()) {
             return Err(NewtonFailure {
                 reason: "non-finite dual value or gradient".into(),
@@ -206,9 +230,23 @@ pub fn minimize_natural(
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
         }
+        chord_step = false;
         if current.hess.is_none() {
-            evaluations += 1;
-            current = f(&x, true);
+            match stale.take() {
+                Some(h) => {
+                    current.hess = Some(h);
+                    chord_step = true;
+                }
+                None => {
+                    if hessians == options.max_iterations {
+                        taken = iteration;
+                        break;
+                    }
+                    hessians += 1;
+                    evaluations += 1;
+                    current = f(&x, true);
+                }
+            }
         }
         // Free variables: not resting on their bound with the gradient pushing outward.
         let mut free: Vec<usize> = (0..n)
@@ -265,6 +303,10 @@ pub fn minimize_natural(
             }
         }
         let slope = current.grad.dot(&step);
+        if slope >= 0.0 && chord_step {
+            current.hess = None;
+            continue;
+        }
         if slope >= 0.0 {
             return Err(NewtonFailure {
                 reason: format!("Newton direction is not a descent direction (slope {slope:e})"),
@@ -317,7 +359,7 @@ pub fn minimize_natural(
             Some((trial, e)) => {
                 x = trial;
                 let previous = current.value;
-                current = e;
+                let hess = std::mem::replace(&mut current, e).hess;
                 // Stalled at machine precision on a nearly stationary point, the gradient
                 // no longer falling either: converged.
                 let pg_new = projected_grad_norm(&x, &current.grad, lower);
@@ -327,6 +369,15 @@ pub fn minimize_natural(
                 {
                     return Ok(result(&x, &current, iteration + 1, evaluations));
                 }
+                if options.chord && pg_new <= CHORD_CONTRACTION * pg {
+                    stale = hess;
+                }
+            }
+            None if chord_step => {
+                // The reused Hessian misled the step: take it again with a fresh one.
+                current.hess = None;
+                stale = None;
+                continue;
             }
             None => {
                 // No decrease within machine precision: accept a point that is already
@@ -342,8 +393,8 @@ pub fn minimize_natural(
         }
     }
     Err(NewtonFailure {
-        reason: format!("no convergence within {} steps", options.max_iterations),
-        last: result(&x, &current, options.max_iterations, evaluations),
+        reason: format!("no convergence within {taken} steps ({hessians} with a fresh Hessian)"),
+        last: result(&x, &current, taken, evaluations),
     })
 }
 

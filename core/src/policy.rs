@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::MathError;
 use crate::features::{FeatureConfig, Features};
-use crate::gaussian::{cholesky, log_det, sample_within};
+use crate::gaussian::{cholesky, log_det};
 
 /// `pi(theta | c) = N(theta | A phi(c), Sigma)` with `A` of shape `theta_dim x feature_dim`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -162,7 +162,10 @@ impl LinearGaussianPolicy {
     }
 
     /// A draw from `pi(. | c)` within `[lower, upper]`: redraw up to `retries` times, then
-    /// clip (the authors' bounded sampling).
+    /// clip (the authors' bounded sampling). Each attempt draws all `D` standard normals `z`
+    /// (so the stream advances alike whatever the outcome) and forms `mean + L z` row by row,
+    /// stopping at the first entry out of bounds; the last attempt is formed whole and
+    /// clipped.
     pub fn sample_within<R: Rng + ?Sized>(
         &self,
         rng: &mut R,
@@ -171,12 +174,45 @@ impl LinearGaussianPolicy {
         upper: &[f64],
         retries: usize,
     ) -> DVector<f64> {
-        let mean = self.mean(c);
-        let l = self.chol.l_dirty().lower_triangle();
-        sample_within(rng, retries, lower, upper, |r| {
-            let z = DVector::from_fn(mean.len(), |_, _| r.sample::<f64, _>(StandardNormal));
-            &mean + &l * z
-        })
+        let mut x = self.mean(c);
+        let mean = x.clone();
+        let l = self.chol.l_dirty();
+        let d = mean.len();
+        let bound = |v: &[f64], j: usize| v.get(j).copied();
+        let mut z = vec![0.0; d];
+        for attempt in 0..=retries {
+            for zi in &mut z {
+                *zi = rng.sample(StandardNormal);
+            }
+            let last = attempt == retries;
+            let mut inside = true;
+            for j in 0..d {
+                let mut v = mean[j];
+                for (k, zk) in z.iter().enumerate().take(j + 1) {
+                    v += l[(j, k)] * zk;
+                }
+                x[j] = v;
+                let (lo, hi) = (bound(lower, j), bound(upper, j));
+                if lo.is_some_and(|lo| v < lo) || hi.is_some_and(|hi| v > hi) {
+                    inside = false;
+                    if !last {
+                        break;
+                    }
+                }
+            }
+            if inside {
+                return x;
+            }
+        }
+        for (j, v) in x.iter_mut().enumerate() {
+            if let Some(lo) = bound(lower, j) {
+                *v = v.max(lo);
+            }
+            if let Some(hi) = bound(upper, j) {
+                *v = v.min(hi);
+            }
+        }
+        x
     }
 
     /// `log pi(theta | c)`.
@@ -209,5 +245,52 @@ mod tests {
         let mut rng = stream(1, Stream::Theta, 0, 0);
         let t = p.sample_within(&mut rng, &[0.0, 0.0], &[-1.0; 3], &[1.0; 3], 0);
         assert!(t.iter().all(|v| (-1.0..=1.0).contains(v)));
+    }
+
+    /// The early exit changes nothing: each draw is the first attempt of `mean + L z` that
+    /// lies in the box, as when every attempt is formed whole, or the last one clipped.
+    #[test]
+    fn bounded_sampling_takes_the_first_whole_draw_inside_the_box() {
+        let f = Features::new(&FeatureConfig::Linear, 1).expect("features");
+        let a = DMatrix::from_row_slice(3, 2, &[0.5, 1.0, -0.2, 0.3, 0.0, -1.0]);
+        let cov = DMatrix::from_row_slice(3, 3, &[1.0, 0.3, 0.1, 0.3, 2.0, -0.4, 0.1, -0.4, 1.5]);
+        let p = LinearGaussianPolicy::new(f, a, cov).expect("policy");
+        let (lower, upper) = ([-1.0, -1.5, -1.0], [1.0, 1.5, 1.0]);
+        let l = p.chol.l();
+        let (mut clipped, mut redrawn) = (0, 0);
+        for k in 0..400 {
+            let c = [0.01 * k as f64 - 2.0];
+            let retries = k % 5;
+            let mut rng = stream(7, Stream::Theta, 0, k as u64);
+            let got = p.sample_within(&mut rng, &c, &lower, &upper, retries);
+            let mut rng = stream(7, Stream::Theta, 0, k as u64);
+            let mean = p.mean(&c);
+            let mut expected = None;
+            for attempt in 0..=retries {
+                let z = DVector::from_fn(3, |_, _| rng.sample::<f64, _>(StandardNormal));
+                let x = &mean + &l * z;
+                let inside = (0..3).all(|j| x[j] >= lower[j] && x[j] <= upper[j]);
+                if inside || attempt == retries {
+                    if !inside {
+                        clipped += 1;
+                    } else if attempt > 0 {
+                        redrawn += 1;
+                    }
+                    expected = Some(DVector::from_fn(3, |j, _| x[j].clamp(lower[j], upper[j])));
+                    break;
+                }
+            }
+            let expected = expected.expect("an attempt");
+            for j in 0..3 {
+                assert!(
+                    (got[j] - expected[j]).abs() <= 1e-12,
+                    "draw {k}: {got} against {expected}"
+                );
+            }
+        }
+        assert!(
+            clipped > 10 && redrawn > 10,
+            "{clipped} clipped, {redrawn} redrawn"
+        );
     }
 }

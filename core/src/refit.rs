@@ -127,7 +127,9 @@ impl PolicySamples {
 /// `A = [sum (w_i theta_i + eta/N A~ phi_i) phi_i^T] [sum (w_i + eta/N) phi_i phi_i^T + ridge I]^-1`,
 /// `Sigma = (sum w_i r_i r_i^T + eta (Sigma~ + 1/N sum (A - A~) phi_i phi_i^T (A - A~)^T)) / (sum w + eta)`
 /// with residuals `r_i = theta_i - A phi_i`. With `eta = 0` this is weighted linear
-/// regression with a small ridge (thesis ch. 5).
+/// regression with a small ridge (thesis ch. 5). Computed over the samples, so that the
+/// residuals' covariance is a sum of squares (positive semi-definite in floating point too);
+/// the bisection over `eta` uses the same fit from sufficient statistics ([`PolicyStats`]).
 pub fn fit_policy_eta(
     old: &LinearGaussianPolicy,
     samples: &PolicySamples,
@@ -173,6 +175,84 @@ pub fn fit_policy_eta(
     }
     cov /= w_sum + eta;
     LinearGaussianPolicy::new(old.features().clone(), a_t.transpose(), cov)
+}
+
+/// The weighted sufficient statistics of the policy fit of appendix A.6 ([`fit_policy_eta`])
+/// for one set of weights, for the KL of the fit at each `eta` a bisection tries. With `e_i = theta_i - A~ phi_i` the samples' offsets from the old
+/// mean: `S_ff = sum w_i phi_i phi_i^T`, `S_fe = sum w_i phi_i e_i^T`,
+/// `S_ee = sum w_i e_i e_i^T` and `sum w_i`. Every fit is a function of these, the old
+/// policy and the feature Gram matrix `G`, so the bisection over `eta` of a KL-bounded refit
+/// makes no pass over the samples.
+///
+/// Derivation: with `M = S_ff + (eta/N) G + ridge I`, the normal equations of A.6 are
+/// `M A^T = Phi^T (W Theta + (eta/N) Phi A~^T) = S_fe + (S_ff + (eta/N) G) A~^T`, so the
+/// change of the mean weights is `dA^T = (A - A~)^T = M^-1 (S_fe - ridge A~^T)`. The
+/// residuals are `r_i = e_i - dA phi_i`, hence
+/// `sum w_i r_i r_i^T = S_ee - dA S_fe - S_fe^T dA^T + dA S_ff dA^T`. The offsets `e_i` are of
+/// the policy's noise scale, so this difference loses no precision to cancellation where
+/// `theta` itself is large; but where a direction has no residual at all (a parameter the
+/// features fit exactly) rounding can leave it at zero or below, which is why the accepted
+/// fit is made over the samples.
+#[derive(Debug)]
+struct PolicyStats<'a> {
+    old: &'a LinearGaussianPolicy,
+    samples: &'a PolicySamples,
+    s_ff: DMatrix<f64>,
+    s_fe: DMatrix<f64>,
+    s_ee: DMatrix<f64>,
+    w_sum: f64,
+}
+
+impl<'a> PolicyStats<'a> {
+    fn new(
+        old: &'a LinearGaussianPolicy,
+        samples: &'a PolicySamples,
+        weights: &[f64],
+    ) -> Result<Self, MathError> {
+        let n = samples.thetas.nrows();
+        check_weights(weights, n)?;
+        let offsets = &samples.thetas - &samples.old_means;
+        let mut weighted_offsets = offsets.clone();
+        let mut weighted_features = samples.features.clone();
+        for (i, w) in weights.iter().enumerate() {
+            weighted_offsets.row_mut(i).scale_mut(*w);
+            weighted_features.row_mut(i).scale_mut(*w);
+        }
+        Ok(Self {
+            old,
+            samples,
+            s_ff: samples.features.tr_mul(&weighted_features),
+            s_fe: weighted_features.tr_mul(&offsets),
+            s_ee: offsets.tr_mul(&weighted_offsets),
+            w_sum: weights.iter().sum(),
+        })
+    }
+
+    /// The policy of [`fit_policy_eta`] for multiplier `eta`.
+    fn fit(&self, eta: f64, ridge: f64) -> Result<LinearGaussianPolicy, MathError> {
+        let n = self.samples.thetas.nrows() as f64;
+        let f = self.s_ff.nrows();
+        let old_a_t = self.old.mean_weights().transpose();
+        let mut m = &self.s_ff + &self.samples.feature_gram * (eta / n);
+        for j in 0..f {
+            m[(j, j)] += ridge;
+        }
+        let chol = cholesky(&m, "policy regression Gram matrix")?;
+        let d_a = chol.solve(&(&self.s_fe - &old_a_t * ridge)).transpose(); // D x F
+        let cross = &d_a * &self.s_fe;
+        let mut cov = &self.s_ee - &cross - cross.transpose() + &d_a * &self.s_ff * d_a.transpose();
+        if eta > 0.0 {
+            // sum_i (A - A~) phi_i phi_i^T (A - A~)^T = dA G dA^T.
+            let shift = &d_a * &self.samples.feature_gram * d_a.transpose();
+            cov += (self.old.covariance() + shift / n) * eta;
+        }
+        cov /= self.w_sum + eta;
+        LinearGaussianPolicy::new(
+            self.old.features().clone(),
+            self.old.mean_weights() + d_a,
+            cov,
+        )
+    }
 }
 
 /// Mean over the samples of `D_KL(pi_old(.|c_i) || pi_new(.|c_i))` (appendix A.6's policy
@@ -268,15 +348,21 @@ pub fn refit_policy(
         epsilon,
         ridge,
     } = params;
-    let fit = |eta| fit_policy_eta(old, samples, weights, eta, ridge);
     let (eta, capped) = match mode {
         RefitMode::Plain => (0.0, false),
-        RefitMode::KlBounded => ensure_kl(
-            |eta| fit(eta).map_or(f64::INFINITY, |p| mean_policy_kl(old, &p, samples)),
-            epsilon,
-        ),
+        RefitMode::KlBounded => {
+            let stats = PolicyStats::new(old, samples, weights)?;
+            ensure_kl(
+                |eta| {
+                    stats
+                        .fit(eta, ridge)
+                        .map_or(f64::INFINITY, |p| mean_policy_kl(old, &p, samples))
+                },
+                epsilon,
+            )
+        }
     };
-    let policy = fit(eta)?;
+    let policy = fit_policy_eta(old, samples, weights, eta, ridge)?;
     let kl = mean_policy_kl(old, &policy, samples);
     Ok((policy, RefitOutcome { eta, kl, capped }))
 }
@@ -301,23 +387,25 @@ pub fn refit_joint(
         epsilon,
         ridge,
     } = params;
-    let fit = |eta| -> Result<(LinearGaussianPolicy, Gaussian), MathError> {
-        Ok((
-            fit_policy_eta(old_policy, samples, policy_weights, eta, ridge)?,
-            fit_gaussian_eta(contexts, context_weights, Some(old_context), eta)?,
-        ))
-    };
+    let context_fit = |eta| fit_gaussian_eta(contexts, context_weights, Some(old_context), eta);
     let joint_kl = |p: &LinearGaussianPolicy, g: &Gaussian| {
         mean_policy_kl(old_policy, p, samples) + old_context.kl(g)
     };
     let (eta, capped) = match mode {
         RefitMode::Plain => (0.0, false),
-        RefitMode::KlBounded => ensure_kl(
-            |eta| fit(eta).map_or(f64::INFINITY, |(p, g)| joint_kl(&p, &g)),
-            epsilon,
-        ),
+        RefitMode::KlBounded => {
+            let stats = PolicyStats::new(old_policy, samples, policy_weights)?;
+            ensure_kl(
+                |eta| match (stats.fit(eta, ridge), context_fit(eta)) {
+                    (Ok(p), Ok(g)) => joint_kl(&p, &g),
+                    _ => f64::INFINITY,
+                },
+                epsilon,
+            )
+        }
     };
-    let (policy, context) = fit(eta)?;
+    let policy = fit_policy_eta(old_policy, samples, policy_weights, eta, ridge)?;
+    let context = context_fit(eta)?;
     let kl = joint_kl(&policy, &context);
     Ok(JointRefit {
         policy,
@@ -411,6 +499,39 @@ mod tests {
         let w = vec![1.0 / n as f64; n];
         let ctx = cs.iter().map(|c| DVector::from_column_slice(c)).collect();
         (old, samples, w, ctx)
+    }
+
+    #[test]
+    fn the_fit_from_sufficient_statistics_equals_the_fit_over_the_samples() {
+        let (old, samples, _, _) = toy_problem();
+        let n = samples.thetas.nrows();
+        // uneven weights, and parameters far from the old mean (offsets of order 10)
+        let w: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64).collect();
+        let total: f64 = w.iter().sum();
+        let w: Vec<f64> = w.iter().map(|v| v / total).collect();
+        // noise in both parameters (the toy problem's second one is exact)
+        let mut rng = stream(5, Stream::Theta, 0, 0);
+        let mut noisy = samples.clone();
+        noisy
+            .thetas
+            .iter_mut()
+            .for_each(|t| *t += 0.01 * rng.random::<f64>());
+        let mut shifted = noisy.clone();
+        shifted.thetas.add_scalar_mut(10.0);
+        for s in [&noisy, &shifted] {
+            for eta in [0.0, 1e-3, 0.3, 10.0, 1e4] {
+                let fast = PolicyStats::new(&old, s, &w)
+                    .and_then(|stats| stats.fit(eta, 1e-8))
+                    .expect("fast");
+                let direct = fit_policy_eta(&old, s, &w, eta, 1e-8).expect("direct");
+                for (a, b) in fast.mean_weights().iter().zip(direct.mean_weights().iter()) {
+                    assert_relative_eq!(*a, *b, epsilon = 1e-10, max_relative = 1e-9);
+                }
+                for (a, b) in fast.covariance().iter().zip(direct.covariance().iter()) {
+                    assert_relative_eq!(*a, *b, epsilon = 1e-12, max_relative = 1e-9);
+                }
+            }
+        }
     }
 
     #[test]

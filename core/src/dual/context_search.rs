@@ -129,6 +129,7 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
             },
             unpin(y),
             1,
+            false,
         )?;
         let x = pin(&m.x);
         let slope = self.natural(&x, &self.evaluate(&x, false).grad)[1];

@@ -84,7 +84,8 @@ impl<'a> CrepsDual<'a> {
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         let f = self.phi.ncols();
         let mut x0 = DVector::zeros(f + 1);
-        match warm.filter(|w| w.omega.len() == f) {
+        let warm = warm.filter(|w| w.omega.len() == f);
+        match warm {
             Some(w) => {
                 x0[0] = w.eta_p.max(ETA_MIN).ln();
                 x0.rows_mut(1, f).copy_from(&w.omega);
@@ -104,6 +105,7 @@ impl<'a> CrepsDual<'a> {
             |y, g| from_log_temperatures(y, g, 1),
             x0,
             1,
+            warm.is_some(),
         )?;
         let mut sol = DualSolution {
             eta_p: m.x[0].exp(),

@@ -15,13 +15,16 @@ pub(super) const DUAL_NEWTON: NewtonOptions = NewtonOptions {
     grad_tolerance: 1e-9,
     stall_tolerance: 1e-7,
     bounded_step: BoundedStep::Absolute(LOG_TEMPERATURE_STEP),
+    chord: false,
 };
 
 /// Newton on the whole SPRL dual from a warm start ([`SprlDual::solve_from`]): 30 steps
 /// before the nested search takes over (warm-started Newton converges in 3 to 20 steps on
-/// the gate; more means its quadratic model does not fit).
+/// the gate; more means its quadratic model does not fit), with chord steps
+/// ([`NewtonOptions::chord`]): from a warm start the Hessian changes little.
 pub(super) const WARM_NEWTON: NewtonOptions = NewtonOptions {
     max_iterations: 30,
+    chord: true,
     ..DUAL_NEWTON
 };
 
@@ -104,13 +107,19 @@ pub(super) struct DualMinimum {
 /// from `x0`, and Newton polishes its result to the tolerance above. The L-BFGS iterations
 /// are reported ([`DualSolution::lbfgs_iterations`]); if L-BFGS or the polish fails, the
 /// error carries the numbers. Whether the result keeps the KL bounds is checked by the
-/// caller ([`check_bound`]).
+/// caller ([`check_bound`]). `warm` says that `x0` is a previous solution: then Newton
+/// takes chord steps ([`NewtonOptions::chord`]).
 pub(super) fn minimize_dual(
     evaluate: impl Fn(&DVector<f64>, bool) -> Evaluation,
     natural: impl Fn(&DVector<f64>, &DVector<f64>) -> DVector<f64>,
     x0: DVector<f64>,
     k: usize,
+    warm: bool,
 ) -> Result<DualMinimum, MathError> {
+    let options = NewtonOptions {
+        chord: warm,
+        ..DUAL_NEWTON
+    };
     let lower: Vec<f64> = (0..x0.len())
         .map(|i| {
             if i < k {
@@ -120,7 +129,7 @@ pub(super) fn minimize_dual(
             }
         })
         .collect();
-    let newton = optim::minimize_natural(&evaluate, x0.clone(), &lower, DUAL_NEWTON, &natural);
+    let newton = optim::minimize_natural(&evaluate, x0.clone(), &lower, options, &natural);
     let (newton_iterations, newton_evaluations) = match newton {
         Ok(r) => {
             return Ok(DualMinimum {
@@ -147,7 +156,7 @@ pub(super) fn minimize_dual(
     // L-BFGS stops on the log-space gradient, eta (epsilon - KL), which is small whenever
     // eta is, KL bound violated or not; Newton from its result (near the optimum, where its
     // model fits) restores the tolerance on epsilon - KL.
-    let polish = optim::minimize_natural(&evaluate, r.x, &lower, DUAL_NEWTON, &natural)
+    let polish = optim::minimize_natural(&evaluate, r.x, &lower, options, &natural)
         .map_err(|f| dual_failed_log(f, k == 2))?;
     Ok(DualMinimum {
         x: polish.x,

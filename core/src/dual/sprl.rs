@@ -218,7 +218,7 @@ impl<'a> SprlDual<'a> {
     /// authors' start.
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         if self.alpha == 0.0 {
-            return self.solve_alpha_zero();
+            return self.solve_alpha_zero(warm);
         }
         // Start: the previous solution; after the alpha = 0 limit, its first-order value
         // function alpha nu* with eta_mu on its bound; else the authors' start (both
@@ -301,8 +301,10 @@ impl<'a> SprlDual<'a> {
         Ok(sol)
     }
 
-    /// The `alpha = 0` limit of [`SprlDual::solve`].
-    fn solve_alpha_zero(&self) -> Result<DualSolution, MathError> {
+    /// The `alpha = 0` limit of [`SprlDual::solve`], started from a previous limit's
+    /// `eta_p` and context potential `nu*` when given (the buffer changes by one batch per
+    /// iteration, so both are close), else from [`temperature_start`] and `nu = 0`.
+    fn solve_alpha_zero(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         let n = self.rewards.len();
         let f = self.phi.ncols();
         // REPS on the joint: min_eta eta eps + eta log mean exp(R / eta).
@@ -316,7 +318,12 @@ impl<'a> SprlDual<'a> {
                 hess: h.then(|| DMatrix::from_element(1, 1, t.temperature_curvature())),
             }
         };
-        let x0 = DVector::from_element(1, temperature_start(self.rewards, eps));
+        let warm = warm
+            .filter(|w| w.eta_mu == Some(0.0) && w.eta_p.is_finite() && w.eta_p >= ETA_MIN)
+            .and_then(|w| w.context_potential.as_ref().map(|nu| (w.eta_p, nu)))
+            .filter(|(_, nu)| nu.len() == f);
+        let eta_start = warm.map_or_else(|| temperature_start(self.rewards, eps), |w| w.0);
+        let x0 = DVector::from_element(1, eta_start);
         let r = optim::minimize(reps, x0, &[ETA_MIN], NewtonOptions::default())
             .map_err(|e| dual_failed(e, true))?;
         let eta_p = r.x[0];
@@ -345,10 +352,11 @@ impl<'a> SprlDual<'a> {
         };
         let q_fit = optim::minimize(
             projection,
-            DVector::zeros(f),
+            warm.map_or_else(|| DVector::zeros(f), |w| w.1.clone()),
             &vec![f64::NEG_INFINITY; f],
             NewtonOptions {
                 grad_tolerance: 1e-9,
+                chord: true,
                 ..NewtonOptions::default()
             },
         )
