@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use sprl_core::config::Algorithm;
 
-use crate::error::{ExperimentError, Result};
+use crate::error::{ExperimentError, Result, RunFailure};
 use crate::layout;
 
 /// What trains one run. The real one wraps `sprl_core::runner::train`; tests use fakes.
@@ -38,7 +38,7 @@ pub trait Trainer: Sync {
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
-    ) -> std::result::Result<(), String>;
+    ) -> std::result::Result<(), RunFailure>;
 }
 
 /// What an experiment is asked to do.
@@ -327,7 +327,8 @@ pub fn run(
                     };
                     match run_job(job, trainer, progress) {
                         Ok(()) => lock(&trained).push((job.algorithm, job.seed)),
-                        Err(message) => {
+                        Err(failure) => {
+                            let message = failure.to_string();
                             progress(Progress::Failed {
                                 algorithm: job.algorithm,
                                 seed: job.seed,
@@ -362,14 +363,13 @@ fn run_job(
     job: &Job,
     trainer: &dyn Trainer,
     progress: &(dyn Fn(Progress<'_>) + Sync),
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), RunFailure> {
     if job.dir.exists() {
         progress(Progress::Restarting { dir: &job.dir });
-        std::fs::remove_dir_all(&job.dir)
-            .map_err(|e| format!("cannot remove unfinished {}: {e}", job.dir.display()))?;
+        std::fs::remove_dir_all(&job.dir).map_err(RunFailure::io(&job.dir))?;
     }
     if let Some(parent) = job.dir.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent).map_err(RunFailure::io(parent))?;
     }
     progress(Progress::Started {
         algorithm: job.algorithm,
@@ -395,18 +395,17 @@ fn run_job(
             });
             Ok(())
         }
-        Ok(Ok(())) => Err(format!(
-            "training returned but wrote no {}",
-            job.dir.join(layout::FINISHED_MARKER).display()
+        Ok(Ok(())) => Err(RunFailure::Unfinished(
+            job.dir.join(layout::FINISHED_MARKER),
         )),
-        Ok(Err(message)) => Err(message),
-        Err(panic) => Err(format!(
-            "panicked: {}",
+        Ok(Err(failure)) => Err(failure),
+        Err(panic) => Err(RunFailure::Panicked(
             panic
                 .downcast_ref::<String>()
                 .map(String::as_str)
                 .or_else(|| panic.downcast_ref::<&str>().copied())
                 .unwrap_or("(no message)")
+                .to_string(),
         )),
     }
 }

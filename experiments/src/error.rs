@@ -56,5 +56,41 @@ impl ExperimentError {
     }
 }
 
+/// Why one training run of an experiment failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunFailure {
+    /// The setting did not take the run's algorithm, or its environment does not build.
+    #[error(transparent)]
+    Config(#[from] sprl_core::config::ConfigError),
+    /// The run directory could not be created or written.
+    #[error(transparent)]
+    RunDir(#[from] sprl_core::rundir::RunDirError),
+    /// Training stopped with an error.
+    #[error(transparent)]
+    Train(#[from] sprl_core::runner::TrainError),
+    /// A file or directory of the run could not be removed, created or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Training returned without writing the run's finish marker.
+    #[error("training returned but wrote no {0}")]
+    Unfinished(PathBuf),
+    /// Training panicked, with the panic's message.
+    #[error("panicked: {0}")]
+    Panicked(String),
+}
+
+impl RunFailure {
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> RunFailure {
+        let path = path.into();
+        move |source| RunFailure::Io { path, source }
+    }
+}
+
 /// The result type of this crate.
 pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;

@@ -15,7 +15,7 @@ use sprl_core::sink;
 use sprl_envs::EnvConfig;
 
 use crate::driver::Trainer;
-use crate::error::{ExperimentError, Result};
+use crate::error::{ExperimentError, Result, RunFailure};
 
 /// Trains runs of one setting.
 #[derive(Debug, Clone)]
@@ -80,14 +80,12 @@ impl Trainer for SettingTrainer {
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
-    ) -> std::result::Result<(), String> {
+    ) -> std::result::Result<(), RunFailure> {
         let start = Instant::now();
         let mut setting = self.setting.clone();
-        setting
-            .set("update.algorithm", &algorithm.to_string())
-            .map_err(|e| e.to_string())?;
-        let env = sprl_envs::build_environment(&setting).map_err(|e| e.to_string())?;
-        let mut run_dir = RunDir::create(dir, &setting, seed).map_err(|e| e.to_string())?;
+        setting.set("update.algorithm", &algorithm.to_string())?;
+        let env = sprl_envs::build_environment(&setting)?;
+        let mut run_dir = RunDir::create(dir, &setting, seed)?;
         let options = RunOptions {
             seed,
             workers: self.workers,
@@ -100,10 +98,7 @@ impl Trainer for SettingTrainer {
             }
             Ok(())
         });
-        let outcome = runner::train(&setting, env, options, &mut (&mut run_dir, &mut progress))
-            .map_err(|e| e.to_string())?;
-        run_dir
-            .finish_run(&outcome.last, start.elapsed().as_secs_f64())
-            .map_err(|e| e.to_string())
+        let outcome = runner::train(&setting, env, options, &mut (&mut run_dir, &mut progress))?;
+        Ok(run_dir.finish_run(&outcome.last, start.elapsed().as_secs_f64())?)
     }
 }

@@ -9,6 +9,7 @@ use std::path::Path;
 use common::{FakeTrainer, plan, run, temp};
 use sprl_core::config::Algorithm;
 use sprl_experiments::driver::{self, Trainer};
+use sprl_experiments::error::RunFailure;
 use sprl_experiments::summary::Summary;
 use sprl_experiments::{ExperimentError, layout};
 
@@ -133,7 +134,7 @@ fn a_failing_run_is_reported_not_marked_finished_and_does_not_stop_the_others() 
             seed: u64,
             dir: &Path,
             f: &mut dyn FnMut(usize),
-        ) -> Result<(), String> {
+        ) -> Result<(), RunFailure> {
             if seed == 2 {
                 std::fs::create_dir_all(dir).unwrap();
                 panic!("diverged at seed 2");

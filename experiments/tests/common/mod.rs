@@ -6,6 +6,7 @@ use std::sync::Mutex;
 
 use sprl_core::config::Algorithm;
 use sprl_experiments::driver::{self, Plan, Progress, Trainer};
+use sprl_experiments::error::RunFailure;
 use sprl_experiments::metrics::SCALAR_COLUMNS;
 
 /// Writes a deterministic fake run: values depend only on (algorithm, seed, iteration).
@@ -54,12 +55,12 @@ impl Trainer for FakeTrainer {
         seed: u64,
         dir: &Path,
         on_iteration: &mut dyn FnMut(usize),
-    ) -> Result<(), String> {
+    ) -> Result<(), RunFailure> {
         self.calls
             .lock()
             .unwrap()
             .push((algorithm.to_string(), seed));
-        std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(dir).map_err(RunFailure::io(dir))?;
         let mut header: Vec<String> = SCALAR_COLUMNS.iter().map(|s| s.to_string()).collect();
         header.extend(
             [
@@ -95,8 +96,10 @@ impl Trainer for FakeTrainer {
             );
             on_iteration(it);
         }
-        std::fs::write(dir.join("metrics.csv"), text).map_err(|e| e.to_string())?;
-        std::fs::write(dir.join("summary.json"), "{}\n").map_err(|e| e.to_string())?;
+        std::fs::write(dir.join("metrics.csv"), text)
+            .map_err(RunFailure::io(dir.join("metrics.csv")))?;
+        std::fs::write(dir.join("summary.json"), "{}\n")
+            .map_err(RunFailure::io(dir.join("summary.json")))?;
         Ok(())
     }
 }
