@@ -22,9 +22,13 @@ fn profile_dir() -> PathBuf {
 }
 
 /// The node binaries and `sprl`, built once per test process in one `cargo build` (the dev
-/// profile, a no-op when they are up to date), so that the in-process reference and the nodes
-/// run the same machine code: floats are bit-identical only between identical builds (the
-/// test profile's other opt-level moves SPRL's context refit in the last bits).
+/// profile), so that the in-process reference and the nodes run the same machine code: floats
+/// are bit-identical only between identical builds (the test profile's other opt-level moves
+/// SPRL's context refit in the last bits). The build asks for the workspace's bins and tests,
+/// so that its features are those of `cargo test --workspace` (dev-dependencies' features
+/// included): after that command it is a no-op. Building fewer packages (`-p sprl-nodes
+/// --bins`, as it once did) resolves other features, recompiles 27 crates (4 minutes here)
+/// and overwrites `target/debug/sprl` with a binary of that other build.
 pub fn node_bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     let dir = BUILT.get_or_init(|| {
@@ -33,17 +37,7 @@ pub fn node_bin(name: &str) -> PathBuf {
             None => profile_dir(),
         };
         let status = Command::new(env!("CARGO"))
-            .args([
-                "build",
-                "-q",
-                "-p",
-                "sprl-nodes",
-                "--bins",
-                "-p",
-                "sprl",
-                "--bin",
-                "sprl",
-            ])
+            .args(["build", "-q", "--workspace", "--bins", "--tests"])
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
             .map_err(|e| format!("running cargo: {e}"))?;
@@ -51,7 +45,7 @@ pub fn node_bin(name: &str) -> PathBuf {
             Ok(dir)
         } else {
             Err(format!(
-                "cargo build -p sprl-nodes --bins -p sprl --bin sprl failed: {status}"
+                "cargo build --workspace --bins --tests failed: {status}"
             ))
         }
     });
