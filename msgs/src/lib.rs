@@ -32,6 +32,7 @@ pub mod msg {
 
 pub use msg::*;
 
+pub mod foreign;
 pub mod type_description;
 
 /// The ROS 2 package name of these interfaces.

@@ -31,6 +31,9 @@ pub enum TypeDescriptionError {
     /// A type that is neither primitive nor a string, nor an array or sequence of them.
     #[error("`{0}` is not a primitive or string type (nested message types are not supported)")]
     Unsupported(String),
+    /// A nested type whose fields are not known.
+    #[error("no description of the nested type `{0}` is known")]
+    UnknownType(String),
     /// A bound or array size that is not a positive integer.
     #[error("`{ros_type}`: the bound `{bound}` is not a positive integer")]
     BadBound {
@@ -151,6 +154,34 @@ pub fn field_type(ros_type: &str) -> Result<FieldType, TypeDescriptionError> {
     })
 }
 
+/// The field type of a `.msg` field type that may also name a nested message type,
+/// `pkg/Type` or `pkg/msg/Type` (FIELD_TYPE_NESTED_TYPE, id 1), alone or as an array or
+/// sequence; primitives and strings as [`field_type`].
+pub fn any_field_type(ros_type: &str) -> Result<FieldType, TypeDescriptionError> {
+    let (element, suffix) = match ros_type.find('[') {
+        Some(i) => ros_type.split_at(i),
+        None => (ros_type, ""),
+    };
+    let Some((package, name)) = element.split_once('/') else {
+        return field_type(ros_type);
+    };
+    let name = name.strip_prefix("msg/").unwrap_or(name);
+    if package.is_empty() || name.is_empty() || name.contains('/') {
+        return Err(TypeDescriptionError::Unsupported(ros_type.to_string()));
+    }
+    // The container part reads as that of a primitive of the same shape.
+    let shape = field_type(&format!("uint8{suffix}"))?;
+    Ok(FieldType {
+        type_id: shape.type_id - 3 + NESTED_TYPE_ID,
+        capacity: shape.capacity,
+        string_capacity: 0,
+        nested_type_name: format!("{package}/msg/{name}"),
+    })
+}
+
+/// FIELD_TYPE_NESTED_TYPE of `type_description_interfaces/msg/FieldType`.
+pub const NESTED_TYPE_ID: u8 = 1;
+
 impl TypeDescription {
     /// The description of `type_name` (`pkg/msg/Type`) whose fields, `(name, .msg type)` in
     /// declaration order, are all primitives, strings, or arrays and sequences of them. A type
@@ -181,6 +212,54 @@ impl TypeDescription {
         })
     }
 
+    /// The description of `type_name` (`pkg/msg/Type`) with fields `(name, .msg type)` that
+    /// may name nested types (written `pkg/Type` or `pkg/msg/Type`), given `individual`, the
+    /// fields of every type it may reference by that `pkg/msg/Type` name. The referenced types
+    /// are those reached from `type_name`, directly or not, sorted by name; a nested type
+    /// missing from `individual` is an error that names it.
+    pub fn of_message<'a>(
+        type_name: &str,
+        individual: &dyn Fn(&str) -> Option<Vec<(&'a str, &'a str)>>,
+    ) -> Result<TypeDescription, TypeDescriptionError> {
+        let describe = |name: &str| -> Result<IndividualTypeDescription, TypeDescriptionError> {
+            let fields = individual(name)
+                .ok_or_else(|| TypeDescriptionError::UnknownType(name.to_string()))?;
+            let mut described = Vec::new();
+            for (field, ros_type) in fields {
+                described.push(Field {
+                    name: field.to_string(),
+                    field_type: any_field_type(ros_type)?,
+                });
+            }
+            if described.is_empty() {
+                described.push(Field {
+                    name: EMPTY_STRUCT_FIELD.to_string(),
+                    field_type: field_type("uint8")?,
+                });
+            }
+            Ok(IndividualTypeDescription {
+                type_name: name.to_string(),
+                fields: described,
+            })
+        };
+        let own = describe(type_name)?;
+        let mut referenced: std::collections::BTreeMap<String, IndividualTypeDescription> =
+            std::collections::BTreeMap::new();
+        let mut pending: Vec<String> = nested_names(&own);
+        while let Some(name) = pending.pop() {
+            if name == type_name || referenced.contains_key(&name) {
+                continue;
+            }
+            let t = describe(&name)?;
+            pending.extend(nested_names(&t));
+            referenced.insert(name, t);
+        }
+        Ok(TypeDescription {
+            type_description: own,
+            referenced_type_descriptions: referenced.into_values().collect(),
+        })
+    }
+
     /// The JSON text the hash is taken of (REP 2011; rosidl's `calculate_type_hash`).
     pub fn hashable_json(&self) -> String {
         let mut out = String::from("{\"type_description\": ");
@@ -205,6 +284,15 @@ impl TypeDescription {
         }
         out
     }
+}
+
+/// The nested types one type's fields name.
+fn nested_names(t: &IndividualTypeDescription) -> Vec<String> {
+    t.fields
+        .iter()
+        .map(|f| f.field_type.nested_type_name.clone())
+        .filter(|n| !n.is_empty())
+        .collect()
 }
 
 fn individual_json(out: &mut String, t: &IndividualTypeDescription) {
