@@ -21,7 +21,11 @@ fn run(setting: &Setting, seed: u64, workers: usize) -> Vec<IterationSummary> {
         }
         Ok(())
     });
-    runner::train(setting, env, RunOptions { seed, workers }, &mut rows_sink)
+    runner::train(setting, env, RunOptions {
+            seed,
+            workers,
+            scenery: None,
+        }, &mut rows_sink)
         .expect("training runs");
     rows
 }

@@ -1,6 +1,7 @@
 //! The messages of one run, each with the topic it travels on in the DDS graph: what the
 //! in-process runner hands to its [`Sink`](crate::sink::Sink).
 
+use crate::markers::Marker;
 use crate::roles::{ContextBatch, EpisodeRequest, EpisodeResult, UpdateResult};
 
 /// A message on the bus, with the topic it travels on in the DDS graph.
@@ -12,6 +13,13 @@ pub enum BusMessage<'a> {
     Request(&'a EpisodeRequest),
     /// `episode_results`: environment -> update.
     Result(&'a EpisodeResult),
+    /// `markers`: update -> tools (RViz, Foxglove), just before the update's other messages.
+    Markers {
+        /// The update they show.
+        iteration: i64,
+        /// The shapes ([`crate::markers`]).
+        markers: &'a [Marker],
+    },
     /// `policy`, `context_distribution`, `iteration_summary`: update -> curriculum, policy.
     Update(&'a UpdateResult),
 }
@@ -23,6 +31,7 @@ impl BusMessage<'_> {
             BusMessage::Contexts(_) => "contexts",
             BusMessage::Request(_) => "episode_requests",
             BusMessage::Result(_) => "episode_results",
+            BusMessage::Markers { .. } => "markers",
             BusMessage::Update(_) => "update",
         }
     }

@@ -235,6 +235,14 @@ pub struct UpdateParams {
     /// no floor (the default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub context_variance_floor: Option<VarianceFloor>,
+    /// Publish and record the markers of every update on `markers` (`/sprl/markers`,
+    /// [`crate::markers`]); they change no metric and no other message. Absent: `true`.
+    #[serde(default = "markers_on")]
+    pub markers: bool,
+}
+
+fn markers_on() -> bool {
+    true
 }
 
 /// `update.context_variance_floor`: after the refit of update `i`, when the KL estimate of

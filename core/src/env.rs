@@ -4,6 +4,7 @@
 //! `r(theta, c)` (thesis 4.1, the "black box" reward) and a success flag (thesis ch. 5).
 //! Implementations live in `sprl-envs`; the learning code only sees this trait.
 
+use crate::scene::Trace;
 use crate::seed::StreamRng;
 
 /// A point of a trajectory, in the environment's own world frame (metres for the arm,
@@ -68,6 +69,27 @@ pub trait Environment: Send + Sync + std::fmt::Debug {
         rng: &mut StreamRng,
         trace: Option<&mut Vec<Point>>,
     ) -> Result<Outcome, EnvError>;
+
+    /// Executes one episode as [`Environment::rollout`] does (the same outcome) and reports
+    /// what it went through. Only asked for a few evaluation episodes (the markers), never
+    /// for training rollouts. The default records the path; an environment with links
+    /// overrides it to add the final posture.
+    fn rollout_traced(
+        &self,
+        context: &[f64],
+        theta: &[f64],
+        rng: &mut StreamRng,
+    ) -> Result<(Outcome, Trace), EnvError> {
+        let mut path = Vec::new();
+        let outcome = self.rollout(context, theta, rng, Some(&mut path))?;
+        Ok((
+            outcome,
+            Trace {
+                path,
+                links: Vec::new(),
+            },
+        ))
+    }
 
     /// Checks the lengths and finiteness of an episode's inputs; implementations call this
     /// first in [`Environment::rollout`].

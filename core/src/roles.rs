@@ -27,6 +27,7 @@ use crate::policy::LinearGaussianPolicy;
 use crate::refit::{
     JointRefit, JointSamples, PolicySamples, RefitOutcome, RefitParams, refit_joint, refit_policy,
 };
+use crate::scene::TracedEpisode;
 use crate::seed::{Stream, stream};
 
 /// The contexts of one iteration (curriculum -> policy).
@@ -417,13 +418,38 @@ impl Evaluator {
         iteration: i64,
         workers: usize,
     ) -> Result<EvalStats, EnvError> {
+        Ok(self.evaluate_traced(policy, iteration, workers, 0)?.0)
+    }
+
+    /// [`Evaluator::evaluate`], also tracing the sampled episodes of the first `traced`
+    /// contexts ([`Environment::rollout_traced`], the same outcomes, so the statistics do not
+    /// change).
+    pub fn evaluate_traced(
+        &self,
+        policy: &LinearGaussianPolicy,
+        iteration: i64,
+        workers: usize,
+        traced: usize,
+    ) -> Result<(EvalStats, Vec<TracedEpisode>), EnvError> {
         let idx: Vec<usize> = (0..self.contexts.len()).collect();
         let outcomes = parallel_map(&idx, workers, |&k| {
             let c = &self.contexts[k];
             let mut rng = stream(self.seed, Stream::EvalEpisode, iteration, k as u64);
             let theta = policy.sample_within(&mut rng, c, &self.lower, &self.upper, self.retries);
             let mut noise = stream(self.seed, Stream::EvalNoise, iteration, k as u64);
-            let sampled = self.env.rollout(c, theta.as_slice(), &mut noise, None)?;
+            let (sampled, trace) = if k < traced {
+                let (o, trace) = self.env.rollout_traced(c, theta.as_slice(), &mut noise)?;
+                let episode = TracedEpisode {
+                    episode: k,
+                    context: c.clone(),
+                    theta: theta.as_slice().to_vec(),
+                    outcome: o,
+                    trace,
+                };
+                (o, Some(episode))
+            } else {
+                (self.env.rollout(c, theta.as_slice(), &mut noise, None)?, None)
+            };
             let mut greedy_theta = policy.mean(c);
             for ((v, lo), hi) in greedy_theta.iter_mut().zip(&self.lower).zip(&self.upper) {
                 *v = v.clamp(*lo, *hi);
@@ -432,14 +458,16 @@ impl Evaluator {
             let greedy = self
                 .env
                 .rollout(c, greedy_theta.as_slice(), &mut noise, None)?;
-            Ok::<_, EnvError>((sampled, greedy))
+            Ok::<_, EnvError>((sampled, greedy, trace))
         })?;
         let n = outcomes.len() as f64;
-        Ok(EvalStats {
-            reward: outcomes.iter().map(|(s, _)| s.reward).sum::<f64>() / n,
-            success: outcomes.iter().filter(|(s, _)| s.success).count() as f64 / n,
-            greedy_success: outcomes.iter().filter(|(_, g)| g.success).count() as f64 / n,
-        })
+        let stats = EvalStats {
+            reward: outcomes.iter().map(|(s, _, _)| s.reward).sum::<f64>() / n,
+            success: outcomes.iter().filter(|(s, _, _)| s.success).count() as f64 / n,
+            greedy_success: outcomes.iter().filter(|(_, g, _)| g.success).count() as f64 / n,
+        };
+        let traces = outcomes.into_iter().filter_map(|(_, _, t)| t).collect();
+        Ok((stats, traces))
     }
 }
 

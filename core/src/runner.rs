@@ -8,17 +8,23 @@ use std::sync::Arc;
 use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
+use crate::markers::{MarkerBuilder, TRACED_EPISODES};
+use crate::scene::Scenery;
 use crate::roles::{Curriculum, EnvironmentRole, PolicyRole, UpdateResult, UpdateRole};
 use crate::sink::{Sink, SinkError};
 use crate::step::{Learner, StepError};
 
 /// Options of a run that are not part of the setting.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     /// The run's seed.
     pub seed: u64,
     /// Threads for episodes and evaluation (results do not depend on it).
     pub workers: usize,
+    /// The geometry of the environment's tasks, for the markers of each update (sent to the
+    /// sink as [`BusMessage::Markers`] when the setting's `update.markers` is on); `None`:
+    /// no markers.
+    pub scenery: Option<Arc<dyn Scenery>>,
 }
 
 /// Why a run stopped.
@@ -84,7 +90,11 @@ pub fn train_from(
     resume: Option<ResumeState>,
     sink: &mut dyn Sink,
 ) -> Result<TrainOutcome, TrainError> {
-    let RunOptions { seed, workers } = options;
+    let RunOptions {
+        seed,
+        workers,
+        scenery,
+    } = options;
     let (mut learner, first, last) = match resume {
         None => {
             let learner = Learner::new(setting, env.clone(), seed, workers)?;
@@ -103,6 +113,12 @@ pub fn train_from(
         policy.adopt(last.policy.clone());
     }
     let mut last = last;
+    let markers = scenery
+        .filter(|_| setting.update().markers)
+        .map(|s| MarkerBuilder::new(setting, s));
+    if markers.is_some() {
+        learner.trace_evaluations(TRACED_EPISODES);
+    }
     let environment = EnvironmentRole::new(env, seed);
     for iteration in first..learner.iterations().end {
         let batch = curriculum.sample(iteration);
@@ -120,6 +136,14 @@ pub fn train_from(
         let Some(out) = learner.step(iteration, &requests, &results)? else {
             continue;
         };
+        if let Some(builder) = &markers {
+            let contexts: Vec<Vec<f64>> = requests.iter().map(|r| r.context.clone()).collect();
+            let shapes = builder.build(&out, &contexts, learner.evaluation_traces());
+            sink.accept(BusMessage::Markers {
+                iteration,
+                markers: &shapes,
+            })?;
+        }
         sink.accept(BusMessage::Update(&out))?;
         curriculum.adopt(out.context.clone());
         policy.adopt(out.policy.clone());

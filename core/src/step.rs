@@ -9,6 +9,7 @@ use std::sync::Arc;
 use crate::config::{EvaluationParams, Setting, UpdateParams};
 use crate::env::{EnvError, Environment};
 use crate::error::MathError;
+use crate::scene::EvaluationTraces;
 use crate::roles::{
     EpisodeRequest, EpisodeResult, Evaluator, UpdateError, UpdateResult, UpdateRole,
 };
@@ -87,6 +88,8 @@ pub struct Learner {
     evaluation: EvaluationParams,
     iterations: Range<i64>,
     workers: usize,
+    traced: usize,
+    traces: Option<EvaluationTraces>,
 }
 
 impl Learner {
@@ -116,6 +119,8 @@ impl Learner {
             evaluation: setting.update().evaluation.clone(),
             iterations: iterations(setting),
             workers,
+            traced: 0,
+            traces: None,
         })
     }
 
@@ -137,13 +142,31 @@ impl Learner {
             return Ok(None);
         };
         if self.evaluation.due(iteration, self.iterations.end) {
-            out.summary.eval = Some(
-                self.evaluator
-                    .evaluate(&out.policy, iteration, self.workers)
-                    .map_err(|source| StepError::Evaluation { iteration, source })?,
-            );
+            let (stats, episodes) = self
+                .evaluator
+                .evaluate_traced(&out.policy, iteration, self.workers, self.traced)
+                .map_err(|source| StepError::Evaluation { iteration, source })?;
+            out.summary.eval = Some(stats);
+            if self.traced > 0 {
+                self.traces = Some(EvaluationTraces {
+                    iteration,
+                    episodes,
+                });
+            }
         }
         Ok(Some(out))
+    }
+
+    /// From the next evaluation on, traces the sampled episodes of the first `episodes`
+    /// evaluation contexts (for the markers; 0: none, the default). The evaluation's outcomes
+    /// and so every metric stay the same.
+    pub fn trace_evaluations(&mut self, episodes: usize) {
+        self.traced = episodes;
+    }
+
+    /// The traced episodes of the latest evaluation, if one was traced.
+    pub fn evaluation_traces(&self) -> Option<&EvaluationTraces> {
+        self.traces.as_ref()
     }
 
     /// Takes the parameters that may change while a run goes on (the KL bound and the alpha

@@ -31,7 +31,11 @@ fn main() -> anyhow::Result<()> {
         let out = runner::train(
             &setting,
             env.clone(),
-            RunOptions { seed, workers: 1 },
+            RunOptions {
+                seed,
+                workers: 1,
+                scenery: None,
+            },
             &mut sink::from_fn(|m| {
                 if let BusMessage::Update(u) = m {
                     newton += u.summary.dual_iterations;

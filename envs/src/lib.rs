@@ -11,6 +11,9 @@
 
 pub mod gate;
 pub mod reacher;
+pub mod scenery;
+
+pub use scenery::build_scenery;
 
 use serde::{Deserialize, Serialize};
 use sprl_core::env::Environment;
@@ -55,14 +58,7 @@ impl EnvConfig {
 pub fn build_environment(
     setting: &sprl_core::config::Setting,
 ) -> Result<std::sync::Arc<dyn Environment>, sprl_core::config::ConfigError> {
-    let config: EnvConfig =
-        serde_yaml_ng::from_value(setting.environment().clone()).map_err(|e| {
-            sprl_core::config::ConfigError::Parse {
-                source_name: setting.source().to_string(),
-                message: format!("section `environment`: {e}"),
-            }
-        })?;
-    let env = config
+    let env = env_config(setting)?
         .build()
         .map_err(|e| sprl_core::config::ConfigError::Invalid {
             source_name: setting.source().to_string(),
@@ -71,4 +67,16 @@ pub fn build_environment(
             reason: e.reason,
         })?;
     Ok(std::sync::Arc::from(env))
+}
+
+/// The `environment` section of a setting, parsed.
+fn env_config(
+    setting: &sprl_core::config::Setting,
+) -> Result<EnvConfig, sprl_core::config::ConfigError> {
+    serde_yaml_ng::from_value(setting.environment().clone()).map_err(|e| {
+        sprl_core::config::ConfigError::Parse {
+            source_name: setting.source().to_string(),
+            message: format!("section `environment`: {e}"),
+        }
+    })
 }

@@ -91,6 +91,7 @@ impl Trainer for SettingTrainer {
         let options = RunOptions {
             seed,
             workers: self.workers,
+            scenery: None,
         };
         let mut progress = sink::from_fn(|message| {
             if let BusMessage::Update(update) = message

@@ -121,7 +121,11 @@ fn in_process(setting: &Setting, seed: u64, out: &Path) -> Result<Timing, Box<dy
     runner::train(
         setting,
         Arc::clone(&env),
-        RunOptions { seed, workers: 1 },
+        RunOptions {
+            seed,
+            workers: 1,
+            scenery: None,
+        },
         &mut dir,
     )?;
     let run = run_start.elapsed().as_secs_f64();

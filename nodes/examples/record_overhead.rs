@@ -70,6 +70,7 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
         RunOptions {
             seed: 1,
             workers: 1,
+            scenery: bag.map(|_| sprl_envs::build_scenery(setting)).transpose()?,
         },
         &mut sink::from_fn(|msg| {
             if let Some(rec) = recorder.as_mut() {

@@ -21,11 +21,13 @@ use std::time::{Duration, Instant};
 use serde_yaml_ng::Value;
 use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
+use sprl_core::markers::{MarkerBuilder, TRACED_EPISODES};
 use sprl_core::roles::{self, Curriculum, EnvironmentRole, PolicyRole};
 use sprl_core::rundir::RunDir;
 use sprl_core::sink::Sink;
 use sprl_core::step::Learner;
 use sprl_msgs::SprlMessage;
+use sprl_msgs::foreign::definitions::MARKER_ARRAY_DDS;
 use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
@@ -33,7 +35,8 @@ use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
 use crate::node_params::{ParamValue, RoleParams, ShellParams};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
-use crate::transport::{self, Acknowledged, Pub, Sub, Transport, TransportError};
+use crate::marker_msgs;
+use crate::transport::{self, Acknowledged, Pub, RawSample, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
 use crate::wire::UpdateMessages;
 
@@ -643,6 +646,15 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         return Err(NodeError::WrongRole(startup.role));
     };
     let mut learner = Learner::new(&setting, env, startup.seed, p.eval_workers as usize)?;
+    let markers = if setting.update().markers {
+        learner.trace_evaluations(TRACED_EPISODES);
+        Some(MarkerBuilder::new(
+            &setting,
+            sprl_envs::build_scenery(&setting)?,
+        ))
+    } else {
+        None
+    };
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
     let linger = Duration::from_secs_f64(p.linger);
@@ -665,16 +677,27 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         c.transport.publisher(&transport::CONTEXT_DISTRIBUTION)?;
     let summary_pub: Pub<msg::IterationSummary> = c.transport.publisher(&transport::SUMMARY)?;
     let weights_pub: Pub<msg::Weights> = c.transport.publisher(&transport::WEIGHTS)?;
-    c.settle(
-        &[
-            output(&transport::EPISODE_RETRIES, &retries),
-            output(&transport::POLICY, &policy_pub),
-            output(&transport::CONTEXT_DISTRIBUTION, &distribution_pub),
-            output(&transport::SUMMARY, &summary_pub),
-            output(&transport::WEIGHTS, &weights_pub),
-        ],
-        "late subscribers get the latest state",
-    )?;
+    let markers_pub = match &markers {
+        Some(_) => Some(c.transport.markers_publisher()?),
+        None => None,
+    };
+    let mut outputs = vec![
+        output(&transport::EPISODE_RETRIES, &retries),
+        output(&transport::POLICY, &policy_pub),
+        output(&transport::CONTEXT_DISTRIBUTION, &distribution_pub),
+        output(&transport::SUMMARY, &summary_pub),
+        output(&transport::WEIGHTS, &weights_pub),
+    ];
+    if let Some(m) = &markers_pub {
+        outputs.push(Output {
+            topic: format!("rt{}", m.topic()),
+            type_name: MARKER_ARRAY_DDS.to_string(),
+            qos: transport::MARKERS.delivery.qos(),
+            matched: Box::new(move |_: &Transport| m.subscription_count()),
+        });
+    }
+    c.settle(&outputs, "late subscribers get the latest state")?;
+    drop(outputs);
 
     let episodes = c.shapes.episodes;
     let iterations = c.shapes.iterations.end;
@@ -718,6 +741,16 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             }
             if let Some(u) = learner.step(current, &reqs, &ress)? {
                 let i = u.iteration;
+                if let (Some(builder), Some(publisher)) = (&markers, &markers_pub) {
+                    let contexts: Vec<Vec<f64>> = reqs.iter().map(|r| r.context.clone()).collect();
+                    let shapes = builder.build(&u, &contexts, learner.evaluation_traces());
+                    let bytes = sprl_msgs::encode(&marker_msgs::markers_to_msg(&shapes))
+                        .map_err(|e| TransportError::Publish {
+                            topic: publisher.topic().to_string(),
+                            reason: format!("encoding the message: {e}"),
+                        })?;
+                    publisher.publish(RawSample(bytes))?;
+                }
                 dir.accept(BusMessage::Update(&u))?;
                 let algorithm = setting.update().algorithm.to_string();
                 let m = UpdateMessages::of(
@@ -778,13 +811,17 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         d.finish_run(last, started.elapsed().as_secs_f64())?;
     }
     // Let reliable delivery of the last samples finish before the writers go away.
-    c.flush(&[
+    let mut flushed: Vec<&dyn Acknowledged> = vec![
         &summary_pub,
         &weights_pub,
         &policy_pub,
         &distribution_pub,
         &retries,
-    ])?;
+    ];
+    if let Some(m) = &markers_pub {
+        flushed.push(m);
+    }
+    c.flush(&flushed)?;
     std::thread::sleep(linger);
     tracing::info!("run finished");
     Ok(())

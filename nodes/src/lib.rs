@@ -32,6 +32,7 @@ pub mod entities_info;
 pub mod field_diff;
 pub mod graph;
 pub mod local_graph;
+pub mod marker_msgs;
 pub mod names;
 pub mod node_params;
 pub mod params;

@@ -156,6 +156,25 @@ fn verify(bag: &std::path::Path) -> anyhow::Result<()> {
     if let Some(m) = &replay.mismatch {
         bail!("{}: first difference at {m}", bag.display());
     }
+    let updates = run
+        .iterations
+        .values()
+        .filter(|r| r.summary.is_some())
+        .count() as u64;
+    if run.marker_arrays > 0 || run.info.topic("/sprl/markers").is_some() {
+        println!(
+            "{} marker arrays decoded (visualization_msgs/msg/MarkerArray) for {updates} updates",
+            run.marker_arrays
+        );
+        // A run stopped between an update's markers and its other messages leaves one more.
+        if !(updates..=updates + 1).contains(&run.marker_arrays) {
+            bail!(
+                "{}: {} marker arrays for {updates} recorded updates: one per update expected",
+                bag.display(),
+                run.marker_arrays
+            );
+        }
+    }
     if let Some(i) = replay.incomplete {
         println!("iteration {i} and later are not (completely) recorded");
     }

@@ -280,6 +280,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         RunOptions {
             seed,
             workers: args.workers,
+            // Markers go only to the bag: without one they are not made.
+            scenery: if args.no_record {
+                None
+            } else {
+                Some(sprl_envs::build_scenery(&setting)?)
+            },
         },
         state,
         &mut (

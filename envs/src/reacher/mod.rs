@@ -29,6 +29,7 @@ pub mod obstacles;
 use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 use sprl_core::env::{EnvError, Environment, Outcome, Point};
+use sprl_core::scene::Trace;
 use sprl_core::seed::StreamRng;
 
 use crate::BuildError;
@@ -286,6 +287,18 @@ fn movement(m: Movement<'_>) -> Result<(TimeBasis, IkSettings), BuildError> {
     ))
 }
 
+/// The arm's posture as a chain of points: each link's origin from the root (torso) to the
+/// wrist, then the grip point.
+pub fn link_chain(arm: &Arm) -> Vec<Point> {
+    let mut chain: Vec<Point> = arm
+        .link_poses()
+        .iter()
+        .map(|p| to_point(p.translation))
+        .collect();
+    chain.push(to_point(arm.grip()));
+    chain
+}
+
 fn to_point(v: Vector) -> Point {
     [v.x as f64, v.y as f64, v.z as f64]
 }
@@ -378,8 +391,33 @@ impl Environment for Reacher {
         context: &[f64],
         theta: &[f64],
         _rng: &mut StreamRng,
-        mut trace: Option<&mut Vec<Point>>,
+        trace: Option<&mut Vec<Point>>,
     ) -> Result<Outcome, EnvError> {
+        self.run(context, theta, trace).map(|(o, _)| o)
+    }
+
+    /// The path and the arm's final posture ([`link_chain`]).
+    fn rollout_traced(
+        &self,
+        context: &[f64],
+        theta: &[f64],
+        _rng: &mut StreamRng,
+    ) -> Result<(Outcome, Trace), EnvError> {
+        let mut path = Vec::new();
+        let (outcome, arm) = self.run(context, theta, Some(&mut path))?;
+        let links = link_chain(&arm);
+        Ok((outcome, Trace { path, links }))
+    }
+}
+
+impl Reacher {
+    /// One episode; also hands back the arm at its end.
+    fn run(
+        &self,
+        context: &[f64],
+        theta: &[f64],
+        mut trace: Option<&mut Vec<Point>>,
+    ) -> Result<(Outcome, Arm), EnvError> {
         self.check_inputs(context, theta)?;
         let goal = [context[0], context[1], context[2]];
         let actions = self.basis.actions::<3>(theta);
@@ -407,7 +445,7 @@ impl Environment for Reacher {
         }
         let d = distance(p, goal);
         let reward = self.config.kappa * (-d).exp() - self.config.nu * penalty(&actions);
-        finish(reward, d < self.config.success_distance, p)
+        Ok((finish(reward, d < self.config.success_distance, p)?, arm))
     }
 }
 
@@ -517,8 +555,19 @@ impl ReacherObstacle {
         &self,
         context: &[f64],
         theta: &[f64],
-        mut trace: Option<&mut Vec<Point>>,
+        trace: Option<&mut Vec<Point>>,
     ) -> Result<(Outcome, bool), EnvError> {
+        self.run(context, theta, trace)
+            .map(|(o, collided, _)| (o, collided))
+    }
+
+    /// One episode: its outcome, whether an obstacle was touched, and the arm at its end.
+    fn run(
+        &self,
+        context: &[f64],
+        theta: &[f64],
+        mut trace: Option<&mut Vec<Point>>,
+    ) -> Result<(Outcome, bool, Arm), EnvError> {
         self.check_inputs(context, theta)?;
         let cfg = &self.config;
         let actions = self.basis.actions::<2>(theta);
@@ -575,7 +624,7 @@ impl ReacherObstacle {
         let d = distance(p, OBSTACLE_GOAL);
         let reward = cfg.kappa * (-d).exp() - cfg.nu * penalty(&actions);
         let outcome = finish(reward, d < cfg.success_distance && !collided, p)?;
-        Ok((outcome, collided))
+        Ok((outcome, collided, arm))
     }
 }
 
@@ -597,5 +646,18 @@ impl Environment for ReacherObstacle {
         trace: Option<&mut Vec<Point>>,
     ) -> Result<Outcome, EnvError> {
         self.rollout_detailed(context, theta, trace).map(|(o, _)| o)
+    }
+
+    /// The path and the arm's final posture ([`link_chain`]).
+    fn rollout_traced(
+        &self,
+        context: &[f64],
+        theta: &[f64],
+        _rng: &mut StreamRng,
+    ) -> Result<(Outcome, Trace), EnvError> {
+        let mut path = Vec::new();
+        let (outcome, _, arm) = self.run(context, theta, Some(&mut path))?;
+        let links = link_chain(&arm);
+        Ok((outcome, Trace { path, links }))
     }
 }

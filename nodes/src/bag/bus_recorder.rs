@@ -3,7 +3,10 @@
 //! encoded as CDR and written on the topic the DDS graph carries it on (namespace `/sprl`),
 //! with the QoS of [`crate::transport`] ([`crate::bag::qos::offered_qos`]). An update fans out to `weights`, `policy`,
 //! `context_distribution` and `summary`, in the order the update node publishes them, and the
-//! bag is flushed after it, so a completed iteration survives a kill of the recorder.
+//! bag is flushed after it, so a completed iteration survives a kill of the recorder. The
+//! markers of an update (`visualization_msgs/msg/MarkerArray`, [`crate::marker_msgs`]) come
+//! just before it on `markers`, a topic the bag has only when the setting's `update.markers`
+//! is on.
 //!
 //! The bag's `custom_data` carries what a reader needs to recompute the run
 //! ([`crate::bag::replay`]): the resolved setting, its name, the seed and the run id.
@@ -14,11 +17,13 @@ use std::path::Path;
 use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
 use sprl_core::sink::{Sink, SinkError};
+use sprl_msgs::foreign::definitions::MARKER_ARRAY;
 use sprl_msgs::{CdrError, SprlMessage, msg};
 use sprl_rosbag::{BagError, BagMetadata, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
 use crate::bag::qos::offered_qos;
 use crate::convert::{self, SummaryContext};
+use crate::marker_msgs;
 use crate::transport::{self, TopicSpec};
 use crate::wire::UpdateMessages;
 
@@ -68,20 +73,33 @@ pub fn bag_topic<T: SprlMessage>(spec: &TopicSpec<T>) -> sprl_rosbag::TopicSpec 
     }
 }
 
-/// A message type of the package: its ROS type name, `.msg` text and RIHS01 type hash.
-struct KnownType {
-    name: String,
-    definition: &'static str,
-    hash: &'static str,
+/// The bag's description of the markers topic (`visualization_msgs/msg/MarkerArray` with its
+/// full `ros2msg` schema).
+pub fn markers_bag_topic() -> sprl_rosbag::TopicSpec {
+    sprl_rosbag::TopicSpec {
+        name: topic_name(&transport::MARKERS),
+        type_name: MARKER_ARRAY.to_string(),
+        definition: marker_msgs::marker_array_schema(),
+        offered_qos_profiles: offered_qos(transport::MARKERS.delivery),
+        type_description_hash: marker_msgs::marker_array_hash(),
+    }
 }
 
-/// Every message type of the package.
-fn known_types() -> [KnownType; 8] {
+/// A message type the graph publishes: its ROS type name, full `ros2msg` schema and RIHS01
+/// type hash.
+struct KnownType {
+    name: String,
+    definition: String,
+    hash: String,
+}
+
+/// Every message type the graph publishes: those of the package, and the markers'.
+fn known_types() -> [KnownType; 9] {
     fn one<T: SprlMessage>() -> KnownType {
         KnownType {
             name: T::ros_type_name(),
-            definition: T::DEFINITION,
-            hash: T::TYPE_HASH,
+            definition: sprl_rosbag::full_definition(T::DEFINITION, &[]),
+            hash: T::TYPE_HASH.to_string(),
         }
     }
     [
@@ -93,23 +111,29 @@ fn known_types() -> [KnownType; 8] {
         one::<msg::Policy>(),
         one::<msg::ContextDistribution>(),
         one::<msg::IterationSummary>(),
+        KnownType {
+            name: MARKER_ARRAY.to_string(),
+            definition: marker_msgs::marker_array_schema(),
+            hash: marker_msgs::marker_array_hash(),
+        },
     ]
 }
 
-/// The RIHS01 type hash of a message type of the package (`sprl_msgs/msg/X`), if it is one.
-pub fn known_type_hash(type_name: &str) -> Option<&'static str> {
+/// The RIHS01 type hash of a message type the graph publishes (`sprl_msgs/msg/X`,
+/// `visualization_msgs/msg/MarkerArray`), if it is one.
+pub fn known_type_hash(type_name: &str) -> Option<String> {
     known_types()
         .into_iter()
         .find(|t| t.name == type_name)
         .map(|t| t.hash)
 }
 
-/// (type name, full definition) of every message type, for
+/// (type name, full definition) of every message type the graph publishes, for
 /// [`sprl_rosbag::BagInfo::check_definitions`].
 pub fn known_definitions() -> Vec<(String, String)> {
     known_types()
         .into_iter()
-        .map(|t| (t.name, sprl_rosbag::full_definition(t.definition, &[])))
+        .map(|t| (t.name, t.definition))
         .collect()
 }
 
@@ -135,6 +159,7 @@ struct Topics {
     policy: TopicId,
     distribution: TopicId,
     summary: TopicId,
+    markers: Option<TopicId>,
 }
 
 /// Records the bus of one run to a bag directory.
@@ -191,6 +216,11 @@ impl Recorder {
             policy: bag.add_topic(bag_topic(&transport::POLICY))?,
             distribution: bag.add_topic(bag_topic(&transport::CONTEXT_DISTRIBUTION))?,
             summary: bag.add_topic(bag_topic(&transport::SUMMARY))?,
+            markers: if run.setting.update().markers {
+                Some(bag.add_topic(markers_bag_topic())?)
+            } else {
+                None
+            },
         };
         let by_name = [
             (topic_name(&transport::CONTEXTS), topics.contexts),
@@ -205,6 +235,11 @@ impl Recorder {
             (topic_name(&transport::SUMMARY), topics.summary),
         ]
         .into_iter()
+        .chain(
+            topics
+                .markers
+                .map(|id| (topic_name(&transport::MARKERS), id)),
+        )
         .collect();
         let u = run.setting.update();
         Ok(Self {
@@ -271,6 +306,13 @@ impl Recorder {
             BusMessage::Result(r) => {
                 let m = convert::result_to_msg(&run_id, r, "in-process");
                 self.put(topics.results, transport::EPISODE_RESULTS.name, &m, t)
+            }
+            BusMessage::Markers { markers, .. } => {
+                let Some(id) = topics.markers else {
+                    return Ok(());
+                };
+                let m = marker_msgs::markers_to_msg(markers);
+                self.put(id, transport::MARKERS.name, &m, t)
             }
             BusMessage::Update(u) => {
                 let algorithm = self.algorithm.clone();

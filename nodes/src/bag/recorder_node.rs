@@ -3,7 +3,8 @@
 //! `ros2msg` schemas, `cdr` channels with `offered_qos_profiles`).
 //!
 //! - Topics are found by DDS discovery (the writers other participants announce), not from a
-//!   list: every ROS topic whose type has a known definition (the `sprl_msgs` types,
+//!   list: every ROS topic whose type has a known definition (the `sprl_msgs` types and
+//!   `visualization_msgs/msg/MarkerArray`,
 //!   [`crate::bag::bus_recorder::known_definitions`]) is subscribed to as soon as its first writer is
 //!   seen. Topics of other types (`rosout`, `parameter_events`, ...) are named once in the log
 //!   and not recorded: without their definition the bag could not describe them.
@@ -42,6 +43,8 @@ use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use serde_yaml_ng::Value;
 use sprl_core::config::Setting;
+use sprl_msgs::foreign::definitions::MARKER_ARRAY;
+use sprl_msgs::foreign::visualization_msgs::MarkerArray;
 use sprl_msgs::{SprlMessage, msg};
 use sprl_rosbag::{BagError, BagWriter, BagWriterOptions, MessageTimes, TopicId};
 
@@ -215,6 +218,11 @@ fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Deliv
         one(&transport::POLICY),
         one(&transport::SUMMARY),
         one(&transport::WEIGHTS),
+        (
+            transport::MARKERS.name,
+            MARKER_ARRAY.to_string(),
+            transport::MARKERS.delivery,
+        ),
     ];
     graph
         .into_iter()
@@ -289,7 +297,7 @@ fn offer_matches(offered: &QosProfile, requested: &QosProfile) -> bool {
 /// `data` without the trailing zero bytes RTPS padded it with, if the message of type
 /// `type_name` it holds decodes and re-encodes to exactly the bytes before them; else `data`.
 pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
-    fn exact<T: SprlMessage + serde::Serialize + serde::de::DeserializeOwned>(
+    fn exact<T: serde::Serialize + serde::de::DeserializeOwned>(
         data: &[u8],
     ) -> Option<usize> {
         let m: T = sprl_msgs::decode(data).ok()?;
@@ -314,6 +322,7 @@ pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
         Some("Policy") => exact::<msg::Policy>(data),
         Some("ContextDistribution") => exact::<msg::ContextDistribution>(data),
         Some("IterationSummary") => exact::<msg::IterationSummary>(data),
+        _ if type_name == MARKER_ARRAY => exact::<MarkerArray>(data),
         _ => None,
     };
     data[..n.unwrap_or(data.len())].to_vec()
@@ -487,9 +496,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         &w.type_name,
                         &same,
                     ),
-                    type_description_hash: known_type_hash(&w.type_name)
-                        .unwrap_or_default()
-                        .to_string(),
+                    type_description_hash: known_type_hash(&w.type_name).unwrap_or_default(),
                 };
                 let id = match bag.as_mut() {
                     Some(b) => Some(b.add(&bag_spec)?),
@@ -521,7 +528,11 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                 let data = without_padding(&t.type_name, &sample.0);
                 // A foreign participant changes nothing: what another run (or a user's tool)
                 // publishes on the graph's topics is not part of this run's record.
+                // The markers carry no run id: they are recorded as they come (with another
+                // run in the same namespace they would mix; README, "Looking at a run").
+                let has_run_id = t.type_name != MARKER_ARRAY;
                 if let Some(run) = &spec.run_id
+                    && has_run_id
                     && leading_run_id(&data).as_deref() != Some(run.as_str())
                 {
                     foreign += 1;

@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 use sprl_core::config::{ConfigError, Setting};
 use sprl_core::roles::{self, EvalStats, IterationSummary, UpdateError, UpdateRole};
 use sprl_core::runner::ResumeState;
-use sprl_msgs::{CdrError, SprlMessage, msg};
+use sprl_msgs::foreign::visualization_msgs::MarkerArray;
+use sprl_msgs::{CdrError, msg};
 use sprl_rosbag::{BagError, BagInfo, MessageTimes, MetadataState};
 
 use crate::bag::bus_recorder::{
@@ -146,6 +147,9 @@ pub struct RecordedRun {
     pub iterations: BTreeMap<i64, RecordedIteration>,
     /// Every verified message in bag order.
     pub raw: Vec<RawMessage>,
+    /// The marker arrays on `markers` (each decoded as `visualization_msgs/msg/MarkerArray`;
+    /// they are not recomputed: they depend on the evaluation, which replay takes as recorded).
+    pub marker_arrays: u64,
 }
 
 fn custom<'a>(
@@ -161,7 +165,7 @@ fn custom<'a>(
         })
 }
 
-fn decode<T: SprlMessage + serde::de::DeserializeOwned>(
+fn decode<T: serde::de::DeserializeOwned>(
     topic: &str,
     index: u64,
     data: &[u8],
@@ -220,6 +224,8 @@ impl RecordedRun {
         let policy = topic_name(&transport::POLICY);
         let distribution = topic_name(&transport::CONTEXT_DISTRIBUTION);
         let summary = topic_name(&transport::SUMMARY);
+        let markers = topic_name(&transport::MARKERS);
+        let mut marker_arrays = 0;
         let mut iterations: BTreeMap<i64, RecordedIteration> = BTreeMap::new();
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
         for (k, m) in raw.iter().enumerate() {
@@ -267,6 +273,9 @@ impl RecordedRun {
             } else if t == contexts {
                 // The contexts are in the requests as well; decoding checks the bag.
                 let _: msg::ContextBatch = decode(t, index, &m.data)?;
+            } else if t == markers {
+                let _: MarkerArray = decode(t, index, &m.data)?;
+                marker_arrays += 1;
             }
         }
         Ok(Self {
@@ -277,6 +286,7 @@ impl RecordedRun {
             run_id,
             iterations,
             raw,
+            marker_arrays,
         })
     }
 

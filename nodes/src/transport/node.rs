@@ -334,6 +334,19 @@ impl Transport {
         })
     }
 
+    /// The publisher of the markers ([`super::MARKERS`], `visualization_msgs/msg/MarkerArray`):
+    /// a writer of pre-encoded samples like [`Self::publisher`]'s, with its send window.
+    pub fn markers_publisher(&mut self) -> Result<RawPub, TransportError> {
+        let spec = &super::MARKERS;
+        self.raw_writer(
+            spec.name,
+            sprl_msgs::foreign::definitions::MARKER_ARRAY,
+            &spec.delivery.qos(),
+            CdrByteOrder::Little,
+            Some(SEND_WINDOW),
+        )
+    }
+
     /// A subscription to `spec`'s topic with `spec`'s QoS.
     pub fn subscription<T: SprlMessage>(
         &mut self,

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use sprl_msgs::foreign::visualization_msgs::MarkerArray;
 use sprl_msgs::msg::*;
 
 /// The namespace of the graph unless `-r __ns:=` says otherwise.
@@ -119,6 +120,9 @@ pub const POLICY: TopicSpec<Policy> = TopicSpec::new("policy", Delivery::Latched
 pub const SUMMARY: TopicSpec<IterationSummary> = TopicSpec::new("summary", Delivery::Latched);
 /// The sample weights of each update, update to tools.
 pub const WEIGHTS: TopicSpec<Weights> = TopicSpec::new("weights", Delivery::Latched);
+/// The markers of each update (`visualization_msgs/msg/MarkerArray`), update to RViz and
+/// Foxglove: latched, so a tool that connects late draws the latest picture at once.
+pub const MARKERS: TopicSpec<MarkerArray> = TopicSpec::new("markers", Delivery::Latched);
 
 #[cfg(test)]
 mod tests {
