@@ -281,6 +281,8 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
         "/sprl/policy",
         "/sprl/context_distribution",
         "/sprl/summary",
+        // The markers the update node publishes are those the in-process run records.
+        "/sprl/markers",
     ] {
         let (g, w) = (&got_messages[topic], &want_messages[topic]);
         assert_eq!(g.len(), w.len(), "{topic}");

@@ -47,7 +47,7 @@ const TIMEOUT: Duration = Duration::from_secs(600);
 const RUN_ID: &str = "gate-precision-sprl-seed1";
 
 /// The graph's topics, as the rclpy subscriber names its files.
-const TOPICS: [&str; 8] = [
+const TOPICS: [&str; 9] = [
     "contexts",
     "episode_requests",
     "episode_results",
@@ -56,6 +56,7 @@ const TOPICS: [&str; 8] = [
     "policy",
     "summary",
     "weights",
+    "markers",
 ];
 
 /// Processes a test starts outside a [`Graph`] (rclpy nodes, CPU hogs); killed on drop.
@@ -210,6 +211,7 @@ fn graph_endpoints(topic: &str) -> (u64, u64) {
         // Every node follows the summaries.
         "summary" => (1, 5),
         "weights" => (1, 1),
+        "markers" => (1, 1),
         other => panic!("not a topic of the graph: {other}"),
     }
 }
@@ -467,7 +469,8 @@ fn foreign_rclpy_participants_change_neither_metrics_nor_bag() {
         "no foreign message was rejected:\n{log}"
     );
     let talked = report(&busy.join("talker"));
-    for topic in TOPICS {
+    // The talker publishes no foreign markers (they carry no run id to reject them by).
+    for topic in TOPICS.into_iter().filter(|t| *t != "markers") {
         let name = format!("/sprl/{topic}");
         let subscriptions = talked["published"][&name]["subscriptions"]
             .as_u64()

@@ -8,7 +8,8 @@ messages (another run id) into every topic of the graph.
 
 The QoS is nodes/src/transport/topics.rs's table: reliable everywhere; volatile for the per-episode
 topics (episode_requests, episode_results, episode_retries), transient-local for contexts (the
-writer keeps 64) and the latched topics (policy, context_distribution, summary, weights; the
+writer keeps 64) and the latched topics (policy, context_distribution, summary, weights, and
+markers, a visualization_msgs/MarkerArray without a run id, which every sample is decoded as; the
 writer keeps 1). Reliability and durability are what decide matching; the reader keeps the last
 4096 (as the per-episode writers do) so that it never replaces a sample it has not handed on.
 
@@ -47,6 +48,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 import sprl_msgs.msg as m
+from visualization_msgs.msg import MarkerArray
 
 # (relative name, type, transient-local, the writer's depth): nodes/src/transport/topics.rs's table.
 TOPICS = [
@@ -58,7 +60,13 @@ TOPICS = [
     ("policy", m.Policy, True, 1),
     ("summary", m.IterationSummary, True, 1),
     ("weights", m.Weights, True, 1),
+    ("markers", MarkerArray, True, 1),
 ]
+
+# Types without a leading run id (the standard MarkerArray): kept whatever --run-id says,
+# decoded with their generated type (ros-visualization-msgs) to check that they are well formed,
+# and never published foreign.
+NO_RUN_ID = (MarkerArray,)
 
 # The reader's own history: at least the writer's, and deep enough that the callback's lag
 # never replaces a sample.
@@ -142,14 +150,21 @@ class Listener:
             self.subs[topic] = node.create_subscription(
                 ty, topic, self.callback(topic, ty), qos(transient, depth), raw=True
             )
-            if args.publish:
+            if args.publish and ty not in NO_RUN_ID:
                 self.pubs[topic] = (node.create_publisher(ty, topic, qos(transient, 64)), ty)
                 self.sent[topic] = 0
                 self.subscriptions_seen[topic] = 0
 
     def callback(self, topic, ty):
         def on_sample(data: bytes) -> None:
-            if self.args.run_id and leading_run_id(data) != self.args.run_id:
+            if ty in NO_RUN_ID:
+                try:
+                    decoded = deserialize_message(data, ty)
+                    if any(mk.header.frame_id != "map" for mk in decoded.markers):
+                        self.failure = f"{topic}: a marker outside the frame map"
+                except Exception as e:  # noqa: BLE001 - any decoding failure is the finding
+                    self.failure = f"{topic}: rclpy could not decode a sample: {e}"
+            elif self.args.run_id and leading_run_id(data) != self.args.run_id:
                 self.foreign[topic] += 1
                 return
             self.files[topic].write(struct.pack("<I", len(data)))
