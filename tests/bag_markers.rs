@@ -74,7 +74,11 @@ fn check_bag(cwd: &Path, bag: &Path, updates: u64) {
         topic.definition.trim_end(),
         sprl_nodes::marker_msgs::marker_array_schema().trim_end()
     );
-    assert!(topic.offered_qos_profiles.contains("durability: transient_local"));
+    assert!(
+        topic
+            .offered_qos_profiles
+            .contains("durability: transient_local")
+    );
     let metadata = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
     assert!(metadata.contains(HASH), "{metadata}");
     let (ok, out, err) = sprl(cwd, &["bag", "verify", bag.to_str().unwrap()]);
@@ -135,7 +139,8 @@ fn without_markers_every_other_message_and_metric_is_the_same() {
     for (topic, messages) in &with {
         assert!(messages == &without[topic], "{topic} differs");
     }
-    let metrics = |name: &str| std::fs::read(cwd.join("runs").join(name).join("metrics.csv")).unwrap();
+    let metrics =
+        |name: &str| std::fs::read(cwd.join("runs").join(name).join("metrics.csv")).unwrap();
     assert_eq!(metrics("on"), metrics("off"));
     let (ok, out, err) = sprl(&cwd, &["bag", "verify", off.to_str().unwrap()]);
     assert!(ok && !out.contains("marker arrays"), "{out}{err}");

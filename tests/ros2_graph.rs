@@ -3,7 +3,8 @@
 //! to every topic of the graph with the QoS the graph offers.
 //! - Nothing is lost for a subscriber that was there first: in full gate-precision runs (350
 //!   iterations, also with both cores busy with a CPU hog) it receives every message of every
-//!   topic that the run's own bag holds, byte for byte (minus RTPS padding), and every writer
+//!   topic that the run's own bag holds (the markers too, `visualization_msgs/MarkerArray`,
+//!   each also decoded by rclpy), byte for byte (minus RTPS padding), and every writer
 //!   of the graph matched it both ways (its subscriptions saw the graph's publishers). The
 //!   rclpy reader is slower than the graph (a few thousand samples a second): its history is
 //!   deep enough to hold what it has not yet taken, the graph's writers keep what it has not

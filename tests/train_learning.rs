@@ -21,12 +21,17 @@ fn run(setting: &Setting, seed: u64, workers: usize) -> Vec<IterationSummary> {
         }
         Ok(())
     });
-    runner::train(setting, env, RunOptions {
+    runner::train(
+        setting,
+        env,
+        RunOptions {
             seed,
             workers,
             scenery: None,
-        }, &mut rows_sink)
-        .expect("training runs");
+        },
+        &mut rows_sink,
+    )
+    .expect("training runs");
     rows
 }
 

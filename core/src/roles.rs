@@ -448,7 +448,10 @@ impl Evaluator {
                 };
                 (o, Some(episode))
             } else {
-                (self.env.rollout(c, theta.as_slice(), &mut noise, None)?, None)
+                (
+                    self.env.rollout(c, theta.as_slice(), &mut noise, None)?,
+                    None,
+                )
             };
             let mut greedy_theta = policy.mean(c);
             for ((v, lo), hi) in greedy_theta.iter_mut().zip(&self.lower).zip(&self.upper) {

@@ -9,8 +9,8 @@ use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
 use crate::markers::{MarkerBuilder, TRACED_EPISODES};
-use crate::scene::Scenery;
 use crate::roles::{Curriculum, EnvironmentRole, PolicyRole, UpdateResult, UpdateRole};
+use crate::scene::Scenery;
 use crate::sink::{Sink, SinkError};
 use crate::step::{Learner, StepError};
 

@@ -9,10 +9,10 @@ use std::sync::Arc;
 use crate::config::{EvaluationParams, Setting, UpdateParams};
 use crate::env::{EnvError, Environment};
 use crate::error::MathError;
-use crate::scene::EvaluationTraces;
 use crate::roles::{
     EpisodeRequest, EpisodeResult, Evaluator, UpdateError, UpdateResult, UpdateRole,
 };
+use crate::scene::EvaluationTraces;
 
 /// Why the learner could not be made or could not step.
 #[derive(Debug, thiserror::Error)]

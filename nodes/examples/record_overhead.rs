@@ -1,6 +1,7 @@
-//! Recording overhead of `sprl train`: the same in-process run (gate-precision by default) with
-//! and without the rosbag2 recorder, alternating, several times; the wall time of each
-//! iteration and the bag's size after it.
+//! Recording overhead of `sprl train`: the same in-process run (gate-precision by default)
+//! without the rosbag2 recorder, recorded without markers (`update.markers: false`) and recorded
+//! with them (the default), in turn, several times; the wall time of each iteration and the
+//! bag's size after it.
 //!
 //! ```text
 //! cargo run --release -p sprl-nodes --example record_overhead -- [--setting NAME]
@@ -9,8 +10,8 @@
 //!
 //! Writes `<out>/record_overhead.csv` (rep, mode, iteration, elapsed_s, bag_bytes) and the
 //! figure `<out>/record_overhead.{png,svg}` (elapsed time and bag size against iteration), and
-//! prints the median wall times, the overhead and the bag size per iteration. Default out:
-//! `results/record_overhead`.
+//! prints, per recorded mode, the median wall times, the overhead and the bag size per
+//! iteration. Default out: `results/record_overhead`.
 
 use std::error::Error;
 use std::io::Write;
@@ -26,9 +27,36 @@ use sprl_core::sink::{self, SinkError};
 use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
 use sprl_viz::{DrawResult, FONT, Figure, series_color};
 
+/// How a run is recorded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// `--no-record`.
+    NoRecord,
+    /// Recorded, `update.markers: false`.
+    NoMarkers,
+    /// Recorded with the markers.
+    Markers,
+}
+
+impl Mode {
+    const ALL: [Mode; 3] = [Mode::NoRecord, Mode::NoMarkers, Mode::Markers];
+
+    fn label(self) -> &'static str {
+        match self {
+            Mode::NoRecord => "no-record",
+            Mode::NoMarkers => "recorded, no markers",
+            Mode::Markers => "recorded with markers",
+        }
+    }
+
+    fn recorded(self) -> bool {
+        self != Mode::NoRecord
+    }
+}
+
 /// One run: per update, seconds since the start and the bag's bytes so far.
 struct Trace {
-    recorded: bool,
+    mode: Mode,
     points: Vec<(i64, f64, u64)>,
     wall: f64,
     /// Seconds spent inside the recorder (create, record, finish).
@@ -46,7 +74,11 @@ fn dir_bytes(dir: &Path) -> u64 {
     })
 }
 
-fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Error>> {
+fn run_once(setting: &Setting, mode: Mode, bag: &Path) -> Result<Trace, Box<dyn Error>> {
+    let mut setting = setting.clone();
+    setting.set("update.markers", &(mode == Mode::Markers).to_string())?;
+    let setting = &setting;
+    let bag = mode.recorded().then_some(bag);
     let env = sprl_envs::build_environment(setting)?;
     let run_id = sprl_nodes::shell::default_run_id(setting, 1);
     let start = Instant::now();
@@ -95,7 +127,7 @@ fn run_once(setting: &Setting, bag: Option<&Path>) -> Result<Trace, Box<dyn Erro
     }
     let wall = start.elapsed().as_secs_f64();
     Ok(Trace {
-        recorded: bag.is_some(),
+        mode,
         points,
         wall,
         in_recorder: in_recorder.as_secs_f64(),
@@ -151,15 +183,10 @@ impl Figure for OverheadFigure<'_> {
             .y_desc("elapsed (s)")
             .label_style((FONT, 13))
             .draw()?;
-        for recorded in [false, true] {
-            let color = series_color(usize::from(recorded));
-            let label = if recorded { "recorded" } else { "--no-record" };
-            for (k, t) in self
-                .traces
-                .iter()
-                .filter(|t| t.recorded == recorded)
-                .enumerate()
-            {
+        for (index, mode) in Mode::ALL.into_iter().enumerate() {
+            let color = series_color(index);
+            let label = mode.label();
+            for (k, t) in self.traces.iter().filter(|t| t.mode == mode).enumerate() {
                 let series = chart.draw_series(LineSeries::new(
                     t.points.iter().map(|p| (p.0 as f64, p.1)),
                     color.stroke_width(2),
@@ -196,11 +223,13 @@ impl Figure for OverheadFigure<'_> {
             .y_desc("MiB after the iteration's update")
             .label_style((FONT, 13))
             .draw()?;
-        if let Some(t) = self.traces.iter().find(|t| t.recorded) {
-            chart.draw_series(LineSeries::new(
-                t.points.iter().map(|p| (p.0 as f64, mib(p.2))),
-                series_color(1).stroke_width(2),
-            ))?;
+        for (index, mode) in Mode::ALL.into_iter().enumerate().skip(1) {
+            if let Some(t) = self.traces.iter().find(|t| t.mode == mode) {
+                chart.draw_series(LineSeries::new(
+                    t.points.iter().map(|p| (p.0 as f64, mib(p.2))),
+                    series_color(index).stroke_width(2),
+                ))?;
+            }
         }
         Ok(())
     }
@@ -233,18 +262,15 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     let mut traces = Vec::new();
     for rep in 0..reps {
-        // Alternate which goes first, so drift in machine load hits both alike.
-        let order = if rep % 2 == 0 {
-            [true, false]
-        } else {
-            [false, true]
-        };
-        for recorded in order {
-            let bag = bags.join(format!("rep{rep}"));
-            let t = run_once(&setting, recorded.then_some(bag.as_path()))?;
+        // Rotate which goes first, so drift in machine load hits all alike.
+        let mut order = Mode::ALL;
+        order.rotate_left(rep % 3);
+        for mode in order {
+            let bag = bags.join(format!("rep{rep}-{mode:?}"));
+            let t = run_once(&setting, mode, &bag)?;
             eprintln!(
                 "rep {rep} {}: {:.2} s ({:.3} s in the recorder)",
-                if recorded { "recorded" } else { "no-record" },
+                mode.label(),
                 t.wall,
                 t.in_recorder
             );
@@ -254,42 +280,46 @@ fn main() -> Result<(), Box<dyn Error>> {
     let mut csv = std::io::BufWriter::new(std::fs::File::create(out.join("record_overhead.csv"))?);
     writeln!(csv, "rep,mode,iteration,elapsed_s,bag_bytes")?;
     for (k, t) in traces.iter().enumerate() {
-        let mode = if t.recorded { "recorded" } else { "no-record" };
+        let mode = t.mode.label();
         for (i, s, b) in &t.points {
-            writeln!(csv, "{},{mode},{i},{s:e},{b}", k / 2)?;
+            writeln!(csv, "{},{mode},{i},{s:e},{b}", k / 3)?;
         }
     }
     csv.flush()?;
-    let walls = |r: bool| -> Vec<f64> {
+    let walls = |m: Mode| -> Vec<f64> {
         traces
             .iter()
-            .filter(|t| t.recorded == r)
+            .filter(|t| t.mode == m)
             .map(|t| t.wall)
             .collect()
     };
-    let (with, without) = (median(walls(true)), median(walls(false)));
-    let in_recorder = median(
-        traces
-            .iter()
-            .filter(|t| t.recorded)
-            .map(|t| t.in_recorder)
-            .collect(),
-    );
+    let without = median(walls(Mode::NoRecord));
     let u = setting.update();
     let batches = sprl_core::step::iterations(&setting).count();
-    let bytes = traces
-        .iter()
-        .find(|t| t.recorded)
-        .map_or(0, |t| t.bag_bytes);
-    println!(
-        "{setting_name}, {} iterations (+{} pre-fill batches), {reps} reps: median wall {with:.2} s recorded, {without:.2} s without ({:+.1} %), of which {in_recorder:.2} s ({:.2} ms per iteration) inside the recorder; bag {:.2} MiB, {:.1} KiB per iteration",
-        u.iterations,
-        batches - u.iterations,
-        100.0 * (with - without) / without,
-        1e3 * in_recorder / batches as f64,
-        bytes as f64 / (1024.0 * 1024.0),
-        bytes as f64 / 1024.0 / batches as f64
-    );
+    for mode in [Mode::NoMarkers, Mode::Markers] {
+        let with = median(walls(mode));
+        let in_recorder = median(
+            traces
+                .iter()
+                .filter(|t| t.mode == mode)
+                .map(|t| t.in_recorder)
+                .collect(),
+        );
+        let bytes = traces
+            .iter()
+            .find(|t| t.mode == mode)
+            .map_or(0, |t| t.bag_bytes);
+        println!(
+            "{setting_name}, {} iterations (+{} pre-fill batches), {reps} reps, {}: median wall {with:.2} s, {without:.2} s without recording ({:+.1} %), of which {in_recorder:.2} s ({:.2} ms per iteration) inside the recorder; bag {:.2} MiB, {:.1} KiB per iteration",
+            u.iterations,
+            batches - u.iterations,
+            mode.label(),
+            100.0 * (with - without) / without,
+            1e3 * in_recorder / batches as f64,
+            bytes as f64 / (1024.0 * 1024.0),
+            bytes as f64 / 1024.0 / batches as f64
+        );
+    }
     let [png, svg] = sprl_viz::save(
         &OverheadFigure {
             setting: &setting_name,

@@ -32,10 +32,10 @@ use sprl_msgs::msg;
 
 use crate::convert::{self, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
+use crate::marker_msgs;
 use crate::node_params::{ParamValue, RoleParams, ShellParams};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
-use crate::marker_msgs;
 use crate::transport::{self, Acknowledged, Pub, RawSample, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
 use crate::wire::UpdateMessages;
@@ -744,10 +744,12 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 if let (Some(builder), Some(publisher)) = (&markers, &markers_pub) {
                     let contexts: Vec<Vec<f64>> = reqs.iter().map(|r| r.context.clone()).collect();
                     let shapes = builder.build(&u, &contexts, learner.evaluation_traces());
-                    let bytes = sprl_msgs::encode(&marker_msgs::markers_to_msg(&shapes))
-                        .map_err(|e| TransportError::Publish {
-                            topic: publisher.topic().to_string(),
-                            reason: format!("encoding the message: {e}"),
+                    let bytes =
+                        sprl_msgs::encode(&marker_msgs::markers_to_msg(&shapes)).map_err(|e| {
+                            TransportError::Publish {
+                                topic: publisher.topic().to_string(),
+                                reason: format!("encoding the message: {e}"),
+                            }
                         })?;
                     publisher.publish(RawSample(bytes))?;
                 }

@@ -103,8 +103,8 @@ impl MarkerBuilder {
         let mut out = Vec::new();
         let target_mean = self.clamped(self.target.mean().as_slice());
         let current_mean = self.clamped(update.context.mean().as_slice());
-        self.scene(&mut out, ns::TARGET_SCENE, &target_mean, TARGET);
-        self.scene(&mut out, ns::MEAN_SCENE, &current_mean, CURRENT);
+        self.scene(&mut out, ns::TARGET_SCENE, &target_mean, TARGET, false);
+        self.scene(&mut out, ns::MEAN_SCENE, &current_mean, CURRENT, true);
         if let Some(view) = &self.view {
             self.context_view(&mut out, view, update, contexts);
         } else {
@@ -129,9 +129,41 @@ impl MarkerBuilder {
             .collect()
     }
 
-    fn scene(&self, out: &mut Vec<Marker>, namespace: &'static str, c: &[f64], color: Rgba) {
+    /// The boxes and goal of the task at `c`: filled boxes (`outline` false) or, so that two
+    /// scenes in one place stay apart, the outlines of their tops.
+    fn scene(
+        &self,
+        out: &mut Vec<Marker>,
+        namespace: &'static str,
+        c: &[f64],
+        color: Rgba,
+        outline: bool,
+    ) {
         let scene = self.scenery.scene(c);
         for (id, b) in scene.boxes.iter().enumerate() {
+            if outline && b.kind != BoxKind::Surface {
+                let (s, co) = b.yaw.sin_cos();
+                let [hx, hy, hz] = b.half_extents;
+                let top = [
+                    (-1.0, -1.0),
+                    (1.0, -1.0),
+                    (1.0, 1.0),
+                    (-1.0, 1.0),
+                    (-1.0, -1.0),
+                ]
+                .iter()
+                .map(|(dx, dy)| {
+                    let (x, y) = (dx * hx, dy * hy);
+                    [
+                        b.centre[0] + co * x - s * y,
+                        b.centre[1] + s * x + co * y,
+                        b.centre[2] + hz,
+                    ]
+                })
+                .collect();
+                out.push(self.strip(namespace, id as i32, top, color));
+                continue;
+            }
             out.push(Marker {
                 ns: namespace,
                 id: id as i32,
@@ -209,12 +241,7 @@ impl MarkerBuilder {
     fn traces(&self, out: &mut Vec<Marker>, traces: &EvaluationTraces) {
         for (id, e) in traces.episodes.iter().enumerate() {
             let color = if e.outcome.success { SUCCESS } else { FAILURE };
-            out.push(self.strip(
-                ns::TRAJECTORIES,
-                id as i32,
-                e.trace.path.clone(),
-                color,
-            ));
+            out.push(self.strip(ns::TRAJECTORIES, id as i32, e.trace.path.clone(), color));
             if !e.trace.links.is_empty() {
                 let mut arm = self.strip(ns::ARM, id as i32, e.trace.links.clone(), ARM);
                 arm.scale = [2.0 * self.line; 3];

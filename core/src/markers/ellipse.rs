@@ -15,8 +15,8 @@ pub fn sigma_ellipse(mean: [f64; 2], cov: [f64; 4], k: f64) -> Option<Vec<[f64; 
     Some(
         (0..=ELLIPSE_SEGMENTS)
             .map(|s| {
-                let t = std::f64::consts::TAU * (s % ELLIPSE_SEGMENTS) as f64
-                    / ELLIPSE_SEGMENTS as f64;
+                let t =
+                    std::f64::consts::TAU * (s % ELLIPSE_SEGMENTS) as f64 / ELLIPSE_SEGMENTS as f64;
                 let (u, v) = (k * t.cos(), k * t.sin());
                 [
                     mean[0] + l[(0, 0)] * u,

@@ -1,5 +1,6 @@
 //! Markers of a run, for RViz and Foxglove: plain shapes in one fixed frame that show, after
-//! every update, the task geometry at the target and at the current mean context, the context
+//! every update, the task geometry at the target (filled boxes) and at the current mean context
+//! (outlines), the context
 //! distribution's 1- and 2-sigma ellipses beside the target's, this iteration's sampled
 //! contexts, and a few evaluation episodes (paths; for the arm also its final posture).
 //!
@@ -35,7 +36,8 @@ pub const FRAME_ID: &str = "map";
 pub mod ns {
     /// The boxes and the goal of the task at the target's mean context.
     pub const TARGET_SCENE: &str = "target_task";
-    /// The boxes and the goal of the task at the current context distribution's mean.
+    /// The boxes (outlines of their tops) and the goal of the task at the current context
+    /// distribution's mean.
     pub const MEAN_SCENE: &str = "current_task";
     /// The context box's outline in the context view.
     pub const CONTEXT_VIEW: &str = "context_space";

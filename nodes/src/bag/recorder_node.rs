@@ -297,9 +297,7 @@ fn offer_matches(offered: &QosProfile, requested: &QosProfile) -> bool {
 /// `data` without the trailing zero bytes RTPS padded it with, if the message of type
 /// `type_name` it holds decodes and re-encodes to exactly the bytes before them; else `data`.
 pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
-    fn exact<T: serde::Serialize + serde::de::DeserializeOwned>(
-        data: &[u8],
-    ) -> Option<usize> {
+    fn exact<T: serde::Serialize + serde::de::DeserializeOwned>(data: &[u8]) -> Option<usize> {
         let m: T = sprl_msgs::decode(data).ok()?;
         let again = sprl_msgs::encode(&m).ok()?;
         let n = again.len();
