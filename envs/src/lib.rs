@@ -58,14 +58,15 @@ impl EnvConfig {
 pub fn build_environment(
     setting: &sprl_core::config::Setting,
 ) -> Result<std::sync::Arc<dyn Environment>, sprl_core::config::ConfigError> {
-    let env = env_config(setting)?
-        .build()
-        .map_err(|e| sprl_core::config::ConfigError::Invalid {
-            source_name: setting.source().to_string(),
-            parameter: format!("environment.{}", e.parameter),
-            value: e.value,
-            reason: e.reason,
-        })?;
+    let env =
+        env_config(setting)?
+            .build()
+            .map_err(|e| sprl_core::config::ConfigError::Invalid {
+                source_name: setting.source().to_string(),
+                parameter: format!("environment.{}", e.parameter),
+                value: e.value,
+                reason: e.reason,
+            })?;
     Ok(std::sync::Arc::from(env))
 }
 

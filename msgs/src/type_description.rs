@@ -179,6 +179,9 @@ pub fn any_field_type(ros_type: &str) -> Result<FieldType, TypeDescriptionError>
     })
 }
 
+/// A type's fields, `(name, .msg type)` in declaration order.
+pub type FieldList<'a> = Vec<(&'a str, &'a str)>;
+
 /// FIELD_TYPE_NESTED_TYPE of `type_description_interfaces/msg/FieldType`.
 pub const NESTED_TYPE_ID: u8 = 1;
 
@@ -219,7 +222,7 @@ impl TypeDescription {
     /// missing from `individual` is an error that names it.
     pub fn of_message<'a>(
         type_name: &str,
-        individual: &dyn Fn(&str) -> Option<Vec<(&'a str, &'a str)>>,
+        individual: &dyn Fn(&str) -> Option<FieldList<'a>>,
     ) -> Result<TypeDescription, TypeDescriptionError> {
         let describe = |name: &str| -> Result<IndividualTypeDescription, TypeDescriptionError> {
             let fields = individual(name)

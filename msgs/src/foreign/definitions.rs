@@ -16,10 +16,7 @@ pub const MARKER_ARRAY_DDS: &str = "visualization_msgs::msg::dds_::MarkerArray_"
 
 /// Every type known here: (`pkg/msg/Type`, `.msg` text).
 pub const DEFINITIONS: &[(&str, &str)] = &[
-    (
-        "builtin_interfaces/msg/Time",
-        "int32 sec\nuint32 nanosec\n",
-    ),
+    ("builtin_interfaces/msg/Time", "int32 sec\nuint32 nanosec\n"),
     (
         "builtin_interfaces/msg/Duration",
         "int32 sec\nuint32 nanosec\n",
@@ -32,7 +29,10 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
         "std_msgs/msg/ColorRGBA",
         "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
     ),
-    ("geometry_msgs/msg/Point", "float64 x\nfloat64 y\nfloat64 z\n"),
+    (
+        "geometry_msgs/msg/Point",
+        "float64 x\nfloat64 y\nfloat64 z\n",
+    ),
     (
         "geometry_msgs/msg/Vector3",
         "float64 x\nfloat64 y\nfloat64 z\n",
@@ -49,7 +49,10 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
         "sensor_msgs/msg/CompressedImage",
         "std_msgs/Header header\nstring format\nuint8[] data\n",
     ),
-    ("visualization_msgs/msg/UVCoordinate", "float32 u\nfloat32 v\n"),
+    (
+        "visualization_msgs/msg/UVCoordinate",
+        "float32 u\nfloat32 v\n",
+    ),
     (
         "visualization_msgs/msg/MeshFile",
         "string filename\nuint8[] data\n",
@@ -70,10 +73,7 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
          string mesh_resource\nvisualization_msgs/MeshFile mesh_file\n\
          bool mesh_use_embedded_materials\n",
     ),
-    (
-        MARKER_ARRAY,
-        "visualization_msgs/Marker[] markers\n",
-    ),
+    (MARKER_ARRAY, "visualization_msgs/Marker[] markers\n"),
 ];
 
 /// The `.msg` text of `type_name` (`pkg/msg/Type`).
