@@ -68,6 +68,10 @@ fn graph_topics() -> Vec<(String, String)> {
     ]
     .into_iter()
     .map(|(t, ty)| (format!("/sprl/{t}"), format!("sprl_msgs/msg/{ty}")))
+    .chain([(
+        "/sprl/markers".to_string(),
+        "visualization_msgs/msg/MarkerArray".to_string(),
+    )])
     .collect()
 }
 
@@ -217,8 +221,7 @@ fn assert_bag_hashes(bag: &Path, topics: &[(String, String)]) {
         bag.display()
     );
     for (topic, ty) in topics {
-        let name = ty.rsplit('/').next().unwrap();
-        let rosidl = ros2::rosidl_type_hash(name);
+        let rosidl = ros2::rosidl_type_hash_of(ty);
         assert_eq!(
             seen["metadata"][topic],
             serde_json::json!([ty, rosidl]),

@@ -133,3 +133,32 @@ pub fn rosidl_type_hash(type_name: &str) -> String {
         .unwrap_or_else(|| panic!("no hash of {wanted} in {}", path.display()))
         .to_string()
 }
+
+/// The type hash rosidl generated for `pkg/msg/Type`, from `share/<pkg>/msg/<Type>.json`:
+/// sprl_msgs's from colcon's install ([`rosidl_type_hash`]), any other package's from the ROS
+/// venv's wheels (`visualization_msgs` from `ros-visualization-msgs`).
+pub fn rosidl_type_hash_of(full_name: &str) -> String {
+    let parts: Vec<&str> = full_name.split('/').collect();
+    let [package, "msg", name] = parts.as_slice() else {
+        panic!("{full_name} is not a pkg/msg/Type name");
+    };
+    if *package == "sprl_msgs" {
+        return rosidl_type_hash(name);
+    }
+    let path = ros_env()
+        .venv
+        .join("share")
+        .join(package)
+        .join("msg")
+        .join(format!("{name}.json"));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let json: serde_json::Value =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()));
+    json["type_hashes"]
+        .as_array()
+        .and_then(|a| a.iter().find(|h| h["type_name"] == full_name))
+        .and_then(|h| h["hash_string"].as_str())
+        .unwrap_or_else(|| panic!("no hash of {full_name} in {}", path.display()))
+        .to_string()
+}
