@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Where one gate-precision-authors run (seed 1, --no-record) spends its work, by phase:
+# instructions counted by valgrind's callgrind (repeatable for one binary whatever else the
+# machine does; about 50 times slower than a plain run), inclusive of callees.
+#
+# Usage: experiments/bench/phases.sh [SETTING]   (SPRL=path runs a given sprl binary)
+set -euo pipefail
+setting="${1:-gate-precision-authors}"
+cd "$(dirname "$0")/../.."
+if [ -n "${SPRL:-}" ]; then
+  sprl="$SPRL"
+else
+  cargo build --release --quiet -p sprl
+  sprl="$PWD/target/release/sprl"
+fi
+command -v valgrind >/dev/null || { echo "phases.sh needs valgrind (callgrind)" >&2; exit 1; }
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" \
+  "$sprl" train --setting "$setting" --seed 1 --no-record --quiet --out "$work/run" \
+  >"$work/log" 2>&1 || { tail -20 "$work/log" >&2; exit 1; }
+callgrind_annotate --inclusive=yes "$work/cg.out" >"$work/annotated" 2>/dev/null
+# One line per phase: the symbol's inclusive count, as printed by callgrind_annotate.
+phase() {
+  local count
+  count=$(grep -F "$2 [" "$work/annotated" | head -1 | awk '{print $1}' | tr -d ,)
+  if [ -z "$count" ]; then
+    echo "phase $1: symbol $2 not in the profile" >&2
+    exit 1
+  fi
+  awk -v name="$1" -v n="$count" 'BEGIN { printf "%-34s %8.2f G\n", name, n / 1e9 }'
+}
+echo "$setting, seed 1, instructions by phase (inclusive):"
+phase "whole run" "sprl_core::runner::train_from"
+phase "update" "sprl_core::roles::UpdateRole::ingest"
+phase "  dual" "sprl_core::dual::sprl::SprlDual::solve_from"
+phase "    warm Newton on the whole dual" "sprl_core::dual::context_search::ContextSearch::joint"
+# optim::minimize serves only the alpha = 0 limit (solve_alpha_zero itself is inlined).
+phase "    alpha = 0 limit" "sprl_core::optim::minimize"
+phase "  refit" "sprl_core::refit::refit_joint"
+phase "evaluation" "sprl_core::roles::Evaluator::evaluate"
+phase "training rollouts" "sprl_core::roles::EnvironmentRole::execute_all"
+phase "policy sampling" "sprl_core::roles::PolicyRole::request"
