@@ -129,7 +129,7 @@ impl PolicySamples {
 /// with residuals `r_i = theta_i - A phi_i`. With `eta = 0` this is weighted linear
 /// regression with a small ridge (thesis ch. 5). Computed over the samples, so that the
 /// residuals' covariance is a sum of squares (positive semi-definite in floating point too);
-/// the bisection over `eta` uses the same fit from sufficient statistics ([`PolicyStats`]).
+/// the bisection over `eta` uses the same fit from sufficient statistics (`PolicyStats`).
 pub fn fit_policy_eta(
     old: &LinearGaussianPolicy,
     samples: &PolicySamples,
