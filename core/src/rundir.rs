@@ -152,18 +152,28 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
 
 impl RunDir {
     /// Creates `dir` for the run of `setting` with `seed` and writes `config.yaml` and the
-    /// metrics header. Refuses a directory that already holds `metrics.csv`.
+    /// metrics header. Refuses a directory that already holds `metrics.csv`: the run claims
+    /// the directory by creating `metrics.csv` with `create_new` (atomic), before it writes
+    /// anything else, so of two runs started together on one directory exactly one runs and
+    /// the other touches none of its files.
     pub fn create(dir: &Path, setting: &Setting, seed: u64) -> Result<Self, RunDirError> {
         let metrics_path = dir.join("metrics.csv");
-        if metrics_path.exists() {
-            return Err(RunDirError::Exists {
-                path: dir.to_path_buf(),
-            });
-        }
         std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let file = match File::options()
+            .write(true)
+            .create_new(true)
+            .open(&metrics_path)
+        {
+            Ok(file) => file,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                return Err(RunDirError::Exists {
+                    path: dir.to_path_buf(),
+                });
+            }
+            Err(e) => return Err(io(&metrics_path)(e)),
+        };
         let config = dir.join("config.yaml");
         std::fs::write(&config, setting.to_yaml()).map_err(io(&config))?;
-        let file = File::create(&metrics_path).map_err(io(&metrics_path))?;
         let mut metrics = BufWriter::new(file);
         writeln!(metrics, "{}", metrics_header(setting.context_dim()))
             .map_err(io(&metrics_path))?;
