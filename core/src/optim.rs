@@ -202,8 +202,6 @@ pub fn minimize_natural(
     let mut current = f(&x, false);
     // The Hessian of the last step, while chord steps may reuse it.
     let mut stale: Option<DMatrix<f64>> = None;
-    // Whether the Hessian of this step is a reused one.
-    let mut chord_step;
     let result = |x: &DVector<f64>, e: &Evaluation, it: usize, evals: usize| NewtonResult {
         x: x.clone(),
         value: e.value,
@@ -213,11 +211,12 @@ pub fn minimize_natural(
     };
     // Chord steps are cheap: the budget counts the steps with a fresh Hessian, and all
     // steps together may be four times as many.
-    let (mut hessians, steps) = if options.chord {
-        (0, 4 * options.max_iterations)
+    let steps = if options.chord {
+        4 * options.max_iterations
     } else {
-        (0, options.max_iterations)
+        options.max_iterations
     };
+    let mut hessians = 0;
     let mut taken = steps;
     for iteration in 0..steps {
         if !current.value.is_finite() || current.grad.iter().any(|g| !g.is_finite()) {
@@ -230,7 +229,8 @@ pub fn minimize_natural(
         if pg < options.grad_tolerance {
             return Ok(result(&x, &current, iteration, evaluations));
         }
-        chord_step = false;
+        // Whether the Hessian of this step is a reused one.
+        let mut chord_step = false;
         if current.hess.is_none() {
             match stale.take() {
                 Some(h) => {
@@ -376,7 +376,6 @@ pub fn minimize_natural(
             None if chord_step => {
                 // The reused Hessian misled the step: take it again with a fresh one.
                 current.hess = None;
-                stale = None;
                 continue;
             }
             None => {

@@ -178,8 +178,9 @@ pub fn fit_policy_eta(
 }
 
 /// The weighted sufficient statistics of the policy fit of appendix A.6 ([`fit_policy_eta`])
-/// for one set of weights, for the KL of the fit at each `eta` a bisection tries. With `e_i = theta_i - A~ phi_i` the samples' offsets from the old
-/// mean: `S_ff = sum w_i phi_i phi_i^T`, `S_fe = sum w_i phi_i e_i^T`,
+/// for one set of weights, for the KL of the fit at each `eta` a bisection tries. With
+/// `e_i = theta_i - A~ phi_i` the samples' offsets from the old mean:
+/// `S_ff = sum w_i phi_i phi_i^T`, `S_fe = sum w_i phi_i e_i^T`,
 /// `S_ee = sum w_i e_i e_i^T` and `sum w_i`. Every fit is a function of these, the old
 /// policy and the feature Gram matrix `G`, so the bisection over `eta` of a KL-bounded refit
 /// makes no pass over the samples.
