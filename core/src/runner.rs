@@ -8,7 +8,7 @@ use std::sync::Arc;
 use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
-use crate::markers::{MarkerBuilder, TRACED_EPISODES};
+use crate::markers::MarkerBuilder;
 use crate::roles::{Curriculum, EnvironmentRole, PolicyRole, UpdateResult, UpdateRole};
 use crate::scene::Scenery;
 use crate::sink::{Sink, SinkError};
@@ -113,11 +113,8 @@ pub fn train_from(
         policy.adopt(last.policy.clone());
     }
     let mut last = last;
-    let markers = scenery
-        .filter(|_| setting.update().markers)
-        .map(|s| MarkerBuilder::new(setting, s));
-    if markers.is_some() {
-        learner.trace_evaluations(TRACED_EPISODES);
+    if let Some(scenery) = scenery.filter(|_| setting.update().markers) {
+        learner.draw_markers(MarkerBuilder::new(setting, scenery));
     }
     let environment = EnvironmentRole::new(env, seed);
     for iteration in first..learner.iterations().end {
@@ -136,9 +133,7 @@ pub fn train_from(
         let Some(out) = learner.step(iteration, &requests, &results)? else {
             continue;
         };
-        if let Some(builder) = &markers {
-            let contexts: Vec<Vec<f64>> = requests.iter().map(|r| r.context.clone()).collect();
-            let shapes = builder.build(&out, &contexts, learner.evaluation_traces());
+        if let Some(shapes) = learner.markers(&out, &requests) {
             sink.accept(BusMessage::Markers {
                 iteration,
                 markers: &shapes,

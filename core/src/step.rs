@@ -9,6 +9,7 @@ use std::sync::Arc;
 use crate::config::{EvaluationParams, Setting, UpdateParams};
 use crate::env::{EnvError, Environment};
 use crate::error::MathError;
+use crate::markers::{Marker, MarkerBuilder, TRACED_EPISODES};
 use crate::roles::{
     EpisodeRequest, EpisodeResult, Evaluator, UpdateError, UpdateResult, UpdateRole,
 };
@@ -90,6 +91,7 @@ pub struct Learner {
     workers: usize,
     traced: usize,
     traces: Option<EvaluationTraces>,
+    markers: Option<MarkerBuilder>,
 }
 
 impl Learner {
@@ -121,6 +123,7 @@ impl Learner {
             workers,
             traced: 0,
             traces: None,
+            markers: None,
         })
     }
 
@@ -157,16 +160,26 @@ impl Learner {
         Ok(Some(out))
     }
 
-    /// From the next evaluation on, traces the sampled episodes of the first `episodes`
-    /// evaluation contexts (for the markers; 0: none, the default). The evaluation's outcomes
-    /// and so every metric stay the same.
-    pub fn trace_evaluations(&mut self, episodes: usize) {
-        self.traced = episodes;
+    /// From the next update on, draws each update's markers with `builder`
+    /// ([`Learner::markers`]) and traces the sampled episodes of the first
+    /// [`TRACED_EPISODES`] evaluation contexts for them. The evaluation's outcomes and so
+    /// every metric stay the same.
+    pub fn draw_markers(&mut self, builder: MarkerBuilder) {
+        self.traced = TRACED_EPISODES;
+        self.markers = Some(builder);
     }
 
-    /// The traced episodes of the latest evaluation, if one was traced.
-    pub fn evaluation_traces(&self) -> Option<&EvaluationTraces> {
-        self.traces.as_ref()
+    /// The markers after `update`, the update of the iteration whose episodes were
+    /// `requests` (its sampled contexts), with the latest traced evaluation; `None` unless
+    /// [`Learner::draw_markers`] was called.
+    pub fn markers(
+        &self,
+        update: &UpdateResult,
+        requests: &[EpisodeRequest],
+    ) -> Option<Vec<Marker>> {
+        let builder = self.markers.as_ref()?;
+        let contexts: Vec<Vec<f64>> = requests.iter().map(|r| r.context.clone()).collect();
+        Some(builder.build(update, &contexts, self.traces.as_ref()))
     }
 
     /// Takes the parameters that may change while a run goes on (the KL bound and the alpha

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use serde_yaml_ng::Value;
 use sprl_core::bus::BusMessage;
 use sprl_core::config::Setting;
-use sprl_core::markers::{MarkerBuilder, TRACED_EPISODES};
+use sprl_core::markers::MarkerBuilder;
 use sprl_core::roles::{self, Curriculum, EnvironmentRole, PolicyRole};
 use sprl_core::rundir::RunDir;
 use sprl_core::sink::Sink;
@@ -646,15 +646,12 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         return Err(NodeError::WrongRole(startup.role));
     };
     let mut learner = Learner::new(&setting, env, startup.seed, p.eval_workers as usize)?;
-    let markers = if setting.update().markers {
-        learner.trace_evaluations(TRACED_EPISODES);
-        Some(MarkerBuilder::new(
+    if setting.update().markers {
+        learner.draw_markers(MarkerBuilder::new(
             &setting,
             sprl_envs::build_scenery(&setting)?,
-        ))
-    } else {
-        None
-    };
+        ));
+    }
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
     let linger = Duration::from_secs_f64(p.linger);
@@ -677,9 +674,10 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         c.transport.publisher(&transport::CONTEXT_DISTRIBUTION)?;
     let summary_pub: Pub<msg::IterationSummary> = c.transport.publisher(&transport::SUMMARY)?;
     let weights_pub: Pub<msg::Weights> = c.transport.publisher(&transport::WEIGHTS)?;
-    let markers_pub = match &markers {
-        Some(_) => Some(c.transport.markers_publisher()?),
-        None => None,
+    let markers_pub = if setting.update().markers {
+        Some(c.transport.markers_publisher()?)
+    } else {
+        None
     };
     let mut outputs = vec![
         output(&transport::EPISODE_RETRIES, &retries),
@@ -741,9 +739,8 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             }
             if let Some(u) = learner.step(current, &reqs, &ress)? {
                 let i = u.iteration;
-                if let (Some(builder), Some(publisher)) = (&markers, &markers_pub) {
-                    let contexts: Vec<Vec<f64>> = reqs.iter().map(|r| r.context.clone()).collect();
-                    let shapes = builder.build(&u, &contexts, learner.evaluation_traces());
+                if let (Some(shapes), Some(publisher)) = (learner.markers(&u, &reqs), &markers_pub)
+                {
                     let bytes =
                         sprl_msgs::encode(&marker_msgs::markers_to_msg(&shapes)).map_err(|e| {
                             TransportError::Publish {
