@@ -38,6 +38,6 @@ phase "    warm Newton on the whole dual" "sprl_core::dual::context_search::Cont
 # optim::minimize serves only the alpha = 0 limit (solve_alpha_zero itself is inlined).
 phase "    alpha = 0 limit" "sprl_core::optim::minimize"
 phase "  refit" "sprl_core::refit::refit_joint"
-phase "evaluation" "sprl_core::roles::Evaluator::evaluate"
+phase "evaluation" "sprl_core::roles::Evaluator::evaluate_traced"
 phase "training rollouts" "sprl_core::roles::EnvironmentRole::execute_all"
 phase "policy sampling" "sprl_core::roles::PolicyRole::request"

@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::tr_dot;
+use super::kernels::{FeatureRows, mat_vec, tr_dot};
 use super::minimize::{from_log_temperatures, in_log_temperatures, minimize_dual};
 use super::term::{lse_term, terms_hessian};
 use super::{DualSolution, ETA_MIN, check_bound, check_inputs, ridge_regression};
@@ -18,6 +18,8 @@ use crate::optim::Evaluation;
 pub struct CrepsDual<'a> {
     rewards: &'a [f64],
     phi: &'a DMatrix<f64>,
+    /// `phi` row by row, for the Hessians.
+    phi_rows: FeatureRows,
     phi_bar: DVector<f64>,
     epsilon: f64,
     regularizer: f64,
@@ -42,6 +44,7 @@ impl<'a> CrepsDual<'a> {
         Ok(Self {
             rewards,
             phi,
+            phi_rows: FeatureRows::new(phi),
             phi_bar,
             epsilon,
             regularizer,
@@ -52,7 +55,7 @@ impl<'a> CrepsDual<'a> {
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
         let eta = x[0];
         let w = x.rows(1, x.len() - 1).into_owned();
-        let values = self.phi * &w;
+        let values = mat_vec(self.phi, w.as_slice());
         let t = lse_term(self.rewards, -1.0, &values, eta);
         let value =
             eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
@@ -62,7 +65,7 @@ impl<'a> CrepsDual<'a> {
         grad.rows_mut(1, w.len())
             .copy_from(&(&self.phi_bar + d_w + &w * (2.0 * self.regularizer)));
         let hess = hess.then(|| {
-            let mut h = terms_hessian(&[&t], self.phi);
+            let mut h = terms_hessian(&[&t], self.phi, &self.phi_rows);
             for j in 1..x.len() {
                 h[(j, j)] += 2.0 * self.regularizer;
             }
@@ -132,7 +135,7 @@ impl<'a> CrepsDual<'a> {
 
     /// Normalised policy weights `w_i ∝ exp((R_i - V(c_i)) / eta)` (thesis 4.1, `D_pi`).
     pub fn weights(&self, sol: &DualSolution) -> Vec<f64> {
-        let v = self.phi * &sol.omega;
+        let v = mat_vec(self.phi, sol.omega.as_slice());
         let z: Vec<f64> = self
             .rewards
             .iter()

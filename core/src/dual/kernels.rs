@@ -1,11 +1,44 @@
-//! Vector kernels of the duals: dot products and Gram matrices with a fixed summation
-//! order (results do not depend on the machine's vector width).
+//! Vector kernels of the duals: dot products, matrix-vector products and Gram matrices with
+//! a fixed summation order (results do not depend on the machine's vector width).
+//!
+//! The blocked kernels (several columns or a tile of outputs per pass) keep, for every
+//! output, exactly the sequence of additions of the one-column kernel (`dot4` per column,
+//! nalgebra's column-by-column `gemv`, the row-quad recurrence of `gram_rows`): they only
+//! interleave independent outputs, so their results are bit-identical to the simple forms
+//! (tested in `tests` below).
 
 use nalgebra::{DMatrix, DVector};
+use pulp::{Arch, Simd, WithSimd};
+
+/// Kernels run under pulp's runtime dispatch: on a machine with AVX2 the body is compiled
+/// a second time with those instructions enabled (`with_simd` is inlined into pulp's
+/// `#[target_feature]` function, and the `#[inline(always)]` body into it; a closure would
+/// not be). The bodies use separate multiplications and additions (Rust never fuses them),
+/// so every version computes the same bits.
+macro_rules! dispatched {
+    ($name:ident { $($field:ident: $ty:ty),* } -> $out:ty = $body:ident) => {
+        struct $name<'a> { $($field: $ty),* }
+
+        impl WithSimd for $name<'_> {
+            type Output = $out;
+
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, _simd: S) -> $out {
+                $body($(self.$field),*)
+            }
+        }
+    };
+}
+
+dispatched!(TrDot { phi: &'a DMatrix<f64>, v: &'a [f64] } -> DVector<f64> = tr_dot_body);
+dispatched!(TrDotMany { phi: &'a DMatrix<f64>, vs: &'a [&'a [f64]] } -> Vec<DVector<f64>> = tr_dot_many_body);
+dispatched!(MatVec { phi: &'a DMatrix<f64>, w: &'a [f64] } -> DVector<f64> = mat_vec_body);
+dispatched!(Gram { u: &'a [f64], m: usize, stride: usize } -> DMatrix<f64> = gram_rows_body);
 
 /// `a . b` with four partial sums, so that the compiler can vectorise the reduction (the
 /// summation order is fixed, so results do not depend on the machine's vector width).
-pub(super) fn dot4(a: &[f64], b: &[f64]) -> f64 {
+#[inline(always)]
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
     let chunks = a.len() / 4 * 4;
     let mut acc = [0.0f64; 4];
     for (x, y) in a[..chunks].chunks_exact(4).zip(b[..chunks].chunks_exact(4)) {
@@ -13,66 +46,321 @@ pub(super) fn dot4(a: &[f64], b: &[f64]) -> f64 {
             acc[k] += x[k] * y[k];
         }
     }
-    let tail: f64 = a[chunks..]
-        .iter()
-        .zip(&b[chunks..])
-        .map(|(x, y)| x * y)
-        .sum();
-    acc[0] + acc[1] + acc[2] + acc[3] + tail
+    acc[0] + acc[1] + acc[2] + acc[3] + tail_dot(&a[chunks..], &b[chunks..])
 }
 
-/// `Phi^T v` for a column-major `N x F` matrix: one contiguous dot product per column.
-pub(super) fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
-    let v = v.as_slice();
-    DVector::from_iterator(
-        phi.ncols(),
-        phi.column_iter().map(|col| dot4(col.as_slice(), v)),
-    )
+/// The plain sum of products of `dot4`'s tail.
+#[inline(always)]
+fn tail_dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// The Gram matrix `U^T U` of an `n x m` matrix given row-major, as a sum of outer products
-/// of its rows (the upper triangle, four rows at a time, then mirrored): contiguous updates
-/// free of reductions, so the compiler vectorises them; the summation order is fixed.
-pub(super) fn gram_rows(u: &[f64], m: usize) -> DMatrix<f64> {
-    let mut g = vec![0.0; m * m];
-    // Four rows per pass over g, to load and store each entry a quarter as often.
-    let quads = u.chunks_exact(4 * m);
-    let rest = quads.remainder();
-    for quad in quads {
-        let (r0, r1, r2, r3) = (
-            &quad[..m],
-            &quad[m..2 * m],
-            &quad[2 * m..3 * m],
-            &quad[3 * m..],
-        );
-        for j in 0..m {
-            let (a0, a1, a2, a3) = (r0[j], r1[j], r2[j], r3[j]);
-            let out = &mut g[j * m + j..(j + 1) * m];
-            for ((((o, b0), b1), b2), b3) in out
-                .iter_mut()
-                .zip(&r0[j..])
-                .zip(&r1[j..])
-                .zip(&r2[j..])
-                .zip(&r3[j..])
-            {
-                *o += a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3;
+/// [`dot4`] of four columns against one vector in one pass: sixteen independent partial
+/// sums instead of four, so the additions' latency overlaps; each column's sum has
+/// `dot4`'s order.
+#[inline(always)]
+fn dot4_x4(c: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    let chunks = b.len() / 4 * 4;
+    let mut acc = [[0.0f64; 4]; 4];
+    for i in (0..chunks).step_by(4) {
+        let y: &[f64; 4] = b[i..i + 4].try_into().expect("chunk of 4");
+        for (a, col) in acc.iter_mut().zip(c) {
+            let x: &[f64; 4] = col[i..i + 4].try_into().expect("chunk of 4");
+            for k in 0..4 {
+                a[k] += x[k] * y[k];
             }
         }
     }
-    for row in rest.chunks_exact(m) {
-        for (j, &uj) in row.iter().enumerate() {
-            let out = &mut g[j * m + j..(j + 1) * m];
-            for (o, uk) in out.iter_mut().zip(&row[j..]) {
-                *o += uj * uk;
+    let mut out = [0.0; 4];
+    for (o, (a, col)) in out.iter_mut().zip(acc.iter().zip(c)) {
+        *o = a[0] + a[1] + a[2] + a[3] + tail_dot(&col[chunks..], &b[chunks..]);
+    }
+    out
+}
+
+/// `Phi^T v` for a column-major `N x F` matrix: [`dot4`] per column, four columns per pass.
+pub(super) fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
+    tr_dot_slice(phi, v.as_slice())
+}
+
+/// [`tr_dot`] for a vector given as a slice.
+pub(super) fn tr_dot_slice(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
+    Arch::new().dispatch(TrDot { phi, v })
+}
+
+#[inline(always)]
+fn tr_dot_body(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
+    let n = phi.nrows();
+    let mut out = Vec::with_capacity(phi.ncols());
+    if n == 0 {
+        return DVector::zeros(phi.ncols());
+    }
+    let cols = phi.as_slice().chunks_exact(n);
+    let mut quads = phi.as_slice().chunks_exact(4 * n);
+    for quad in quads.by_ref() {
+        let (c0, rest) = quad.split_at(n);
+        let (c1, rest) = rest.split_at(n);
+        let (c2, c3) = rest.split_at(n);
+        out.extend(dot4_x4([c0, c1, c2, c3], v));
+    }
+    for col in cols.skip(out.len()) {
+        out.push(dot4(col, v));
+    }
+    DVector::from_vec(out)
+}
+
+/// [`tr_dot`] of several vectors in one pass over `Phi`: each quad of columns is read once
+/// for all of them (it stays in the L1 cache), with every vector's result bit-identical to
+/// its own [`tr_dot`].
+pub(super) fn tr_dot_many(phi: &DMatrix<f64>, vs: &[&[f64]]) -> Vec<DVector<f64>> {
+    Arch::new().dispatch(TrDotMany { phi, vs })
+}
+
+#[inline(always)]
+fn tr_dot_many_body(phi: &DMatrix<f64>, vs: &[&[f64]]) -> Vec<DVector<f64>> {
+    let (n, f) = phi.shape();
+    if n == 0 {
+        return vec![DVector::zeros(f); vs.len()];
+    }
+    let mut out: Vec<Vec<f64>> = vs.iter().map(|_| Vec::with_capacity(f)).collect();
+    let mut quads = phi.as_slice().chunks_exact(4 * n);
+    for quad in quads.by_ref() {
+        let (c0, rest) = quad.split_at(n);
+        let (c1, rest) = rest.split_at(n);
+        let (c2, c3) = rest.split_at(n);
+        for (o, v) in out.iter_mut().zip(vs) {
+            o.extend(dot4_x4([c0, c1, c2, c3], v));
+        }
+    }
+    for col in quads.remainder().chunks_exact(n) {
+        for (o, v) in out.iter_mut().zip(vs) {
+            o.push(dot4(col, v));
+        }
+    }
+    out.into_iter().map(DVector::from_vec).collect()
+}
+
+/// `Phi w` for a column-major `N x F` matrix, with nalgebra's order for every entry
+/// (`y_i = (((phi_i0 w_0) + phi_i1 w_1) + ..)`, column by column) but four columns per pass
+/// over `y`.
+pub(super) fn mat_vec(phi: &DMatrix<f64>, w: &[f64]) -> DVector<f64> {
+    Arch::new().dispatch(MatVec { phi, w })
+}
+
+#[inline(always)]
+fn mat_vec_body(phi: &DMatrix<f64>, w: &[f64]) -> DVector<f64> {
+    let (n, f) = phi.shape();
+    assert_eq!(
+        f,
+        w.len(),
+        "mat_vec: {f} columns against {} weights",
+        w.len()
+    );
+    if f == 0 || n == 0 {
+        return DVector::zeros(n);
+    }
+    let data = phi.as_slice();
+    let mut y: Vec<f64> = data[..n].iter().map(|a| a * w[0]).collect();
+    let mut j = 1;
+    while j + 4 <= f {
+        let c = &data[j * n..(j + 4) * n];
+        let (c0, rest) = c.split_at(n);
+        let (c1, rest) = rest.split_at(n);
+        let (c2, c3) = rest.split_at(n);
+        let (w0, w1, w2, w3) = (w[j], w[j + 1], w[j + 2], w[j + 3]);
+        for ((((yi, a0), a1), a2), a3) in y.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+            *yi = (((*yi + a0 * w0) + a1 * w1) + a2 * w2) + a3 * w3;
+        }
+        j += 4;
+    }
+    for (col, wj) in data[j * n..].chunks_exact(n).zip(&w[j..]) {
+        for (yi, a) in y.iter_mut().zip(col) {
+            *yi += a * wj;
+        }
+    }
+    DVector::from_vec(y)
+}
+
+/// The feature matrix row by row (row-major, each row padded with zeros to a multiple of
+/// [`TILE`]): the layout [`gram_rows`] reads, made once per dual instead of gathered from
+/// the columns at every Hessian.
+#[derive(Debug, Clone)]
+pub(super) struct FeatureRows {
+    data: Vec<f64>,
+    stride: usize,
+}
+
+impl FeatureRows {
+    pub(super) fn new(phi: &DMatrix<f64>) -> Self {
+        let (n, f) = phi.shape();
+        let stride = f.div_ceil(TILE) * TILE;
+        let mut data = vec![0.0; n * stride];
+        if n > 0 {
+            for (a, col) in phi.as_slice().chunks_exact(n).enumerate() {
+                for (i, v) in col.iter().enumerate() {
+                    data[i * stride + a] = *v;
+                }
+            }
+        }
+        Self { data, stride }
+    }
+
+    /// The padded row stride.
+    pub(super) fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Row `i`, with its padding.
+    pub(super) fn row(&self, i: usize) -> &[f64] {
+        &self.data[i * self.stride..(i + 1) * self.stride]
+    }
+}
+
+/// Width of the output tiles of [`gram_rows`] (rows and columns of `g` per tile).
+pub(super) const TILE: usize = 4;
+
+/// The Gram matrix `U^T U` of an `n x m` matrix `U` given row-major with row stride
+/// `stride` (`stride >= m`, a multiple of [`TILE`]; the padding columns are ignored), as
+/// a sum of outer products of its rows: every entry is the recurrence
+/// `g += ((u_0j u_0k + u_1j u_1k) + u_2j u_2k) + u_3j u_3k` over the rows taken four at a
+/// time, then `g += u_ij u_ik` over the remaining rows, in that fixed order. The upper
+/// triangle is computed in `TILE x TILE` tiles held in registers over all the rows (one load
+/// of the rows per tile instead of one load and store of `g` per row quad), then mirrored.
+pub(super) fn gram_rows(u: &[f64], m: usize, stride: usize) -> DMatrix<f64> {
+    Arch::new().dispatch(Gram { u, m, stride })
+}
+
+#[inline(always)]
+fn gram_rows_body(u: &[f64], m: usize, stride: usize) -> DMatrix<f64> {
+    assert!(
+        stride >= m && stride.is_multiple_of(TILE),
+        "gram_rows: stride {stride} for {m} columns"
+    );
+    assert_eq!(
+        u.len() % stride,
+        0,
+        "gram_rows: {} entries, stride {stride}",
+        u.len()
+    );
+    let mut g = vec![0.0; stride * stride];
+    let quads = u.chunks_exact(4 * stride);
+    let rest = quads.remainder();
+    for j0 in (0..m).step_by(TILE) {
+        for k0 in (j0..m).step_by(TILE) {
+            let mut acc = [[0.0f64; TILE]; TILE];
+            for quad in u.chunks_exact(4 * stride) {
+                let r = |q: usize, at: usize| -> &[f64; TILE] {
+                    quad[q * stride + at..q * stride + at + TILE]
+                        .try_into()
+                        .expect("tile within the row")
+                };
+                let (a0, a1, a2, a3) = (r(0, j0), r(1, j0), r(2, j0), r(3, j0));
+                let (b0, b1, b2, b3) = (r(0, k0), r(1, k0), r(2, k0), r(3, k0));
+                for jj in 0..TILE {
+                    for kk in 0..TILE {
+                        acc[jj][kk] +=
+                            a0[jj] * b0[kk] + a1[jj] * b1[kk] + a2[jj] * b2[kk] + a3[jj] * b3[kk];
+                    }
+                }
+            }
+            for row in rest.chunks_exact(stride) {
+                let a: &[f64; TILE] = row[j0..j0 + TILE].try_into().expect("tile");
+                let b: &[f64; TILE] = row[k0..k0 + TILE].try_into().expect("tile");
+                for jj in 0..TILE {
+                    for kk in 0..TILE {
+                        acc[jj][kk] += a[jj] * b[kk];
+                    }
+                }
+            }
+            for (jj, acc_row) in acc.iter().enumerate() {
+                let at = (j0 + jj) * stride + k0;
+                g[at..at + TILE].copy_from_slice(acc_row);
             }
         }
     }
     // g holds the upper triangle row by row; as a column-major matrix that is the lower one.
-    let mut h = DMatrix::from_vec(m, m, g);
+    let mut h = DMatrix::from_fn(m, m, |r, c| g[c * stride + r]);
     for j in 0..m {
         for k in j + 1..m {
             h[(j, k)] = h[(k, j)];
         }
     }
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n).map(|_| rng.random_range(-3.0..3.0)).collect()
+    }
+
+    /// The one-column forms the blocked kernels must reproduce bit for bit.
+    fn gram_reference(u: &[f64], m: usize) -> DMatrix<f64> {
+        let mut g = vec![0.0; m * m];
+        let quads = u.chunks_exact(4 * m);
+        let rest = quads.remainder();
+        for q in quads {
+            for j in 0..m {
+                for k in j..m {
+                    g[j * m + k] += q[j] * q[k]
+                        + q[m + j] * q[m + k]
+                        + q[2 * m + j] * q[2 * m + k]
+                        + q[3 * m + j] * q[3 * m + k];
+                }
+            }
+        }
+        for row in rest.chunks_exact(m) {
+            for j in 0..m {
+                for k in j..m {
+                    g[j * m + k] += row[j] * row[k];
+                }
+            }
+        }
+        DMatrix::from_fn(m, m, |r, c| g[r.min(c) * m + r.max(c)])
+    }
+
+    #[test]
+    fn blocked_kernels_are_bit_identical_to_the_one_column_forms() {
+        for (n, f) in [
+            (1, 1),
+            (3, 2),
+            (7, 5),
+            (13, 9),
+            (1000, 51),
+            (401, 65),
+            (9, 4),
+        ] {
+            let phi = DMatrix::from_vec(n, f, random(n * f, (n * 100 + f) as u64));
+            let v = random(n, 7);
+            let w = random(f, 8);
+            let by_column: Vec<f64> = phi.column_iter().map(|c| dot4(c.as_slice(), &v)).collect();
+            assert_eq!(
+                tr_dot_slice(&phi, &v).as_slice(),
+                &by_column[..],
+                "tr_dot {n}x{f}"
+            );
+            let u = random(n, 10);
+            let many = tr_dot_many(&phi, &[&v, &u]);
+            assert_eq!(many[0].as_slice(), &by_column[..], "tr_dot_many {n}x{f}");
+            assert_eq!(many[1], tr_dot_slice(&phi, &u), "tr_dot_many {n}x{f}");
+            let nalgebra = &phi * DVector::from_column_slice(&w);
+            assert_eq!(mat_vec(&phi, &w), nalgebra, "mat_vec {n}x{f}");
+            let stride = f.div_ceil(TILE) * TILE;
+            let mut padded = vec![0.0; n * stride];
+            let rows = random(n * f, 9);
+            for (out, row) in padded.chunks_exact_mut(stride).zip(rows.chunks_exact(f)) {
+                out[..f].copy_from_slice(row);
+            }
+            assert_eq!(
+                gram_rows(&padded, f, stride),
+                gram_reference(&rows, f),
+                "gram {n}x{f}"
+            );
+        }
+    }
 }

@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::context_search::ContextSearch;
-use super::kernels::tr_dot;
+use super::kernels::{FeatureRows, mat_vec, tr_dot};
 use super::minimize::{DualMinimum, dual_failed};
 use super::term::{lse_term, terms_hessian};
 use super::{
@@ -21,6 +21,8 @@ use crate::optim::{self, Evaluation, NewtonOptions};
 pub struct SprlDual<'a> {
     rewards: &'a [f64],
     phi: &'a DMatrix<f64>,
+    /// `phi` row by row, for the Hessians.
+    phi_rows: FeatureRows,
     /// `alpha (log mu(c_i) - log mu~_i(c_i))`.
     context_terms: Vec<f64>,
     alpha: f64,
@@ -57,6 +59,7 @@ impl<'a> SprlDual<'a> {
         Ok(Self {
             rewards,
             phi,
+            phi_rows: FeatureRows::new(phi),
             context_terms: log_ratio.iter().map(|r| alpha * r).collect(),
             alpha,
             epsilon,
@@ -69,7 +72,7 @@ impl<'a> SprlDual<'a> {
         let (eta_p, eta_mu) = (x[0], x[1]);
         let f = x.len() - 2;
         let w = x.rows(2, f).into_owned();
-        let values = self.phi * &w;
+        let values = mat_vec(self.phi, w.as_slice());
         let tp = lse_term(self.rewards, -1.0, &values, eta_p);
         let tm = lse_term(&self.context_terms, 1.0, &values, self.alpha + eta_mu);
         let value =
@@ -82,7 +85,7 @@ impl<'a> SprlDual<'a> {
         grad.rows_mut(2, f)
             .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
         let hess = hess.then(|| {
-            let mut h = terms_hessian(&[&tp, &tm], self.phi);
+            let mut h = terms_hessian(&[&tp, &tm], self.phi, &self.phi_rows);
             for j in 2..x.len() {
                 h[(j, j)] += 2.0 * self.regularizer;
             }
@@ -334,13 +337,13 @@ impl<'a> SprlDual<'a> {
         let zeros = vec![0.0; n];
         let ridge = 1e-12;
         let projection = |nu: &DVector<f64>, h: bool| {
-            let values = self.phi * nu;
+            let values = mat_vec(self.phi, nu.as_slice());
             let t = lse_term(&zeros, 1.0, &values, 1.0);
             Evaluation {
                 value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
                 grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
                 hess: h.then(|| {
-                    let mut hh = terms_hessian(&[&t], self.phi)
+                    let mut hh = terms_hessian(&[&t], self.phi, &self.phi_rows)
                         .view((1, 1), (f, f))
                         .into_owned();
                     for j in 0..f {
@@ -361,7 +364,7 @@ impl<'a> SprlDual<'a> {
             },
         )
         .map_err(|e| dual_failed(e, true))?;
-        let q = softmax((self.phi * &q_fit.x).as_slice());
+        let q = softmax(mat_vec(self.phi, q_fit.x.as_slice()).as_slice());
         let iterations = r.iterations + q_fit.iterations;
         check_bound(&p, self.epsilon, "policy", eta_p, iterations)?;
         check_bound(&q, self.epsilon, "context", ETA_MIN, iterations)?;
@@ -382,7 +385,7 @@ impl<'a> SprlDual<'a> {
     /// Normalised policy weights `w^pi_i ∝ exp(delta_i / eta_p)` and context weights
     /// `w^mu_i ∝ exp(beta(c_i) / (alpha + eta_mu))` (Algorithm 2 and (4.14)).
     pub fn weights(&self, sol: &DualSolution) -> (Vec<f64>, Vec<f64>) {
-        let v = self.phi * &sol.omega;
+        let v = mat_vec(self.phi, sol.omega.as_slice());
         let t = self.alpha + sol.eta_mu.unwrap_or(ETA_MIN);
         let zp: Vec<f64> = self
             .rewards

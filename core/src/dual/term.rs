@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::{dot4, gram_rows, tr_dot};
+use super::kernels::{FeatureRows, gram_rows, tr_dot_many};
 
 /// One log-sum-exp term of a dual, evaluated.
 pub(super) struct Term {
@@ -68,7 +68,11 @@ pub(super) fn lse_term(b: &[f64], s: f64, values: &DVector<f64>, t: f64) -> Term
 /// `d_i = sum_j p_ji / t_j` and `c` the `d`-weighted mean feature vector, so that the
 /// correction terms are small; rows whose weight is negligible (below `1e-18` of the total)
 /// are skipped.
-pub(super) fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64> {
+pub(super) fn terms_hessian(
+    terms: &[&Term],
+    phi: &DMatrix<f64>,
+    phi_rows: &FeatureRows,
+) -> DMatrix<f64> {
     let (n, f, k) = (phi.nrows(), phi.ncols(), terms.len());
     let mut h = DMatrix::zeros(k + f, k + f);
     let mut d = vec![0.0; n];
@@ -79,31 +83,45 @@ pub(super) fn terms_hessian(terms: &[&Term], phi: &DMatrix<f64>) -> DMatrix<f64>
     }
     let d_sum: f64 = d.iter().sum();
     let rows: Vec<usize> = (0..n).filter(|&i| d[i] > 1e-18 * d_sum).collect();
-    let c = tr_dot(phi, &DVector::from_column_slice(&d)) / d_sum;
+    // Cov_p(z, -s phi) = -s (sum_i p_i (z_i - z_bar) phi_i - phi_bar sum_i p_i (z_i - z_bar)).
+    let pdz: Vec<Vec<f64>> = terms
+        .iter()
+        .map(|term| {
+            term.weights
+                .iter()
+                .zip(&term.z)
+                .map(|(pi, zi)| pi * (zi - term.z_bar))
+                .collect()
+        })
+        .collect();
+    // Phi^T of d, then of each term's p and p (z - z_bar), in one pass over Phi.
+    let mut vectors: Vec<&[f64]> = vec![&d];
+    for (term, pdz) in terms.iter().zip(&pdz) {
+        vectors.push(term.weights.as_slice());
+        vectors.push(pdz);
+    }
+    let mut products = tr_dot_many(phi, &vectors).into_iter();
+    let c = products.next().expect("Phi^T d") / d_sum;
     let mut omega_block = {
-        // Row-major rows sqrt(d_i) (phi_i - c) of the rows that count.
-        let mut u = vec![0.0; rows.len() * f];
-        for (out, &i) in u.chunks_exact_mut(f).zip(&rows) {
+        // Row-major rows sqrt(d_i) (phi_i - c) of the rows that count, padded with zeros
+        // to a multiple of the kernel's tile.
+        let stride = phi_rows.stride();
+        let mut u = vec![0.0; rows.len() * stride];
+        for (out, &i) in u.chunks_exact_mut(stride).zip(&rows) {
             let sd = d[i].sqrt();
-            for (a, o) in out.iter_mut().enumerate() {
-                *o = sd * (phi[(i, a)] - c[a]);
+            for ((o, p), ca) in out[..f].iter_mut().zip(phi_rows.row(i)).zip(c.iter()) {
+                *o = sd * (p - ca);
             }
         }
-        gram_rows(&u, f)
+        gram_rows(&u, f, stride)
     };
     for (j, term) in terms.iter().enumerate() {
         h[(j, j)] = term.temperature_curvature();
-        // Cov_p(z, -s phi) = -s (sum_i p_i (z_i - z_bar) phi_i - phi_bar sum_i p_i (z_i - z_bar)).
-        let pdz: Vec<f64> = term
-            .weights
-            .iter()
-            .zip(&term.z)
-            .map(|(pi, zi)| pi * (zi - term.z_bar))
-            .collect();
-        let phi_bar = tr_dot(phi, &term.weights);
-        let pdz_sum: f64 = pdz.iter().sum();
+        let phi_bar = products.next().expect("Phi^T p");
+        let phi_pdz = products.next().expect("Phi^T p (z - z_bar)");
+        let pdz_sum: f64 = pdz[j].iter().sum();
         for a in 0..f {
-            let cov = dot4(phi.column(a).as_slice(), &pdz) - phi_bar[a] * pdz_sum;
+            let cov = phi_pdz[a] - phi_bar[a] * pdz_sum;
             let v = -term.s * cov / term.t;
             h[(j, k + a)] = v;
             h[(k + a, j)] = v;
