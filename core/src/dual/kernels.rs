@@ -356,10 +356,20 @@ mod tests {
             for (out, row) in padded.chunks_exact_mut(stride).zip(rows.chunks_exact(f)) {
                 out[..f].copy_from_slice(row);
             }
+            let gram = gram_rows(&padded, f, stride);
+            assert_eq!(gram, gram_reference(&rows, f), "gram {n}x{f}");
+            // The bodies called directly are compiled for the baseline instruction set;
+            // through the dispatch, on a machine with AVX2, for that: the same bits.
+            assert_eq!(gram, gram_rows_body(&padded, f, stride), "gram, baseline");
             assert_eq!(
-                gram_rows(&padded, f, stride),
-                gram_reference(&rows, f),
-                "gram {n}x{f}"
+                tr_dot_slice(&phi, &v),
+                tr_dot_body(&phi, &v),
+                "tr_dot, baseline"
+            );
+            assert_eq!(
+                mat_vec(&phi, &w),
+                mat_vec_body(&phi, &w),
+                "mat_vec, baseline"
             );
         }
     }
