@@ -5,7 +5,7 @@
 //! backtracking line search, a step limit that keeps every bounded variable feasible, and
 //! an active set for variables resting on their bound converge in a handful of steps.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 /// Value, gradient and (optionally) Hessian of an objective at a point.
 #[derive(Debug, Clone)]
@@ -104,12 +104,29 @@ fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64
         .fold(0.0, f64::max)
 }
 
+/// The Cholesky factor of a Hessian restricted to a set of free variables (regularised as
+/// in [`newton_step`]), kept while chord steps reuse that Hessian.
+struct Factor {
+    free: Vec<usize>,
+    chol: Cholesky<f64, Dyn>,
+}
+
 /// The Newton step `-H^-1 g` restricted to the variables `free` (zero elsewhere is up to the
 /// caller), with the Hessian regularised by the smallest multiple of the identity that makes
-/// it positive definite; `None` if even a large one does not.
-fn newton_step(hess: &DMatrix<f64>, grad: &DVector<f64>, free: &[usize]) -> Option<DVector<f64>> {
-    let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
+/// it positive definite; `None` if even a large one does not. `factor` holds the last
+/// factorisation of this `hess`: for the same free set it is used again (a chord step
+/// solves with the factor of the Hessian it reuses), else it is replaced.
+fn newton_step(
+    hess: &DMatrix<f64>,
+    grad: &DVector<f64>,
+    free: &[usize],
+    factor: &mut Option<Factor>,
+) -> Option<DVector<f64>> {
     let g = DVector::from_fn(free.len(), |a, _| grad[free[a]]);
+    if let Some(done) = factor.as_ref().filter(|done| done.free == free) {
+        return Some(done.chol.solve(&(-&g)));
+    }
+    let h = DMatrix::from_fn(free.len(), free.len(), |a, b| hess[(free[a], free[b])]);
     let scale = h
         .diagonal()
         .iter()
@@ -122,7 +139,12 @@ fn newton_step(hess: &DMatrix<f64>, grad: &DVector<f64>, free: &[usize]) -> Opti
             hd[(a, a)] += damping;
         }
         if let Some(chol) = hd.cholesky() {
-            return Some(chol.solve(&(-&g)));
+            let step = chol.solve(&(-&g));
+            *factor = Some(Factor {
+                free: free.to_vec(),
+                chol,
+            });
+            return Some(step);
         }
         damping = if damping == 0.0 {
             1e-12 * scale
@@ -202,6 +224,8 @@ pub fn minimize_natural(
     let mut current = f(&x, false);
     // The Hessian of the last step, while chord steps may reuse it.
     let mut stale: Option<DMatrix<f64>> = None;
+    // The factorisation of the Hessian in `current` (or in `stale`), for chord steps.
+    let mut factor: Option<Factor> = None;
     let result = |x: &DVector<f64>, e: &Evaluation, it: usize, evals: usize| NewtonResult {
         x: x.clone(),
         value: e.value,
@@ -245,6 +269,7 @@ pub fn minimize_natural(
                     hessians += 1;
                     evaluations += 1;
                     current = f(&x, true);
+                    factor = None;
                 }
             }
         }
@@ -258,9 +283,11 @@ pub fn minimize_natural(
         })?;
         let step = loop {
             let step_free =
-                newton_step(hess, &current.grad, &free).ok_or_else(|| NewtonFailure {
-                    reason: "Hessian could not be regularised to positive definite".into(),
-                    last: result(&x, &current, iteration, evaluations),
+                newton_step(hess, &current.grad, &free, &mut factor).ok_or_else(|| {
+                    NewtonFailure {
+                        reason: "Hessian could not be regularised to positive definite".into(),
+                        last: result(&x, &current, iteration, evaluations),
+                    }
                 })?;
             // A variable on its bound that the step would push further out is held there
             // (projected Newton): drop it from the free set and solve again.

@@ -32,6 +32,7 @@ macro_rules! dispatched {
 
 dispatched!(TrDot { phi: &'a DMatrix<f64>, v: &'a [f64] } -> DVector<f64> = tr_dot_body);
 dispatched!(TrDotMany { phi: &'a DMatrix<f64>, vs: &'a [&'a [f64]] } -> Vec<DVector<f64>> = tr_dot_many_body);
+dispatched!(CenteredRows { phi_rows: &'a FeatureRows, rows: &'a [usize], d: &'a [f64], c: &'a [f64] } -> Vec<f64> = centered_rows_body);
 dispatched!(MatVec { phi: &'a DMatrix<f64>, w: &'a [f64] } -> DVector<f64> = mat_vec_body);
 dispatched!(Gram { u: &'a [f64], m: usize, stride: usize } -> DMatrix<f64> = gram_rows_body);
 
@@ -214,6 +215,42 @@ impl FeatureRows {
     pub(super) fn row(&self, i: usize) -> &[f64] {
         &self.data[i * self.stride..(i + 1) * self.stride]
     }
+}
+
+/// The rows `sqrt(d_i) (phi_i - c)` for the row indices `rows`, row-major with the
+/// padded stride of `phi_rows` (the padding is zero times zero, ignored by
+/// [`gram_rows`]): the input of the Hessian's Gram matrix.
+pub(super) fn centered_rows(
+    phi_rows: &FeatureRows,
+    rows: &[usize],
+    d: &[f64],
+    c: &[f64],
+) -> Vec<f64> {
+    Arch::new().dispatch(CenteredRows {
+        phi_rows,
+        rows,
+        d,
+        c,
+    })
+}
+
+#[inline(always)]
+fn centered_rows_body(phi_rows: &FeatureRows, rows: &[usize], d: &[f64], c: &[f64]) -> Vec<f64> {
+    let stride = phi_rows.stride;
+    let mut c_padded = vec![0.0; stride];
+    c_padded[..c.len()].copy_from_slice(c);
+    let mut u = Vec::with_capacity(rows.len() * stride);
+    for &i in rows {
+        let sd = d[i].sqrt();
+        u.extend(
+            phi_rows
+                .row(i)
+                .iter()
+                .zip(&c_padded)
+                .map(|(p, ca)| sd * (p - ca)),
+        );
+    }
+    u
 }
 
 /// Width of the output tiles of [`gram_rows`] (rows and columns of `g` per tile).

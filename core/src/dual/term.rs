@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::{FeatureRows, gram_rows, tr_dot_many};
+use super::kernels::{FeatureRows, centered_rows, gram_rows, tr_dot_many};
 
 /// One log-sum-exp term of a dual, evaluated.
 pub(super) struct Term {
@@ -103,17 +103,8 @@ pub(super) fn terms_hessian(
     let mut products = tr_dot_many(phi, &vectors).into_iter();
     let c = products.next().expect("Phi^T d") / d_sum;
     let mut omega_block = {
-        // Row-major rows sqrt(d_i) (phi_i - c) of the rows that count, padded with zeros
-        // to a multiple of the kernel's tile.
-        let stride = phi_rows.stride();
-        let mut u = vec![0.0; rows.len() * stride];
-        for (out, &i) in u.chunks_exact_mut(stride).zip(&rows) {
-            let sd = d[i].sqrt();
-            for ((o, p), ca) in out[..f].iter_mut().zip(phi_rows.row(i)).zip(c.iter()) {
-                *o = sd * (p - ca);
-            }
-        }
-        gram_rows(&u, f, stride)
+        let u = centered_rows(phi_rows, &rows, &d, c.as_slice());
+        gram_rows(&u, f, phi_rows.stride())
     };
     for (j, term) in terms.iter().enumerate() {
         h[(j, j)] = term.temperature_curvature();
