@@ -23,7 +23,7 @@ callgrind_annotate --inclusive=yes "$work/cg.out" >"$work/annotated" 2>/dev/null
 # One line per phase: the symbol's inclusive count, as printed by callgrind_annotate.
 phase() {
   local count
-  count=$(grep -F "$2 [" "$work/annotated" | head -1 | awk '{print $1}' | tr -d ,)
+  count=$(grep -m1 -F "$2 [" "$work/annotated" | awk '{print $1}' | tr -d ,)
   if [ -z "$count" ]; then
     echo "phase $1: symbol $2 not in the profile" >&2
     exit 1
