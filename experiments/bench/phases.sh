@@ -20,15 +20,21 @@ valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" \
   "$sprl" train --setting "$setting" --seed 1 --no-record --quiet --out "$work/run" \
   >"$work/log" 2>&1 || { tail -20 "$work/log" >&2; exit 1; }
 callgrind_annotate --inclusive=yes "$work/cg.out" >"$work/annotated" 2>/dev/null
-# One line per phase: the symbol's inclusive count, as printed by callgrind_annotate.
+# One line per phase: the inclusive count of the first of its symbols that the profile has
+# (the compiler inlines some functions in one build and not in another), as printed by
+# callgrind_annotate.
 phase() {
-  local count
-  count=$(grep -m1 -F "$2 [" "$work/annotated" | awk '{print $1}' | tr -d ,)
+  local name="$1" count="" symbol
+  shift
+  for symbol in "$@"; do
+    count=$(grep -m1 -F "$symbol [" "$work/annotated" | awk '{print $1}' | tr -d , || true)
+    [ -n "$count" ] && break
+  done
   if [ -z "$count" ]; then
-    echo "phase $1: symbol $2 not in the profile" >&2
+    echo "phase $name: none of the symbols $* in the profile" >&2
     exit 1
   fi
-  awk -v name="$1" -v n="$count" 'BEGIN { printf "%-34s %8.2f G\n", name, n / 1e9 }'
+  awk -v name="$name" -v n="$count" 'BEGIN { printf "%-34s %8.2f G\n", name, n / 1e9 }'
 }
 echo "$setting, seed 1, instructions by phase (inclusive):"
 phase "whole run" "sprl_core::runner::train_from"
@@ -38,6 +44,7 @@ phase "    warm Newton on the whole dual" "sprl_core::dual::context_search::Cont
 # optim::minimize serves only the alpha = 0 limit (solve_alpha_zero itself is inlined).
 phase "    alpha = 0 limit" "sprl_core::optim::minimize"
 phase "  refit" "sprl_core::refit::refit_joint"
-phase "evaluation" "sprl_core::roles::Evaluator::evaluate_traced"
+phase "evaluation" "sprl_core::roles::Evaluator::evaluate_traced" \
+  "sprl_core::roles::Evaluator::evaluate"
 phase "training rollouts" "sprl_core::roles::EnvironmentRole::execute_all"
 phase "policy sampling" "sprl_core::roles::PolicyRole::request"
