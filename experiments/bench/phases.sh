@@ -19,7 +19,7 @@ trap 'rm -rf "$work"' EXIT
 valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" \
   "$sprl" train --setting "$setting" --seed 1 --no-record --quiet --out "$work/run" \
   >"$work/log" 2>&1 || { tail -20 "$work/log" >&2; exit 1; }
-callgrind_annotate --inclusive=yes "$work/cg.out" >"$work/annotated" 2>/dev/null
+callgrind_annotate --inclusive=yes --threshold=100 "$work/cg.out" >"$work/annotated" 2>/dev/null
 # One line per phase: the inclusive count of the first of its symbols that the profile has
 # (the compiler inlines some functions in one build and not in another), as printed by
 # callgrind_annotate.
