@@ -27,7 +27,10 @@ phase() {
   local name="$1" count="" symbol
   shift
   for symbol in "$@"; do
-    count=$(grep -m1 -F "$symbol [" "$work/annotated" | awk '{print $1}' | tr -d , || true)
+    # the largest count among the symbol's lines (inlined pieces have lines of their own)
+    count=$(grep -F "$symbol [" "$work/annotated" \
+      | awk '{ gsub(",", "", $1); if ($1 + 0 > m) m = $1 + 0 } END { if (m > 0) printf "%.0f", m }' \
+      || true)
     [ -n "$count" ] && break
   done
   if [ -z "$count" ]; then
