@@ -32,6 +32,7 @@ pub mod msg {
 
 pub use msg::*;
 
+mod field_path;
 pub mod foreign;
 pub mod type_description;
 
@@ -102,9 +103,27 @@ pub enum CdrError {
     /// The encapsulation header names a representation other than plain CDR.
     #[error("unsupported CDR representation {0:02x?}")]
     Representation([u8; 2]),
-    /// The CDR (de)serialiser failed.
+    /// The CDR serialiser failed.
     #[error("CDR: {0}")]
     Cdr(#[from] serialization::Error),
+    /// The body does not decode as the message type: the field being read and the byte
+    /// offset (from the start of the sample, header included) where decoding stopped.
+    #[error("CDR {message}: field `{field}` at byte {offset} of {len}: {source}")]
+    Field {
+        /// The Rust type being decoded.
+        message: &'static str,
+        /// The path of the field within the message (`markers[2].points[0].x`; `.` for the
+        /// message itself).
+        field: String,
+        /// The decoder's position in the sample (the 4-byte header included) when it stopped:
+        /// where input ran out, or just past a value that was read and refused (a boolean
+        /// other than 0 or 1, a string that is not UTF-8).
+        offset: usize,
+        /// The sample's length, header included.
+        len: usize,
+        /// The decoder's message.
+        source: serialization::Error,
+    },
 }
 
 /// Serialises a message as DDS and rosbag2 carry it: the encapsulation header `00 01 00 00`
@@ -116,17 +135,48 @@ pub fn encode<T: serde::Serialize>(message: &T) -> Result<Vec<u8>, CdrError> {
 }
 
 /// Parses a message from its encapsulation header and CDR body (either byte order).
+///
+/// Any input is safe: a malformed sample is an error naming the field and byte offset where
+/// decoding stopped ([`CdrError::Field`]). A length prefix allocates nothing beyond what the
+/// input holds: the CDR decoder checks a string's length against the remaining input before
+/// copying it, and gives serde no sequence size hint, so a `Vec` grows only with the elements
+/// actually read (msgs/tests/cdr_allocation.rs). Bytes after the message (CDR padding) are
+/// ignored.
 pub fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
     if bytes.len() < 4 {
         return Err(CdrError::TooShort { len: bytes.len() });
     }
-    let id = [bytes[0], bytes[1]];
-    let representation = match id {
-        [0x00, 0x01] => RepresentationIdentifier::CDR_LE,
-        [0x00, 0x00] => RepresentationIdentifier::CDR_BE,
-        other => return Err(CdrError::Representation(other)),
-    };
-    let (message, _) =
-        serialization::deserialize_from_cdr_with_rep_id(&bytes[4..], representation)?;
-    Ok(message)
+    let body = &bytes[4..];
+    match [bytes[0], bytes[1]] {
+        [0x00, 0x01] => decode_body::<T, byteorder::LittleEndian>(body),
+        [0x00, 0x00] => decode_body::<T, byteorder::BigEndian>(body),
+        other => Err(CdrError::Representation(other)),
+    }
+}
+
+fn decode_body<T: serde::de::DeserializeOwned, BO: byteorder::ByteOrder>(
+    body: &[u8],
+) -> Result<T, CdrError> {
+    let mut cdr = serialization::CdrDeserializer::<BO>::new(body);
+    let mut track = serde_path_to_error::Track::new();
+    let result = serde::Deserialize::deserialize(serde_path_to_error::Deserializer::new(
+        &mut cdr, &mut track,
+    ));
+    result.map_err(|source| CdrError::Field {
+        message: std::any::type_name::<T>(),
+        field: {
+            let indices: Vec<usize> = track
+                .path()
+                .iter()
+                .filter_map(|segment| match segment {
+                    serde_path_to_error::Segment::Seq { index } => Some(*index),
+                    _ => None,
+                })
+                .collect();
+            field_path::name::<T>(&indices)
+        },
+        offset: 4 + cdr.bytes_consumed(),
+        len: 4 + body.len(),
+        source,
+    })
 }
