@@ -361,3 +361,26 @@ fn a_cut_message_names_the_field_and_offset() {
     );
     assert!(text.contains("Boolean"), "{text}");
 }
+
+/// Nested fields are named through the foreign types: a `MarkerArray` cut inside a point.
+#[test]
+fn a_nested_field_is_named_by_its_path() {
+    let marker = Marker {
+        points: vec![sprl_msgs::foreign::geometry_msgs::Point::default(); 2],
+        ..Marker::default()
+    };
+    let bytes = encode(&MarkerArray {
+        markers: vec![marker.clone(), marker],
+    })
+    .unwrap();
+    // Some cut falls inside the second marker's second point's z.
+    let mut found = false;
+    for cut in (4..bytes.len()).rev() {
+        let text = decode::<MarkerArray>(&bytes[..cut]).unwrap_err().to_string();
+        if text.contains("field `markers[1].points[1].z` at byte") {
+            found = true;
+            break;
+        }
+    }
+    assert!(found, "no cut of a MarkerArray named markers[1].points[1].z");
+}
