@@ -376,11 +376,16 @@ fn a_nested_field_is_named_by_its_path() {
     // Some cut falls inside the second marker's second point's z.
     let mut found = false;
     for cut in (4..bytes.len()).rev() {
-        let text = decode::<MarkerArray>(&bytes[..cut]).unwrap_err().to_string();
+        let text = decode::<MarkerArray>(&bytes[..cut])
+            .unwrap_err()
+            .to_string();
         if text.contains("field `markers[1].points[1].z` at byte") {
             found = true;
             break;
         }
     }
-    assert!(found, "no cut of a MarkerArray named markers[1].points[1].z");
+    assert!(
+        found,
+        "no cut of a MarkerArray named markers[1].points[1].z"
+    );
 }

@@ -37,6 +37,7 @@
 //! Reading: [`BagInfo::read`] verifies every chunk and names damage by file and byte offset;
 //! [`recover`] rebuilds a bag whose recorder was killed.
 
+mod chunk;
 mod error;
 mod info;
 pub mod lock;

@@ -34,7 +34,7 @@ pub enum RecoverAction {
         /// Where the original bytes are now.
         damaged_copy: PathBuf,
     },
-    /// Nothing readable (not even the MCAP header): moved to `damaged_copy` and left out of
+    /// Nothing verified (no intact record, schema, channel or message): moved to `damaged_copy` and left out of
     /// the bag.
     Excluded {
         /// Where the original bytes are now.
@@ -106,7 +106,7 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
     let (custom_data, ros_distro) = carried_over(&located.metadata, &scans);
 
     // The files that stay in the bag, and the metadata they will make up.
-    let kept: Vec<&FileScan> = scans.iter().filter(|s| s.intact_end > 8).collect();
+    let kept: Vec<&FileScan> = scans.iter().filter(|s| s.has_content()).collect();
     let mut topics: Vec<(TopicEntry, u64)> = Vec::new();
     let mut files: Vec<(String, Span)> = Vec::new();
     for s in &kept {
@@ -153,7 +153,7 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
         let sound = s.complete && s.damage.is_empty();
         let action = if sound {
             RecoverAction::KeptIntact
-        } else if s.intact_end > 8 {
+        } else if s.has_content() {
             let damaged_copy = rewrite(s, &serialized)?;
             RecoverAction::Rewritten { damaged_copy }
         } else {
@@ -165,7 +165,7 @@ pub fn recover(bag: impl AsRef<Path>) -> Result<RecoverReport, BagError> {
             path: s.path.clone(),
             action,
             damage: s.damage.clone(),
-            messages_kept: if s.intact_end > 8 { s.span.count } else { 0 },
+            messages_kept: if s.has_content() { s.span.count } else { 0 },
             chunks_kept: s.chunks,
             original_bytes: s.size,
             bytes_after_intact: s.size - s.intact_end.min(s.size),

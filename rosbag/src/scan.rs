@@ -72,6 +72,18 @@ pub(crate) struct FileScan {
     pub rosbag2_metadata: Option<String>,
 }
 
+impl FileScan {
+    /// Whether anything in the file verified: an intact record after the magic, or a schema,
+    /// channel or message further on (past damage to the records before it, say a header
+    /// record whose string length was hit).
+    pub fn has_content(&self) -> bool {
+        self.intact_end > 8
+            || !self.schemas.is_empty()
+            || !self.channels.is_empty()
+            || self.span.count > 0
+    }
+}
+
 /// Walks the file at `path`; `on_message` sees every verified message in file order.
 pub(crate) fn scan_path(
     path: &Path,
@@ -304,33 +316,29 @@ fn visit(
             let mut channels = Vec::new();
             let mut messages = Vec::new();
             let mut failure = None;
-            match mcap::read::ChunkReader::new(header, &data) {
+            match crate::chunk::records(&header, &data) {
                 Ok(records) => {
                     for r in records {
                         match r {
-                            Ok(Record::Schema { header, data }) => schemas.push(SchemaRec {
+                            Record::Schema { header, data } => schemas.push(SchemaRec {
                                 id: header.id,
                                 name: header.name,
                                 encoding: header.encoding,
                                 data: data.into_owned(),
                             }),
-                            Ok(Record::Channel(c)) => channels.push(channel_rec(c)),
-                            Ok(Record::Message { header, data }) => messages.push(MessageRec {
+                            Record::Channel(c) => channels.push(channel_rec(c)),
+                            Record::Message { header, data } => messages.push(MessageRec {
                                 channel_id: header.channel_id,
                                 sequence: header.sequence,
                                 log_time: header.log_time,
                                 publish_time: header.publish_time,
                                 data: data.into_owned(),
                             }),
-                            Ok(_) => {}
-                            Err(e) => {
-                                failure = Some(e.to_string());
-                                break;
-                            }
+                            _ => {}
                         }
                     }
                 }
-                Err(e) => failure = Some(e.to_string()),
+                Err(reason) => failure = Some(reason),
             }
             if let Some(reason) = failure {
                 s.damage.push(Damage {
