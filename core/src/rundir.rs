@@ -2,9 +2,13 @@
 //! `metrics.csv` (one row per iteration, flushed as it goes, so a failed run keeps what it
 //! learned), `policy.json` (final policy and context distribution) and, last,
 //! `summary.json` (its presence marks a finished run).
+//!
+//! A write that fails (a full disk) leaves nothing half-written: a metrics row is appended
+//! whole or the file is cut back to its last complete row, and `policy.json` and
+//! `summary.json` appear complete or not at all (written aside, then renamed).
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -136,7 +140,10 @@ pub fn metrics_row(s: &IterationSummary) -> String {
 #[derive(Debug)]
 pub struct RunDir {
     dir: PathBuf,
-    metrics: BufWriter<File>,
+    /// `metrics.csv`, opened for appending.
+    metrics: File,
+    /// The length of `metrics.csv` up to its last complete row.
+    metrics_len: u64,
     setting: String,
     algorithm: String,
     iterations: usize,
@@ -160,7 +167,7 @@ impl RunDir {
         let metrics_path = dir.join("metrics.csv");
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let file = match File::options()
-            .write(true)
+            .append(true)
             .create_new(true)
             .open(&metrics_path)
         {
@@ -174,17 +181,32 @@ impl RunDir {
         };
         let config = dir.join("config.yaml");
         std::fs::write(&config, setting.to_yaml()).map_err(io(&config))?;
-        let mut metrics = BufWriter::new(file);
-        writeln!(metrics, "{}", metrics_header(setting.context_dim()))
-            .map_err(io(&metrics_path))?;
-        Ok(Self {
+        let mut run = Self {
             dir: dir.to_path_buf(),
-            metrics,
+            metrics: file,
+            metrics_len: 0,
             setting: setting.name().to_string(),
             algorithm: setting.update().algorithm.to_string(),
             iterations: setting.update().iterations,
             seed,
-        })
+        };
+        run.append_metrics(&metrics_header(setting.context_dim()))?;
+        Ok(run)
+    }
+
+    /// Appends `line` and a newline to `metrics.csv` in one write; if that fails, cuts the
+    /// file back to its last complete line (a full disk may take part of a write).
+    fn append_metrics(&mut self, line: &str) -> Result<(), RunDirError> {
+        let path = self.dir.join("metrics.csv");
+        let text = format!("{line}\n");
+        if let Err(source) = self.metrics.write_all(text.as_bytes()) {
+            // Best effort: shortening a file needs no space. If even that fails, the error
+            // below still names the file.
+            let _ = self.metrics.set_len(self.metrics_len);
+            return Err(RunDirError::Io { path, source });
+        }
+        self.metrics_len += text.len() as u64;
+        Ok(())
     }
 
     /// The directory.
@@ -192,11 +214,9 @@ impl RunDir {
         &self.dir
     }
 
-    /// Appends and flushes one metrics row.
+    /// Appends one metrics row (whole, or not at all).
     pub fn record(&mut self, s: &IterationSummary) -> Result<(), RunDirError> {
-        let path = self.dir.join("metrics.csv");
-        writeln!(self.metrics, "{}", metrics_row(s)).map_err(io(&path))?;
-        self.metrics.flush().map_err(io(&path))
+        self.append_metrics(&metrics_row(s))
     }
 
     /// [`RunDir::finish`] for the run it was created for, whose last update is `last`, after
@@ -221,9 +241,7 @@ impl RunDir {
     }
 
     /// Writes `policy.json` and then `summary.json`.
-    pub fn finish(mut self, state: &FinalState, summary: &RunSummary) -> Result<(), RunDirError> {
-        let path = self.dir.join("metrics.csv");
-        self.metrics.flush().map_err(io(&path))?;
+    pub fn finish(self, state: &FinalState, summary: &RunSummary) -> Result<(), RunDirError> {
         for (name, text) in [
             ("policy.json", serde_json::to_string_pretty(state)),
             ("summary.json", serde_json::to_string_pretty(summary)),
@@ -233,10 +251,26 @@ impl RunDir {
                 path: p.clone(),
                 source: std::io::Error::other(e),
             })?;
-            std::fs::write(&p, text).map_err(io(&p))?;
+            write_whole(&p, text.as_bytes())?;
         }
         Ok(())
     }
+}
+
+/// Writes `bytes` to `path` complete or not at all: to `<path>.partial` first, then renamed;
+/// on failure the partial file is removed.
+fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), RunDirError> {
+    let mut partial = path.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = PathBuf::from(partial);
+    let written = std::fs::write(&partial, bytes).and_then(|()| std::fs::rename(&partial, path));
+    written.map_err(|source| {
+        let _ = std::fs::remove_file(&partial);
+        RunDirError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
 
 /// The run directory as a sink: each completed iteration becomes a metrics row.

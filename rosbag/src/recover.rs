@@ -216,6 +216,24 @@ fn free_name(path: &Path, suffix: &str) -> PathBuf {
 fn rewrite(s: &FileScan, serialized_metadata: &str) -> Result<PathBuf, BagError> {
     let tmp = free_name(&s.path, "recovering");
     let out = File::create_new(&tmp).map_err(BagError::io(&tmp))?;
+    // A failure (a full disk) leaves the original where it was and no partial copy beside it.
+    write_recovered(s, serialized_metadata, out, &tmp).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })?;
+    let damaged_copy = free_name(&s.path, "damaged");
+    std::fs::rename(&s.path, &damaged_copy).map_err(BagError::io(&s.path))?;
+    std::fs::rename(&tmp, &s.path).map_err(BagError::io(&s.path))?;
+    Ok(damaged_copy)
+}
+
+/// Writes the verified content of `s` to `out` (the file at `tmp`) and syncs it.
+fn write_recovered(
+    s: &FileScan,
+    serialized_metadata: &str,
+    out: File,
+    tmp: &Path,
+) -> Result<(), BagError> {
+    let tmp = tmp.to_path_buf();
     let options = WriteOptions::new()
         .profile(s.profile.clone().unwrap_or_else(|| PROFILE.to_string()))
         .library(s.library.clone().unwrap_or_default())
@@ -277,11 +295,7 @@ fn rewrite(s: &FileScan, serialized_metadata: &str) -> Result<PathBuf, BagError>
         path: tmp.clone(),
         source: e.into_error(),
     })?;
-    file.sync_all().map_err(BagError::io(&tmp))?;
-    let damaged_copy = free_name(&s.path, "damaged");
-    std::fs::rename(&s.path, &damaged_copy).map_err(BagError::io(&s.path))?;
-    std::fs::rename(&tmp, &s.path).map_err(BagError::io(&s.path))?;
-    Ok(damaged_copy)
+    file.sync_all().map_err(BagError::io(&tmp))
 }
 
 impl std::fmt::Display for RecoverReport {
