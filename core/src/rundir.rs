@@ -180,7 +180,7 @@ impl RunDir {
             Err(e) => return Err(io(&metrics_path)(e)),
         };
         let config = dir.join("config.yaml");
-        std::fs::write(&config, setting.to_yaml()).map_err(io(&config))?;
+        write_whole(&config, setting.to_yaml().as_bytes())?;
         let mut run = Self {
             dir: dir.to_path_buf(),
             metrics: file,
