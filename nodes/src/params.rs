@@ -49,7 +49,12 @@ pub fn read_file(path: &std::path::Path) -> Result<Mapping, ParamsError> {
         path: shown.clone(),
         source,
     })?;
-    match serde_yaml_ng::from_str::<Value>(&text) {
+    from_text(&text, shown)
+}
+
+/// Parses the text of a parameter file; errors name the file as `shown`.
+pub fn from_text(text: &str, shown: String) -> Result<Mapping, ParamsError> {
+    match serde_yaml_ng::from_str::<Value>(text) {
         Ok(Value::Mapping(m)) => Ok(m),
         Ok(Value::Null) => Ok(Mapping::new()),
         Ok(_) => Err(ParamsError::Format {

@@ -194,11 +194,28 @@ fn scratch_file(text: &[u8]) -> std::path::PathBuf {
 }
 
 /// Both parsers of parameter files on `text`: the node's (`params::read_file`, then what a
-/// node does with the mapping) and the setting loader's. Labels the outcome.
+/// node does with the mapping) and the setting loader's. Labels the outcome. One case in 64
+/// goes through a file; the others give the text to the parsers directly (`params::from_text`,
+/// `Setting::from_yaml_str`), which is what the file readers do after reading, so that a
+/// million cases do not spend their time creating files.
 fn parse_file(text: &[u8]) -> Result<String, TestCaseError> {
-    let path = scratch_file(text);
-    let shown = path.display().to_string();
-    let node = match params::read_file(&path) {
+    let through_file = text.len() % 64 == 0;
+    let (path, shown) = if through_file {
+        let path = scratch_file(text);
+        let shown = path.display().to_string();
+        (Some(path), shown)
+    } else {
+        (None, "fuzz.yaml".to_string())
+    };
+    let read = match (&path, std::str::from_utf8(text)) {
+        (Some(path), _) => params::read_file(path),
+        (None, Ok(t)) => params::from_text(t, shown.clone()),
+        (None, Err(_)) => Err(params::ParamsError::Format {
+            path: shown.clone(),
+            reason: "not UTF-8".into(),
+        }),
+    };
+    let node = match read {
         Ok(file) => {
             let tree = params::node_parameters(&[file], "/sprl", "update");
             for (name, value) in params::flatten(&tree) {
@@ -231,7 +248,9 @@ fn parse_file(text: &[u8]) -> Result<String, TestCaseError> {
             "rejected"
         }
     };
-    let _ = std::fs::remove_dir_all(path.parent().unwrap());
+    if let Some(path) = path {
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
+    }
     Ok(format!("node {node}, setting {setting}"))
 }
 

@@ -24,6 +24,21 @@ use sprl_rosbag::{BagInfo, BagWriter, BagWriterOptions, DamageKind, RecoverActio
 /// Cases per property in CI.
 const CASES: u32 = 150;
 
+/// A unique scratch directory path (not created) for one case: in `/dev/shm` where there is
+/// one (a case writes and rewrites a bag: ten times faster in memory than on this machine's
+/// disk), else in the temp dir.
+fn scratch(name: &str) -> PathBuf {
+    let shm = Path::new("/dev/shm");
+    if shm.is_dir() {
+        static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        shm.join(format!("sprl-bag-fuzz-{}-{n}", std::process::id()))
+            .join(name)
+    } else {
+        common::scratch(name)
+    }
+}
+
 /// A message as (topic, log time, bytes).
 type Seen = BTreeSet<(String, u64, Vec<u8>)>;
 
@@ -49,6 +64,7 @@ fn demo() -> &'static (Vec<u8>, Vec<u8>, Seen) {
         let metadata = std::fs::read(dir.join("metadata.yaml")).unwrap();
         let file = std::fs::read(dir.join("fuzz_0.mcap")).unwrap();
         let seen = messages(&dir).unwrap();
+        remove(&dir);
         assert_eq!(seen.len(), 3 * (EPISODES as usize + 1));
         (metadata, file, seen)
     })
