@@ -110,7 +110,7 @@ fn random_bytes_on_every_topic_change_nothing() {
     let mut graph = Graph::new(domain, &dir);
     graph.standard(&args, 1, &["-p", &format!("out:={}", out.display())]);
     let update = 0;
-    let mut noise = Noise(0x5eed_0f_5b21);
+    let mut noise = Noise(0x005e_ed0f_5b21);
     let mut published = 0usize;
     while graph.procs[update].child.try_wait().unwrap().is_none() {
         for w in &writers {

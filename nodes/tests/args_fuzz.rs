@@ -199,7 +199,7 @@ fn scratch_file(text: &[u8]) -> std::path::PathBuf {
 /// `Setting::from_yaml_str`), which is what the file readers do after reading, so that a
 /// million cases do not spend their time creating files.
 fn parse_file(text: &[u8]) -> Result<String, TestCaseError> {
-    let through_file = text.len() % 64 == 0;
+    let through_file = text.len().is_multiple_of(64);
     let (path, shown) = if through_file {
         let path = scratch_file(text);
         let shown = path.display().to_string();
