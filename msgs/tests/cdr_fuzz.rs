@@ -33,7 +33,10 @@ enum Value {
 }
 
 fn text() -> impl Strategy<Value = String> {
-    proptest::collection::vec(any::<char>().prop_filter("no NUL", |c| *c != '\0'), 0..12)
+    // No NUL: CDR strings end at it. Mapped rather than filtered, so that a million cases do
+    // not run into proptest's limit of rejected draws.
+    let c = any::<char>().prop_map(|c| if c == '\0' { '\u{1}' } else { c });
+    proptest::collection::vec(c, 0..12)
         .prop_map(|c| c.into_iter().collect())
 }
 
