@@ -11,6 +11,10 @@ use serde::de::{self, DeserializeSeed, Deserializer, SeqAccess, Visitor};
 
 /// The readable path of the field at `indices` within `T`.
 pub(crate) fn name<'de, T: de::Deserialize<'de>>(indices: &[usize]) -> String {
+    if indices.is_empty() {
+        // The message itself (and no probe: a sequence visitor would ask for elements forever).
+        return ".".to_string();
+    }
     let mut names = Vec::new();
     // The probe always ends in an error (at the end of the path, or where the type has no
     // further structure); what it recorded on the way is the answer.
@@ -30,7 +34,7 @@ pub(crate) fn name<'de, T: de::Deserialize<'de>>(indices: &[usize]) -> String {
             _ => out.push_str(&format!("[{index}]")),
         }
     }
-    if out.is_empty() { ".".to_string() } else { out }
+    out
 }
 
 /// What the probe says when it has gone as far as it should.
@@ -232,5 +236,26 @@ impl<'de> Deserializer<'de> for Probe<'_, '_> {
         _: V,
     ) -> Result<V::Value, Stop> {
         Err(Stop)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::name;
+    use crate::foreign::visualization_msgs::MarkerArray;
+    use crate::msg::Weights;
+
+    #[test]
+    fn indices_become_field_names() {
+        assert_eq!(name::<Weights>(&[3, 2]), "context_weights[2]");
+        assert_eq!(name::<Weights>(&[0]), "run_id");
+        assert_eq!(
+            name::<MarkerArray>(&[0, 1, 10, 0, 2]),
+            "markers[1].points[0].z"
+        );
+        assert_eq!(name::<Vec<f64>>(&[5]), "[5]");
+        assert_eq!(name::<Vec<f64>>(&[]), ".");
+        // An index past the struct's fields: the path as far as it goes.
+        assert_eq!(name::<Weights>(&[9]), "[9]");
     }
 }

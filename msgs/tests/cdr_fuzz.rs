@@ -36,8 +36,7 @@ fn text() -> impl Strategy<Value = String> {
     // No NUL: CDR strings end at it. Mapped rather than filtered, so that a million cases do
     // not run into proptest's limit of rejected draws.
     let c = any::<char>().prop_map(|c| if c == '\0' { '\u{1}' } else { c });
-    proptest::collection::vec(c, 0..12)
-        .prop_map(|c| c.into_iter().collect())
+    proptest::collection::vec(c, 0..12).prop_map(|c| c.into_iter().collect())
 }
 
 /// Any value of the ROS type `ros_type` (floats by their bits: NaN, infinities, subnormals).
