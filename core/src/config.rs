@@ -11,6 +11,8 @@ use serde_yaml_ng::{Mapping, Value};
 use crate::alpha::AlphaSchedule;
 use crate::features::{FeatureConfig, Features};
 use crate::gaussian::Gaussian;
+use crate::threshold::TargetBoundParams;
+use crate::wasserstein::WassersteinParams;
 
 /// The settings shipped with the project (the files of `launch_scripts/params/`), embedded
 /// so that `sprl train` needs no set-up.
@@ -107,6 +109,27 @@ pub enum Algorithm {
     Sprl,
     /// Episodic C-REPS (thesis 4.1), contexts from the target distribution.
     Creps,
+    /// SPRL with the penalty replaced by the bound `KL(mu~ || mu) <= kappa_i` (chapter 7;
+    /// `update.target_bound`, docs/extensions.md).
+    SprlKlBound,
+    /// SPRL with the KL penalty replaced by the Wasserstein penalty of appendix A.7
+    /// (`update.wasserstein`, docs/extensions.md).
+    SprlWasserstein,
+}
+
+impl Algorithm {
+    /// Every algorithm, in the order of the command line's list.
+    pub const ALL: [Algorithm; 4] = [
+        Algorithm::Sprl,
+        Algorithm::Creps,
+        Algorithm::SprlKlBound,
+        Algorithm::SprlWasserstein,
+    ];
+
+    /// Whether the algorithm moves the context distribution (all but C-REPS).
+    pub fn is_self_paced(self) -> bool {
+        self != Algorithm::Creps
+    }
 }
 
 impl std::str::FromStr for Algorithm {
@@ -115,7 +138,11 @@ impl std::str::FromStr for Algorithm {
         match s {
             "sprl" => Ok(Algorithm::Sprl),
             "creps" => Ok(Algorithm::Creps),
-            other => Err(format!("unknown algorithm `{other}` (known: sprl, creps)")),
+            "sprl-kl-bound" => Ok(Algorithm::SprlKlBound),
+            "sprl-wasserstein" => Ok(Algorithm::SprlWasserstein),
+            other => Err(format!(
+                "unknown algorithm `{other}` (known: sprl, creps, sprl-kl-bound, sprl-wasserstein)"
+            )),
         }
     }
 }
@@ -125,6 +152,8 @@ impl std::fmt::Display for Algorithm {
         f.write_str(match self {
             Algorithm::Sprl => "sprl",
             Algorithm::Creps => "creps",
+            Algorithm::SprlKlBound => "sprl-kl-bound",
+            Algorithm::SprlWasserstein => "sprl-wasserstein",
         })
     }
 }
@@ -226,6 +255,12 @@ pub struct UpdateParams {
     pub value_features: FeatureConfig,
     /// The alpha schedule (SPRL only).
     pub alpha: AlphaSchedule,
+    /// The target bound of `sprl-kl-bound` (required by it; chapter 7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_bound: Option<TargetBoundParams>,
+    /// The Wasserstein penalty of `sprl-wasserstein` (required by it; appendix A.7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wasserstein: Option<WassersteinParams>,
     /// Evaluation protocol.
     pub evaluation: EvaluationParams,
     /// SPRL only: a lower bound on the context distribution's variances, applied after the
@@ -638,6 +673,7 @@ impl Unchecked {
         if let Err((field, reason)) = u.alpha.validate() {
             return Err(self.invalid(&format!("update.{field}"), format!("{:?}", u.alpha), reason));
         }
+        self.validate_extensions()?;
         if u.evaluation.contexts == 0 {
             return Err(self.invalid("update.evaluation.contexts", 0, "must be at least 1"));
         }
@@ -678,6 +714,47 @@ impl Unchecked {
             initial_context,
             target_context,
         })
+    }
+
+    /// The sections of `sprl-kl-bound` and `sprl-wasserstein`: required by their algorithm,
+    /// checked wherever present.
+    fn validate_extensions(&self) -> Result<(), ConfigError> {
+        let u = &self.update;
+        let missing = |section: &str| {
+            self.invalid(
+                &format!("update.{section}"),
+                "absent",
+                format!(
+                    "update.algorithm = {} needs it (docs/extensions.md)",
+                    u.algorithm
+                ),
+            )
+        };
+        if u.algorithm == Algorithm::SprlKlBound && u.target_bound.is_none() {
+            return Err(missing("target_bound"));
+        }
+        if u.algorithm == Algorithm::SprlWasserstein && u.wasserstein.is_none() {
+            return Err(missing("wasserstein"));
+        }
+        if let Some(t) = &u.target_bound
+            && let Err((field, reason)) = t.validate()
+        {
+            return Err(self.invalid(
+                &format!("update.target_bound.{field}"),
+                format!("{t:?}"),
+                reason,
+            ));
+        }
+        if let Some(w) = &u.wasserstein
+            && let Err((field, reason)) = w.validate(u.epsilon)
+        {
+            return Err(self.invalid(
+                &format!("update.wasserstein.{field}"),
+                format!("{w:?}"),
+                reason,
+            ));
+        }
+        Ok(())
     }
 
     /// The `name` (`initial`, `target`) context distribution, its covariance checked.
@@ -780,6 +857,88 @@ mod tests {
             .to_string();
         assert!(err.contains("epsilom"), "{err}");
     }
+    #[test]
+    fn the_chapter_7_algorithms_parse_and_print_their_names() {
+        for a in Algorithm::ALL {
+            assert_eq!(a.to_string().parse::<Algorithm>(), Ok(a));
+        }
+        let err = "sprl-kl".parse::<Algorithm>().unwrap_err();
+        assert!(err.contains("sprl-kl-bound, sprl-wasserstein"), "{err}");
+    }
+
+    #[test]
+    fn the_chapter_7_algorithms_need_their_sections_and_validate_every_value() {
+        // a setting without the sections: refused for the algorithm that needs one
+        let mut s = Setting::builtin("gate-precision-authors").expect("builtin");
+        for (algorithm, section) in [
+            ("sprl-kl-bound", "update.target_bound"),
+            ("sprl-wasserstein", "update.wasserstein"),
+        ] {
+            let err = s
+                .set("update.algorithm", algorithm)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!("`{section}` = absent"))
+                    && err.contains(algorithm)
+                    && err.contains("builtin:gate-precision-authors"),
+                "{err}"
+            );
+        }
+        let mut s = Setting::builtin("gate-precision").expect("builtin");
+        s.set("update.algorithm", "sprl-kl-bound")
+            .expect("has its section");
+        s.set("update.algorithm", "sprl-wasserstein")
+            .expect("has its section");
+        let cases = [
+            ("update.target_bound.multiplier_cap", "-1.0", "-1 must be"),
+            (
+                "update.target_bound.threshold",
+                "{mode: auto, share: 1.5, offset: 0, floor: 1.0}",
+                "1.5 must be in (0, 1)",
+            ),
+            (
+                "update.target_bound.threshold",
+                "{mode: auto, share: 0.1, offset: 0, floor: 0.0}",
+                "0 must be finite and > 0",
+            ),
+            (
+                "update.target_bound.threshold",
+                "{mode: steps, iterations: [0, 9], values: [1.0, -2.0]}",
+                "-2 is not a threshold",
+            ),
+            (
+                "update.wasserstein.epsilon_gamma",
+                "0.1",
+                "at least update.epsilon = 0.4",
+            ),
+            ("update.wasserstein.target_samples", "0", "at least 1"),
+            (
+                "update.wasserstein.alpha",
+                "{mode: auto, share: 0.1, offset: 0, cap: 0.0}",
+                "must be > 0",
+            ),
+        ];
+        for (parameter, value, reason) in cases {
+            let err = s.set(parameter, value).unwrap_err().to_string();
+            let named = parameter
+                .rsplit_once('.')
+                .map_or(parameter, |(head, _)| head);
+            assert!(
+                err.contains(named)
+                    && err.contains(reason)
+                    && err.contains("builtin:gate-precision"),
+                "{parameter} := {value}: {err}"
+            );
+        }
+        // the step table's `.inf`: no bound
+        s.set(
+            "update.target_bound.threshold",
+            "{mode: steps, iterations: [0], values: [.inf]}",
+        )
+        .expect("an infinite threshold is no bound");
+    }
+
     #[test]
     fn context_variance_floor_is_optional_and_validated() {
         let mut s = Setting::builtin("gate-precision").expect("builtin");

@@ -3,7 +3,8 @@
 //! The pure learning math of Self-Paced Contextual Reinforcement Learning (SPRL, thesis ch. 4)
 //! and episodic C-REPS (thesis 4.1): Gaussian distributions, features, the linear-Gaussian
 //! policy, the duals and their minimisation, weighted and KL-bounded refits (appendix A.6),
-//! alpha schedules (appendix A.5, chapter 7), settings, the four roles of the node graph
+//! alpha schedules (appendix A.5, chapter 7), chapter 7's KL-bounded target and A.7's
+//! Wasserstein penalty ([`threshold`], [`wasserstein`]), settings, the four roles of the node graph
 //! (curriculum, policy, environment, update), the learner step both drivers share
 //! ([`step`]), and the in-process driver ([`runner`]) with its bus and sinks.
 //!
@@ -18,6 +19,7 @@ pub mod config;
 pub mod dual;
 pub mod env;
 pub mod error;
+mod extension_step;
 pub mod features;
 pub mod gaussian;
 pub mod lse;
@@ -32,3 +34,5 @@ pub mod scene;
 pub mod seed;
 pub mod sink;
 pub mod step;
+pub mod threshold;
+pub mod wasserstein;

@@ -20,6 +20,9 @@ use crate::dual::DualSolution;
 use crate::dual::{CrepsDual, SprlDual};
 use crate::env::{EnvError, Environment, Outcome};
 use crate::error::MathError;
+use crate::extension_step::{
+    DualInputs, ExtensionState, PlanInputs, kl_bound_step, wasserstein_step,
+};
 use crate::features::Features;
 use crate::gaussian::Gaussian;
 use crate::lse::weights_kl;
@@ -211,11 +214,12 @@ impl Curriculum {
     }
 }
 
-/// `mu~_0` for SPRL, `mu` for C-REPS.
+/// `mu~_0` for SPRL (and its variants), `mu` for C-REPS.
 fn initial_context(setting: &Setting) -> Gaussian {
-    match setting.update().algorithm {
-        Algorithm::Sprl => setting.initial_context(),
-        Algorithm::Creps => setting.target_context(),
+    if setting.update().algorithm.is_self_paced() {
+        setting.initial_context()
+    } else {
+        setting.target_context()
     }
 }
 
@@ -493,6 +497,8 @@ struct Fit {
     policy_weights: Vec<f64>,
     context_weights: Vec<f64>,
     refit: RefitOutcome,
+    /// A chapter 7 variant's state for its next update.
+    extension: Option<ExtensionState>,
 }
 
 /// The update role: the learner.
@@ -519,6 +525,14 @@ pub struct UpdateRole {
     buffer: VecDeque<Batch>,
     /// The previous dual solution, the start of the next minimisation.
     last_dual: Option<crate::dual::DualSolution>,
+    /// `sprl-kl-bound` and `sprl-wasserstein`: their parameters, the run's seed and the
+    /// context box (the target samples of A.7), and their state after the last update.
+    target_bound: Option<crate::threshold::TargetBoundParams>,
+    wasserstein: Option<crate::wasserstein::WassersteinParams>,
+    seed: u64,
+    context_bounds: (Vec<f64>, Vec<f64>),
+    sampling_retries: usize,
+    last_extension: Option<ExtensionState>,
 }
 
 impl UpdateRole {
@@ -569,6 +583,12 @@ impl UpdateRole {
             context: initial_context(setting),
             buffer: VecDeque::new(),
             last_dual: None,
+            target_bound: u.target_bound.clone(),
+            wasserstein: u.wasserstein.clone(),
+            seed,
+            context_bounds: (c.lower.clone(), c.upper.clone()),
+            sampling_retries: setting.curriculum().sampling_retries,
+            last_extension: None,
         })
     }
 
@@ -714,9 +734,10 @@ impl UpdateRole {
             policy_weights: wp,
             context_weights: wm,
             refit,
+            extension,
         } = match self.algorithm {
             Algorithm::Creps => self.fit_creps(&rewards, &phi, &samples)?,
-            Algorithm::Sprl => self.fit_sprl(
+            _ => self.fit_self_paced(
                 iteration,
                 &rewards,
                 &phi,
@@ -726,6 +747,7 @@ impl UpdateRole {
             )?,
         };
         self.last_dual = Some(sol.clone());
+        self.last_extension = extension;
         let d = context.dim();
         let summary = IterationSummary {
             iteration,
@@ -794,12 +816,14 @@ impl UpdateRole {
             policy_weights: wp,
             context_weights: Vec::new(),
             refit,
+            extension: None,
         })
     }
 
     /// SPRL: alpha, the dual (4.15) on the buffer, the joint refit, then the authors'
-    /// context variance floor if the setting has one.
-    fn fit_sprl(
+    /// context variance floor if the setting has one. `sprl-kl-bound` and
+    /// `sprl-wasserstein` differ in the dual step only ([`crate::extension_step`]).
+    fn fit_self_paced(
         &self,
         iteration: i64,
         rewards: &[f64],
@@ -814,16 +838,51 @@ impl UpdateRole {
             .map(|c| self.target.log_pdf(c) - self.context.log_pdf(c))
             .collect();
         let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
-        let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
-        let dual = SprlDual::new(
+        let inputs = DualInputs {
+            iteration,
             rewards,
             phi,
-            &log_ratio,
-            alpha,
-            self.epsilon,
-            self.value_ridge,
-        )?;
-        let sol = dual.solve_from(self.last_dual.as_ref())?;
+            contexts,
+            log_ratio: &log_ratio,
+            kl_estimate,
+            buffer_mean_reward,
+            epsilon: self.epsilon,
+            value_ridge: self.value_ridge,
+            last_dual: self.last_dual.as_ref(),
+            last: self.last_extension.as_ref(),
+        };
+        let (alpha, sol, extension) = match self.algorithm {
+            Algorithm::SprlKlBound => {
+                let params = self.target_bound.as_ref().expect("validated setting");
+                let step = kl_bound_step(params, &inputs)?;
+                (step.alpha, step.dual, Some(step.state))
+            }
+            Algorithm::SprlWasserstein => {
+                let params = self.wasserstein.as_ref().expect("validated setting");
+                let plan = PlanInputs {
+                    target: &self.target,
+                    current: &self.context,
+                    value_features: &self.value_features,
+                    bounds: (&self.context_bounds.0, &self.context_bounds.1),
+                    retries: self.sampling_retries,
+                    seed: self.seed,
+                };
+                let step = wasserstein_step(params, &inputs, &plan)?;
+                (step.alpha, step.dual, Some(step.state))
+            }
+            _ => {
+                let alpha = self.alpha.alpha(iteration, buffer_mean_reward, kl_estimate);
+                let dual = SprlDual::new(
+                    rewards,
+                    phi,
+                    &log_ratio,
+                    alpha,
+                    self.epsilon,
+                    self.value_ridge,
+                )?;
+                (alpha, dual.solve_from(self.last_dual.as_ref())?, None)
+            }
+        };
         let (wp, wm) = (sol.policy_weights.clone(), sol.context_weights.clone());
         let ctx: Vec<DVector<f64>> = contexts
             .iter()
@@ -856,6 +915,7 @@ impl UpdateRole {
             policy_weights: wp,
             context_weights: wm,
             refit,
+            extension,
         })
     }
 }

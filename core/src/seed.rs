@@ -29,6 +29,9 @@ pub enum Stream {
     /// Contexts from the target distribution whose mean features C-REPS uses as
     /// `E_mu[phi(c)]`.
     FeatureMean = 7,
+    /// Target samples `c2 ~ mu` of the transport plan of `sprl-wasserstein` (appendix A.7),
+    /// per update.
+    TargetPairs = 8,
 }
 
 /// SplitMix64 finaliser: a bijective mixer of 64-bit words.

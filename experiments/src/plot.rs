@@ -159,13 +159,23 @@ pub fn plot_experiment(dir: &Path) -> Result<PlotOutput> {
             continue;
         };
         let run = layout::run_dir(dir, &a.algorithm, seed);
-        if a.algorithm == "sprl" {
+        // Every self-paced algorithm moves its context distribution: SPRL's figure keeps
+        // its name, the chapter 7 variants' carry theirs.
+        if a.algorithm != "creps" {
             let m = RunMetrics::read(&run.join(layout::METRICS_FILE))?;
+            let stem = match a.algorithm.as_str() {
+                "sprl" => "context-evolution".to_string(),
+                other => format!("context-evolution-{other}"),
+            };
+            let label = match a.algorithm.as_str() {
+                "sprl" => "SPRL".to_string(),
+                other => other.to_string(),
+            };
             context_figure(
-                &format!("{name}: context distribution of SPRL, seed {seed} (3 sigma)"),
+                &format!("{name}: context distribution of {label}, seed {seed} (3 sigma)"),
                 &setting,
                 &m,
-                figures.join("context-evolution"),
+                figures.join(stem),
                 &mut out,
             )?;
         }
@@ -245,7 +255,7 @@ pub fn plot_run(run: &Path) -> Result<PlotOutput> {
     save(&curves, figures.join("learning-curves"), &mut out)?;
     let entropy = LearningCurves::entropy_from_summary(&title, std::slice::from_ref(&one));
     save(&entropy, figures.join("context-entropy"), &mut out)?;
-    if setting.update().algorithm == sprl_core::config::Algorithm::Sprl {
+    if setting.update().algorithm.is_self_paced() {
         context_figure(
             &format!(
                 "{}: context distribution of {} (3 sigma)",

@@ -67,7 +67,7 @@ impl Trainer for SettingTrainer {
     }
 
     fn algorithms(&self) -> Vec<Algorithm> {
-        vec![Algorithm::Sprl, Algorithm::Creps]
+        Algorithm::ALL.to_vec()
     }
 
     fn iterations(&self, _algorithm: Algorithm) -> usize {

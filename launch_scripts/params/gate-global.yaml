@@ -51,6 +51,23 @@ update:
       mode: steps
       iterations: [0, 120, 200, 300, 350, 400, 450, 500]
       values: [0.0, 0.05, 2.5, 50.0, 500.0, 1.0e4, 1.0e5, 1.0e6]
+    # sprl-kl-bound (chapter 7, docs/extensions.md): a step table at about the pace SPRL's
+    # penalty brings the distribution back (seed 1: KL 2.9 at 200, 1.1 at 240, 0.45 at 280)
+    target_bound:
+      threshold:
+        mode: steps
+        iterations: [0, 200, 225, 250, 275, 300, 350]
+        values: [.inf, 2.0, 1.0, 0.5, 0.2, 0.1, 0.05]
+      multiplier_cap: 1.0e6
+    # sprl-wasserstein (appendix A.7): a step table like this setting's alpha, alpha W about
+    # SPRL's alpha KL where its large steps begin (seed 1: 2.5 x 2.9 at 200, 50 x 0.14 at 300)
+    wasserstein:
+      alpha:
+        mode: steps
+        iterations: [0, 200, 300]
+        values: [0.0, 50.0, 500.0]
+      epsilon_gamma: 1.0
+      target_samples: 100
     evaluation:
       contexts: 100
       seed: 20190401

@@ -51,6 +51,27 @@ update:
       mode: steps
       iterations: [0, 80, 150, 200]
       values: [0.0, 1.0e-6, 0.1, 2.5]
+    # sprl-kl-bound (chapter 7, docs/extensions.md): KL(mu~ || mu) <= kappa_i instead of the
+    # penalty; a step table at about the pace SPRL's penalty moves the distribution (seed 1:
+    # KL 105 at 160, 44 at 200, 4.3 at 240, 0.4 at 260); unreachable thresholds are relaxed
+    # to the nearest reachable at eta_t = multiplier_cap
+    target_bound:
+      threshold:
+        mode: steps
+        iterations: [0, 150, 175, 200, 225, 250, 275, 300]
+        values: [.inf, 100.0, 60.0, 30.0, 10.0, 2.0, 0.5, 0.1]
+      multiplier_cap: 1.0e6
+    # sprl-wasserstein (appendix A.7, docs/extensions.md): the transport cost under the
+    # box-scaled Euclidean metric; a step table like this setting's alpha, its values such
+    # that alpha W is about what SPRL's alpha KL is where its steps begin (seed 1: 0.1 x 125
+    # at 150, 2.5 x 44 at 200, against W about 0.45 and 0.3)
+    wasserstein:
+      alpha:
+        mode: steps
+        iterations: [0, 150, 200]
+        values: [0.0, 30.0, 300.0]
+      epsilon_gamma: 1.0
+      target_samples: 100
     evaluation:
       contexts: 100
       seed: 20190401

@@ -74,6 +74,25 @@ update:
     context_variance_floor:
       lower: [3.0e-5, 3.0e-5]
       kl_threshold: 20.0
+    # sprl-kl-bound (chapter 7, docs/extensions.md): the automatic threshold, from the
+    # automatic alpha's offset on 5 % of the KL estimate less per update, down to 0.1 nats
+    target_bound:
+      threshold:
+        mode: auto
+        share: 0.05
+        offset: 90
+        floor: 0.1
+      multiplier_cap: 1.0e6
+    # sprl-wasserstein (appendix A.7): weight alpha automatic with this setting's share and
+    # offset
+    wasserstein:
+      alpha:
+        mode: auto
+        share: 0.15
+        offset: 90
+        cap: 1000.0
+      epsilon_gamma: 1.0
+      target_samples: 100
     evaluation:
       contexts: 100
       seed: 20190401

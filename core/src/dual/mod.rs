@@ -13,10 +13,14 @@ mod creps;
 mod kernels;
 mod minimize;
 mod sprl;
+mod target_bound;
 mod term;
+mod wasserstein;
 
 pub use creps::CrepsDual;
 pub use sprl::SprlDual;
+pub use target_bound::{TargetBoundDual, TargetBoundSolution};
+pub use wasserstein::{WassersteinDual, WassersteinSolution};
 
 use nalgebra::{DMatrix, DVector};
 
