@@ -237,7 +237,7 @@ impl<'a> TargetBoundDual<'a> {
     /// cannot be met within the context step bound `epsilon`: the solution at the cap is
     /// returned with `relaxed` set (the nearest reachable target KL, as far as the cap
     /// lets the weights go); the caller reports it. The policy and context bounds are
-    /// checked by each SPRL solve ([`check_bound`](super::check_bound)), the target bound
+    /// checked by each SPRL solve (`check_bound`), the target bound
     /// here: `KL^ <= kappa (1 + BOUND_TOLERANCE)` unless relaxed, else an error.
     pub fn solve_from(
         &self,

@@ -393,10 +393,10 @@ impl<'a> WassersteinDual<'a> {
     }
 
     /// The minimum of (E2.4) on its boundary `eta_mu -> 0` (module docs): `G_0` (E2.8)
-    /// minimised over `(ln eta_p, ln eta_g, omega, zeta)` ([`minimize_dual`]) from `warm` or
+    /// minimised over `(ln eta_p, ln eta_g, omega, zeta)` (`minimize_dual`) from `warm` or
     /// the cold start, then the context weights as the limit gives them: the
     /// maximum-entropy weights `softmax(Phi nu)` whose feature means match the policy
-    /// weights' ([`max_entropy_weights`]); the bracket `epsilon - KL(w^mu || uniform)` of
+    /// weights' (`max_entropy_weights`); the bracket `epsilon - KL(w^mu || uniform)` of
     /// the limit is `>= 0` (E2.9), and the bound check confirms it on every solution.
     fn solve_slack(
         &self,
@@ -487,8 +487,8 @@ impl<'a> WassersteinDual<'a> {
     /// Minimises the dual (E2.4): its limit `eta_mu -> 0` (module docs), from `warm` (the
     /// previous update's solution) when it has a plan, else from the authors' start
     /// (`eta_p = 1000`, `omega` by ridge regression, `Gamma = 0`, `eta_g` from the Gaussian
-    /// approximation of the plan bound, [`temperature_start`]); Newton with L-BFGS behind
-    /// it ([`minimize_dual`]). Every bound is checked on the result ([`check_bound`]):
+    /// approximation of the plan bound, `temperature_start`); Newton with L-BFGS behind
+    /// it (`minimize_dual`). Every bound is checked on the result (`check_bound`):
     /// policy and context weights against `epsilon`, the plan against `epsilon_gamma`; a
     /// violation is an error with its numbers. At `alpha = 0`: SPRL's limit (module docs).
     pub fn solve_from(
