@@ -73,12 +73,11 @@ fn both_variants_train_deterministically_and_their_bags_recompute() {
             "{algorithm}: {alpha:?}"
         );
         match algorithm {
-            // the bound bites from iteration 3 on; from 6 on it is out of reach: the cap
+            // the bound bites at iteration 3 (later the distribution keeps it by itself);
+            // from 6 on it is out of reach: the cap
             "sprl-kl-bound" => {
-                assert!(
-                    alpha[3..6].iter().all(|v| *v > 0.0 && *v < 1e6),
-                    "{alpha:?}"
-                );
+                assert!(alpha[3] > 0.0 && alpha[3] < 1e6, "{alpha:?}");
+                assert!(alpha[4..6].iter().all(|v| *v < 1e6), "{alpha:?}");
                 assert!(alpha[6..].iter().all(|v| *v == 1e6), "{alpha:?}");
             }
             _ => assert!(alpha[3..].iter().all(|v| *v == 30.0), "{alpha:?}"),
