@@ -3,7 +3,8 @@
 # instructions counted by valgrind's callgrind (repeatable for one binary whatever else the
 # machine does; about 50 times slower than a plain run), inclusive of callees.
 #
-# Usage: experiments/bench/phases.sh [SETTING]   (SPRL=path runs a given sprl binary)
+# Usage: experiments/bench/phases.sh [SETTING]   (SPRL=path runs a given sprl binary;
+#   ITERATIONS=n a shorter run, KEEP=file keeps the annotated profile there)
 set -euo pipefail
 setting="${1:-gate-precision-authors}"
 cd "$(dirname "$0")/../.."
@@ -17,9 +18,14 @@ command -v valgrind >/dev/null || { echo "phases.sh needs valgrind (callgrind)" 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" \
-  "$sprl" train --setting "$setting" --seed 1 --no-record --quiet --out "$work/run" \
+  "$sprl" train --setting "$setting" ${ITERATIONS:+--iterations "$ITERATIONS"} --seed 1 \
+  --no-record --quiet --out "$work/run" \
   >"$work/log" 2>&1 || { tail -20 "$work/log" >&2; exit 1; }
-callgrind_annotate --inclusive=yes --threshold=100 "$work/cg.out" >"$work/annotated" 2>/dev/null
+# Annotated from outside the checkout: inside it, callgrind_annotate finds the sources and
+# splits each function's count over the files its inlined code came from.
+(cd "$work" && callgrind_annotate --inclusive=yes --threshold=100 cg.out) >"$work/annotated" \
+  2>/dev/null
+[ -n "${KEEP:-}" ] && cp "$work/annotated" "$KEEP"
 # One line per phase: the inclusive count of the first of its symbols that the profile has
 # (the compiler inlines some functions in one build and not in another), as printed by
 # callgrind_annotate.
