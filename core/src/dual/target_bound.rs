@@ -19,7 +19,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::tr_dot;
+use super::kernels::{FeatureRows, tr_dot};
 use super::term::{lse_term, terms_hessian};
 use super::{BOUND_TOLERANCE, DualSolution, ETA_MIN, SprlDual, check_inputs};
 use crate::error::MathError;
@@ -42,6 +42,8 @@ const ROOT_TOLERANCE: f64 = 1e-8;
 pub struct TargetBoundDual<'a> {
     rewards: &'a [f64],
     phi: &'a DMatrix<f64>,
+    /// `phi` row by row, for the Hessians.
+    phi_rows: FeatureRows,
     /// `b_i = log mu(c_i) - log mu~_i(c_i)`.
     log_ratio: &'a [f64],
     threshold: f64,
@@ -103,6 +105,7 @@ impl<'a> TargetBoundDual<'a> {
         Ok(Self {
             rewards,
             phi,
+            phi_rows: FeatureRows::new(phi),
             log_ratio,
             threshold,
             multiplier_cap,
@@ -149,7 +152,7 @@ impl<'a> TargetBoundDual<'a> {
             .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
         let hess = hess.then(|| {
             // Over (eta_p, t, omega) from the two terms, then the b row, then t's map.
-            let h2 = terms_hessian(&[&tp, &tm], self.phi);
+            let h2 = terms_hessian(&[&tp, &tm], self.phi, &self.phi_rows);
             let n = 3 + f;
             let mut h = DMatrix::zeros(n, n);
             let at = |k: usize| if k < 2 { k } else { k + 1 };

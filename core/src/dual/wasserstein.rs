@@ -35,7 +35,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::tr_dot;
+use super::kernels::{FeatureRows, tr_dot};
 use super::minimize::{dual_failed, from_log_temperatures, in_log_temperatures, minimize_dual};
 use super::term::{lse_term, terms_hessian};
 use super::{
@@ -52,6 +52,8 @@ pub struct WassersteinDual<'a> {
     rewards: &'a [f64],
     /// Value features of the buffer's contexts `c1_i` (`M x F`).
     phi: &'a DMatrix<f64>,
+    /// `phi` row by row, for the Hessians.
+    phi_rows: FeatureRows,
     /// Value features of the target samples `c2_j` (`K x F`).
     psi: &'a DMatrix<f64>,
     /// `d(c1_i, c2_j)` (`M x K`).
@@ -142,6 +144,7 @@ impl<'a> WassersteinDual<'a> {
         Ok(Self {
             rewards,
             phi,
+            phi_rows: FeatureRows::new(phi),
             psi,
             distance,
             psi_mean: psi.row_mean().transpose(),
@@ -241,7 +244,7 @@ impl<'a> WassersteinDual<'a> {
         let (wo, wt) = (3, 3 + f);
         let mut h = DMatrix::zeros(n, n);
         // policy term over (eta_p, omega)
-        let hp = terms_hessian(&[tp], self.phi);
+        let hp = terms_hessian(&[tp], self.phi, &self.phi_rows);
         let idx_p = |k: usize| if k == 0 { 0 } else { wo + k - 1 };
         for r in 0..=f {
             for c in 0..=f {
@@ -249,7 +252,7 @@ impl<'a> WassersteinDual<'a> {
             }
         }
         // context term over (eta_mu, omega + omega~)
-        let hc = terms_hessian(&[tm], self.phi);
+        let hc = terms_hessian(&[tm], self.phi, &self.phi_rows);
         h[(1, 1)] += hc[(0, 0)];
         for a in 0..f {
             for base in [wo, wt] {
@@ -359,7 +362,7 @@ impl<'a> WassersteinDual<'a> {
         let hess = hess.then(|| {
             let n = 2 + 2 * f;
             let mut h = DMatrix::zeros(n, n);
-            let hp = terms_hessian(&[&tp], self.phi);
+            let hp = terms_hessian(&[&tp], self.phi, &self.phi_rows);
             let idx_p = |k: usize| if k == 0 { 0 } else { 1 + k };
             for r in 0..=f {
                 for c in 0..=f {
@@ -530,13 +533,16 @@ fn max_entropy_weights(
     let (n, f) = (phi.nrows(), phi.ncols());
     let zeros = vec![0.0; n];
     let ridge = 1e-12;
+    let phi_rows = FeatureRows::new(phi);
     let objective = |nu: &DVector<f64>, h: bool| {
         let t = lse_term(&zeros, 1.0, &(phi * nu), 1.0);
         Evaluation {
             value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
             grad: tr_dot(phi, &t.weights) - moments + nu * ridge,
             hess: h.then(|| {
-                let mut hh = terms_hessian(&[&t], phi).view((1, 1), (f, f)).into_owned();
+                let mut hh = terms_hessian(&[&t], phi, &phi_rows)
+                    .view((1, 1), (f, f))
+                    .into_owned();
                 for j in 0..f {
                     hh[(j, j)] += ridge;
                 }
