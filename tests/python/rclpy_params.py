@@ -17,6 +17,7 @@ where sizes are the responses' CDR sizes as rclpy serialises them. `set` prints
 """
 
 import json
+import math
 import os
 import sys
 import time
@@ -30,6 +31,18 @@ from rclpy.serialization import serialize_message
 SERVICE_TIMEOUT = 60.0
 # SPRL_CALL_TIMEOUT: a test that expects a call to go unanswered need not wait the default.
 CALL_TIMEOUT = float(os.environ.get('SPRL_CALL_TIMEOUT', '30'))
+
+
+def json_safe(value):
+    """The report with every non-finite float as its text ('inf', '-inf', 'nan'): JSON has no
+    Infinity, and a parameter may hold one (a threshold table's first step, "no bound")."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
 
 
 def fail(message):
@@ -130,7 +143,7 @@ def main():
             report = {n: query(node, n) for n in sys.argv[2:]}
         else:
             report = set_parameters(node, sys.argv[2], sys.argv[3:])
-        print(json.dumps(report), flush=True)
+        print(json.dumps(json_safe(report), allow_nan=False), flush=True)
     finally:
         node.destroy_node()
         rclpy.shutdown()
