@@ -91,23 +91,9 @@ pub(super) fn tr_dot_slice(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
 
 #[inline(always)]
 fn tr_dot_body(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
-    let n = phi.nrows();
-    let mut out = Vec::with_capacity(phi.ncols());
-    if n == 0 {
-        return DVector::zeros(phi.ncols());
-    }
-    let cols = phi.as_slice().chunks_exact(n);
-    let mut quads = phi.as_slice().chunks_exact(4 * n);
-    for quad in quads.by_ref() {
-        let (c0, rest) = quad.split_at(n);
-        let (c1, rest) = rest.split_at(n);
-        let (c2, c3) = rest.split_at(n);
-        out.extend(dot4_x4([c0, c1, c2, c3], v));
-    }
-    for col in cols.skip(out.len()) {
-        out.push(dot4(col, v));
-    }
-    DVector::from_vec(out)
+    tr_dot_many_body(phi, &[v])
+        .pop()
+        .expect("one product per vector")
 }
 
 /// [`tr_dot`] of several vectors in one pass over `Phi`: each quad of columns is read once
@@ -285,7 +271,7 @@ fn gram_rows_body(u: &[f64], m: usize, stride: usize) -> DMatrix<f64> {
     for j0 in (0..m).step_by(TILE) {
         for k0 in (j0..m).step_by(TILE) {
             let mut acc = [[0.0f64; TILE]; TILE];
-            for quad in u.chunks_exact(4 * stride) {
+            for quad in quads.clone() {
                 let r = |q: usize, at: usize| -> &[f64; TILE] {
                     quad[q * stride + at..q * stride + at + TILE]
                         .try_into()

@@ -10,6 +10,8 @@
 
 mod context_search;
 mod creps;
+#[cfg(test)]
+mod fd_check;
 mod kernels;
 mod minimize;
 mod sprl;
@@ -135,8 +137,8 @@ fn check_inputs(rewards: &[f64], phi: &DMatrix<f64>, epsilon: f64) -> Result<(),
 
 #[cfg(test)]
 mod tests {
+    use super::fd_check::finite_difference_check;
     use super::*;
-    use crate::optim::Evaluation;
 
     use crate::seed::{Stream, stream};
     use approx::assert_relative_eq;
@@ -150,25 +152,6 @@ mod tests {
             .collect();
         let ratio: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..1.0)).collect();
         (rewards, phi, ratio)
-    }
-
-    fn finite_difference_check(eval: impl Fn(&DVector<f64>, bool) -> Evaluation, x: DVector<f64>) {
-        let e = eval(&x, true);
-        let h = e.hess.expect("hessian");
-        for i in 0..x.len() {
-            let step = 1e-6 * x[i].abs().max(1.0);
-            let mut xp = x.clone();
-            let mut xm = x.clone();
-            xp[i] += step;
-            xm[i] -= step;
-            let (ep, em) = (eval(&xp, false), eval(&xm, false));
-            let fd = (ep.value - em.value) / (2.0 * step);
-            assert_relative_eq!(e.grad[i], fd, epsilon = 1e-6, max_relative = 1e-5);
-            let fd_grad = (&ep.grad - &em.grad) / (2.0 * step);
-            for j in 0..x.len() {
-                assert_relative_eq!(h[(j, i)], fd_grad[j], epsilon = 1e-5, max_relative = 1e-4);
-            }
-        }
     }
 
     #[test]

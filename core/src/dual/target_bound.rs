@@ -378,6 +378,7 @@ impl<'a> TargetBoundDual<'a> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::fd_check::finite_difference_check;
     use super::*;
     use crate::seed::{Stream, stream};
     use approx::assert_relative_eq;
@@ -397,24 +398,6 @@ mod tests {
         (rewards, phi, ratio)
     }
 
-    fn finite_difference_check(d: &TargetBoundDual, x: DVector<f64>) {
-        let e = d.evaluate(&x, true);
-        let h = e.hess.expect("hessian");
-        for i in 0..x.len() {
-            let step = 1e-6 * x[i].abs().max(1.0);
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[i] += step;
-            xm[i] -= step;
-            let (ep, em) = (d.evaluate(&xp, false), d.evaluate(&xm, false));
-            let fd = (ep.value - em.value) / (2.0 * step);
-            assert_relative_eq!(e.grad[i], fd, epsilon = 1e-6, max_relative = 1e-5);
-            let fd_grad = (&ep.grad - &em.grad) / (2.0 * step);
-            for j in 0..x.len() {
-                assert_relative_eq!(h[(j, i)], fd_grad[j], epsilon = 1e-5, max_relative = 1e-4);
-            }
-        }
-    }
-
     #[test]
     fn target_bound_gradient_and_hessian_match_finite_differences() {
         let (r, phi, ratio) = problem(60, 4, 3);
@@ -423,7 +406,7 @@ mod tests {
             vec![2.0, 1.5, 0.8, 1.0, -0.5, 3.0, 0.2],
             vec![0.5, 0.1, 3.0, -2.0, 1.0, 0.5, -1.0],
         ] {
-            finite_difference_check(&d, DVector::from_vec(x));
+            finite_difference_check(|x, h| d.evaluate(x, h), DVector::from_vec(x));
         }
     }
 

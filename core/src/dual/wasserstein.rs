@@ -570,6 +570,7 @@ fn max_entropy_weights(
 
 #[cfg(test)]
 mod tests {
+    use super::super::fd_check::finite_difference_check;
     use super::*;
     use crate::lse::weights_kl;
     use crate::seed::{Stream, stream};
@@ -616,24 +617,6 @@ mod tests {
         DVector::from_vec(vec![
             2.0, 1.5, 0.7, 1.0, -0.5, 3.0, 0.2, 0.4, -1.0, -0.3, 0.8, 0.5,
         ])
-    }
-
-    fn finite_difference_check(eval: impl Fn(&DVector<f64>, bool) -> Evaluation, x: DVector<f64>) {
-        let e = eval(&x, true);
-        let h = e.hess.expect("hessian");
-        for i in 0..x.len() {
-            let step = 1e-6 * x[i].abs().max(1.0);
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[i] += step;
-            xm[i] -= step;
-            let (ep, em) = (eval(&xp, false), eval(&xm, false));
-            let fd = (ep.value - em.value) / (2.0 * step);
-            assert_relative_eq!(e.grad[i], fd, epsilon = 1e-6, max_relative = 1e-5);
-            let fd_grad = (&ep.grad - &em.grad) / (2.0 * step);
-            for j in 0..x.len() {
-                assert_relative_eq!(h[(j, i)], fd_grad[j], epsilon = 1e-5, max_relative = 1e-4);
-            }
-        }
     }
 
     #[test]
