@@ -3,11 +3,15 @@
 # processes over DDS with a parameter file, prints where the logs go, and stops everything
 # cleanly on Ctrl-C or when the run ends. Used by gate.sh, reacher.sh, reacher-obstacle.sh.
 #
-#   launch_scripts/graph.sh --setting gate-precision [--envs K] [--seed N] [--domain D]
-#                           [--out DIR] [--run-id ID] [--record BAG] [-- ROS ARGS FOR EVERY NODE...]
+#   launch_scripts/graph.sh --setting gate-precision [--envs K | --remote-envs K] [--seed N]
+#                           [--domain D] [--out DIR] [--run-id ID] [--record BAG]
+#                           [-- ROS ARGS FOR EVERY NODE...]
 #
 #   --setting NAME  a file of launch_scripts/params/ (without .yaml), or a path to a .yaml
 #   --envs K        environment nodes sharing the episodes (default 1)
+#   --remote-envs K the learner only: no environment node here; the policy node waits for
+#                   environment_0..K-1, started on other hosts by launch_scripts/worker.sh
+#                   (README.md, "Workers on other hosts")
 #   --seed N        the run's seed (default 1)
 #   --domain D      ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)
 #   --out DIR       run directory of the update node (default runs/<setting>-seed<N>-dds)
@@ -24,6 +28,7 @@ root="$(cd "$here/.." && pwd)"
 
 setting="gate-precision"
 envs=1
+remote=""
 seed=1
 domain="${ROS_DOMAIN_ID:-0}"
 out=""
@@ -34,13 +39,14 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --setting) setting="$2"; shift 2 ;;
     --envs) envs="$2"; shift 2 ;;
+    --remote-envs) remote="$2"; shift 2 ;;
     --seed) seed="$2"; shift 2 ;;
     --domain) domain="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --run-id) run_id="$2"; shift 2 ;;
     --record) record="$2"; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "graph.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -54,6 +60,7 @@ else
 fi
 [[ -f "$params" ]] || { echo "graph.sh: no parameter file $params" >&2; exit 2; }
 [[ "$envs" =~ ^[1-9][0-9]*$ ]] || { echo "graph.sh: --envs must be a positive integer" >&2; exit 2; }
+[[ -z "$remote" || "$remote" =~ ^[1-9][0-9]*$ ]] || { echo "graph.sh: --remote-envs must be a positive integer" >&2; exit 2; }
 run_id="${run_id:-$name-seed$seed}"
 out="${out:-$root/runs/$name-seed$seed-dds}"
 
@@ -113,15 +120,24 @@ also=""
 start update update -p "out:=$out" -p "wait_for_nodes:=[${also#, }]"
 [[ -n "$record" ]] && start recorder recorder -p "bag:=$record"
 readers="update"
+local_envs="$envs"
+if [[ -n "$remote" ]]; then local_envs=0; envs="$remote"; fi
 for ((k = 0; k < envs; k++)); do readers="$readers, environment_$k"; done
-for ((k = 0; k < envs; k++)); do
+for ((k = 0; k < local_envs; k++)); do
   start "environment_$k" environment -p "worker_index:=$k" -p "workers:=$envs" \
     -p "wait_for_nodes:=[update$also]"
 done
 start policy policy -p "wait_for_nodes:=[$readers$also]"
 start curriculum curriculum -p "wait_for_nodes:=[policy$also]"
 
-echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
+if [[ -n "$remote" ]]; then
+  echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s) on other hosts"
+  rec=""
+  [[ -n "$record" ]] && rec=" --recorder"
+  echo "graph.sh: start them with launch_scripts/worker.sh --setting $setting --seed $seed --domain $domain --run-id $run_id --workers $envs --first I --envs K$rec"
+else
+  echo "graph.sh: $name, seed $seed, run id $run_id, domain $domain, $envs environment node(s)"
+fi
 for i in "${!pids[@]}"; do echo "graph.sh:   ${names[$i]} pid ${pids[$i]}"; done
 echo "graph.sh: logs in $logs; metrics in $out/metrics.csv"
 if [[ -n "$record" ]]; then echo "graph.sh: recording to $record"; fi
