@@ -90,3 +90,41 @@ fn both_variants_train_deterministically_and_their_bags_recompute() {
         );
     }
 }
+
+/// The shipped gate-precision schedule of `sprl-kl-bound`, seed 8, holds the target
+/// multiplier at its cap (1e6) from iteration 257 on. At iteration 260 an inner solve of
+/// the SPRL dual (eta_mu held, temperature about 4e6) fell to L-BFGS, which then ran its
+/// 20,000 iterations: its gradient in the solver's coordinates (`omega / t`) stayed at 1e-5,
+/// where the gradient in `omega` was 8e-11, long converged. L-BFGS now also stops on the
+/// natural gradient, and the run goes on past that update.
+#[test]
+fn kl_bound_at_its_multiplier_cap_solves_where_the_scaled_gradient_cannot_reach_tolerance() {
+    let cwd = scratch("extensions-cap");
+    let (ok, stdout, stderr) = sprl(
+        &cwd,
+        &[
+            "train",
+            "--quiet",
+            "--no-record",
+            "--setting",
+            "gate-precision",
+            "--algorithm",
+            "sprl-kl-bound",
+            "--seed",
+            "8",
+            "--iterations",
+            "262",
+            "--out",
+            "run",
+        ],
+    );
+    assert!(ok, "{stdout}{stderr}");
+    let metrics = std::fs::read_to_string(cwd.join("run/metrics.csv")).unwrap();
+    let alpha = alphas(&metrics);
+    assert_eq!(alpha.len(), 262, "one row per update: {metrics}");
+    assert!(
+        alpha[257..].iter().all(|a| *a == 1e6),
+        "the multiplier is at its cap: {:?}",
+        &alpha[250..]
+    );
+}

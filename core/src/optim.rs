@@ -90,7 +90,7 @@ pub struct NewtonFailure {
     pub last: NewtonResult,
 }
 
-fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64 {
+pub(crate) fn projected_grad_norm(x: &DVector<f64>, g: &DVector<f64>, lower: &[f64]) -> f64 {
     x.iter()
         .zip(g.iter())
         .zip(lower)
@@ -433,12 +433,19 @@ pub fn minimize_natural(
 /// `lower` bounds are handled by projection: trial points are clipped onto the box, and
 /// the convergence tests use the projected gradient (zero for a variable on its bound whose
 /// gradient pushes outward).
+///
+/// `converged(x, g)` is a further stopping test, checked before every iteration and after
+/// the last: for a problem solved in rescaled coordinates, the tolerance in the natural
+/// ones. (The duals' `omega / t` coordinates multiply the gradient by the temperature `t`,
+/// so at `t = 1e6` a gradient of `1e-9` there asks the feature means to agree within
+/// `1e-15`, below what the sums can resolve.)
 pub fn lbfgs(
     mut f: impl FnMut(&DVector<f64>) -> (f64, DVector<f64>),
     x0: DVector<f64>,
     lower: &[f64],
     max_iterations: usize,
     grad_tolerance: f64,
+    converged: impl Fn(&DVector<f64>, &DVector<f64>) -> bool,
 ) -> Result<NewtonResult, NewtonFailure> {
     const MEMORY: usize = 10;
     let project = |x: &mut DVector<f64>| {
@@ -468,7 +475,7 @@ pub fn lbfgs(
                 last: result(&x, fx, &g, iteration, evaluations),
             });
         }
-        if pnorm(&x, &g) < grad_tolerance {
+        if pnorm(&x, &g) < grad_tolerance || converged(&x, &g) {
             return Ok(result(&x, fx, &g, iteration, evaluations));
         }
         // Two-loop recursion for d = -H g, on the free variables.
@@ -555,6 +562,9 @@ pub fn lbfgs(
         if decrease <= 1e-13 * (1.0 + fx.abs()) && pnorm(&x, &g) < 1e-5 {
             return Ok(result(&x, fx, &g, iteration + 1, evaluations));
         }
+    }
+    if converged(&x, &g) {
+        return Ok(result(&x, fx, &g, max_iterations, evaluations));
     }
     Err(NewtonFailure {
         reason: format!("no convergence within {max_iterations} iterations"),

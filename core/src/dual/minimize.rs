@@ -150,12 +150,15 @@ pub(super) fn minimize_dual(
         x0,
         &lower,
         LBFGS_ITERATIONS,
-        1e-9,
+        DUAL_NEWTON.grad_tolerance,
+        |x, g| optim::projected_grad_norm(x, &natural(x, g), &lower) < DUAL_NEWTON.grad_tolerance,
     )
     .map_err(|e| dual_failed_log(e, k == 2))?;
     // L-BFGS stops on the log-space gradient, eta (epsilon - KL), which is small whenever
-    // eta is, KL bound violated or not; Newton from its result (near the optimum, where its
-    // model fits) restores the tolerance on epsilon - KL.
+    // eta is, KL bound violated or not, or on the natural gradient (the solver's gradient
+    // divided by the temperatures, which at a large temperature stays above the tolerance
+    // where the natural one is far below it); Newton from its result (near the optimum,
+    // where its model fits) restores the tolerance on epsilon - KL.
     let polish = optim::minimize_natural(&evaluate, r.x, &lower, options, &natural)
         .map_err(|f| dual_failed_log(f, k == 2))?;
     Ok(DualMinimum {
