@@ -153,6 +153,8 @@ struct Common {
     // Before `transport`: fields drop in order, and a subscription must go before its
     // participant (see `Transport`).
     summaries: Sub<msg::IterationSummary>,
+    /// Wakes the node's loop when one of its subscriptions received a sample.
+    wakeup: transport::Wakeup,
     watch: DiscoveryWatch,
     transport: Transport,
     settle: SettleParams,
@@ -177,7 +179,9 @@ impl Common {
         let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;
         let watch = DiscoveryWatch::new(&transport)?;
-        let summaries = transport.subscription(&transport::SUMMARY)?;
+        let mut summaries = transport.subscription(&transport::SUMMARY)?;
+        let wakeup = transport::Wakeup::new()?;
+        wakeup.watch(&mut summaries)?;
         let max = Some(startup.params.common.max_seconds)
             .filter(|s| *s > 0.0)
             .map(Duration::from_secs_f64);
@@ -186,6 +190,7 @@ impl Common {
             shapes: Shapes::of(&startup.setting),
             run_id: startup.run_id.clone(),
             summaries,
+            wakeup,
             watch,
             settle,
             flush,
@@ -310,6 +315,19 @@ impl Common {
         Ok(())
     }
 
+    /// Waits until one of the node's watched subscriptions (the summaries and those given to
+    /// [`Common::watch`]) has received a sample, at most `timeout` and at most
+    /// [`transport::WAKEUP_CAP`], so that a stop request or `max_seconds` is noticed in time.
+    fn wait(&self, timeout: Duration) {
+        self.wakeup.wait(timeout);
+    }
+
+    /// Wakes [`Common::wait`] when `sub` receives a sample. Every watched subscription must be
+    /// drained after each wait ([`transport::Wakeup`]).
+    fn watch<T: SprlMessage>(&self, sub: &mut Sub<T>) -> Result<(), NodeError> {
+        Ok(self.wakeup.watch(sub)?)
+    }
+
     /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
     fn stop_requested(&self) -> bool {
         self.stop
@@ -328,7 +346,8 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
     let mut c = Common::new(&startup)?;
     let mut role = Curriculum::new(&startup.setting, startup.seed);
     let contexts: Pub<msg::ContextBatch> = c.transport.publisher(&transport::CONTEXTS)?;
-    let distributions = c.transport.subscription(&transport::CONTEXT_DISTRIBUTION)?;
+    let mut distributions = c.transport.subscription(&transport::CONTEXT_DISTRIBUTION)?;
+    c.watch(&mut distributions)?;
     c.settle(
         &[output(&transport::CONTEXTS, &contexts)],
         "late subscribers get the kept batches",
@@ -363,7 +382,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
         }
         pending.retain(|i, _| *i >= next);
         if !busy {
-            transport::idle();
+            c.wait(transport::WAKEUP_CAP);
         }
     }
     c.flush(&[&contexts])?;
@@ -377,9 +396,12 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let mut c = Common::new(&startup)?;
     let mut role = PolicyRole::new(&startup.setting, startup.seed)?;
     let requests: Pub<msg::EpisodeRequest> = c.transport.publisher(&transport::EPISODE_REQUESTS)?;
-    let batches = c.transport.subscription(&transport::CONTEXTS)?;
-    let policies = c.transport.subscription(&transport::POLICY)?;
-    let retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
+    let mut batches = c.transport.subscription(&transport::CONTEXTS)?;
+    let mut policies = c.transport.subscription(&transport::POLICY)?;
+    let mut retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
+    c.watch(&mut batches)?;
+    c.watch(&mut policies)?;
+    c.watch(&mut retries)?;
     c.settle(
         &[output(&transport::EPISODE_REQUESTS, &requests)],
         "retries fill gaps",
@@ -469,7 +491,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             );
         }
         if !busy {
-            transport::idle();
+            c.wait(transport::WAKEUP_CAP);
         }
     }
     c.flush(&[&requests])?;
@@ -486,7 +508,8 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
         return Err(NodeError::WrongRole(startup.role));
     };
     let (index, workers) = (share.worker_index, share.workers.max(1));
-    let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
+    let mut requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
+    c.watch(&mut requests)?;
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
     c.settle(
         &[output(&transport::EPISODE_RESULTS, &results)],
@@ -497,7 +520,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     while !c.poll_finished()? {
         let batch = requests.drain();
         if batch.is_empty() {
-            transport::idle();
+            c.wait(transport::WAKEUP_CAP);
             continue;
         }
         for m in batch {
@@ -666,8 +689,10 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         )?)
     };
 
-    let requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
-    let results = c.transport.subscription(&transport::EPISODE_RESULTS)?;
+    let mut requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
+    let mut results = c.transport.subscription(&transport::EPISODE_RESULTS)?;
+    c.watch(&mut requests)?;
+    c.watch(&mut results)?;
     let retries: Pub<msg::EpisodeRetry> = c.transport.publisher(&transport::EPISODE_RETRIES)?;
     let policy_pub: Pub<msg::Policy> = c.transport.publisher(&transport::POLICY)?;
     let distribution_pub: Pub<msg::ContextDistribution> =
@@ -803,7 +828,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
         c.poll_finished()?;
         if !busy {
-            transport::idle();
+            c.wait(deadline.saturating_duration_since(Instant::now()));
         }
     }
     if let (Some(d), Some(last)) = (dir, last.as_ref()) {

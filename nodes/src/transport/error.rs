@@ -44,6 +44,9 @@ pub enum TransportError {
         /// `ros2-client`'s message.
         reason: String,
     },
+    /// The poll that wakes a node's loop on new samples could not be made or set up.
+    #[error("waiting for samples: {0}")]
+    Wakeup(String),
 }
 
 pub(super) fn create_error(

@@ -27,4 +27,4 @@ pub use topics::{
     EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, MARKERS, POLICY, SUMMARY, TopicSpec,
     WEIGHTS, backlog_qos, latched_qos, per_episode_qos,
 };
-pub use typed::{Acknowledged, Pub, Sub, idle};
+pub use typed::{Acknowledged, Pub, Sub, WAKEUP_CAP, Wakeup, idle};

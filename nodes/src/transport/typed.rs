@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use ros2_client::Subscription;
 use ros2_client::dds::rustdds;
+use ros2_client::dds::rustdds::mio1;
 use sprl_msgs::SprlMessage;
 
 use super::error::TransportError;
@@ -117,7 +118,66 @@ impl<T: SprlMessage> Sub<T> {
 }
 
 /// Sleeps a little between polls of idle subscriptions: short enough not to matter next to an
-/// episode, long enough not to spin a core.
+/// episode, long enough not to spin a core. For loops whose subscriptions are not all in a
+/// [`Wakeup`] (the recorder); the graph's nodes wait on theirs.
 pub fn idle() {
     std::thread::sleep(Duration::from_micros(300));
+}
+
+/// The longest a node's loop sleeps in [`Wakeup::wait`] when nothing arrives: the bound on
+/// how late it notices a stop request or its `max_seconds`.
+pub const WAKEUP_CAP: Duration = Duration::from_millis(20);
+
+/// Wakes a node's loop as soon as one of its subscriptions has received a sample, instead of
+/// polling them at a fixed interval: rustdds signals every change of a reader's cache on a
+/// socket pair that this poll watches. Every subscription given to [`Wakeup::watch`] must be
+/// drained (taken until empty) after each [`Wakeup::wait`]: taking reads the signals, and a
+/// sample that arrives after the last take signals anew, so none is waited for longer than
+/// the wait's timeout even if a signal were missed.
+pub struct Wakeup {
+    poll: std::cell::RefCell<mio1::Poll>,
+    events: std::cell::RefCell<mio1::Events>,
+}
+
+impl std::fmt::Debug for Wakeup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Wakeup").finish_non_exhaustive()
+    }
+}
+
+impl Wakeup {
+    /// A poll with nothing to watch yet.
+    pub fn new() -> Result<Wakeup, TransportError> {
+        let poll = mio1::Poll::new().map_err(|e| TransportError::Wakeup(e.to_string()))?;
+        Ok(Wakeup {
+            poll: std::cell::RefCell::new(poll),
+            events: std::cell::RefCell::new(mio1::Events::with_capacity(16)),
+        })
+    }
+
+    /// Wakes [`Wakeup::wait`] when `sub` receives a sample.
+    pub fn watch<T: SprlMessage>(&self, sub: &mut Sub<T>) -> Result<(), TransportError> {
+        self.poll
+            .borrow()
+            .registry()
+            .register(&mut sub.inner, mio1::Token(0), mio1::Interest::READABLE)
+            .map_err(|e| TransportError::Wakeup(format!("{}: {e}", sub.topic)))
+    }
+
+    /// Returns once a watched subscription has received something since the last drain, or
+    /// after `timeout` (at most [`WAKEUP_CAP`]).
+    pub fn wait(&self, timeout: Duration) {
+        let mut events = self.events.borrow_mut();
+        if let Err(e) = self
+            .poll
+            .borrow_mut()
+            .poll(&mut events, Some(timeout.min(WAKEUP_CAP)))
+            && e.kind() != std::io::ErrorKind::Interrupted
+        {
+            // Not expected of epoll; sleeping keeps the loop from spinning, and the next
+            // drain takes whatever arrived.
+            tracing::warn!("waiting for samples: {e}");
+            std::thread::sleep(timeout.min(WAKEUP_CAP));
+        }
+    }
 }
