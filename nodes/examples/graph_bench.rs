@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p sprl-nodes --example graph_bench -- [--setting NAME]
-//!     [--iterations N] [--reps R] [--seed S] [--domain D]
+//!     [--iterations N] [--reps R] [--seed S] [--domain D] [--threads]
 //! ```
 //!
 //! Defaults: gate-precision, the setting's own iteration count, 3 repetitions, seed 1, the
@@ -21,7 +21,11 @@
 //!   run time.
 //!
 //! With them go the machine's cores, CPU model and load average (`/proc/loadavg`) before and
-//! after.
+//! after. `--threads` adds, per DDS run, the CPU time, run-queue wait and context switches of
+//! the process's threads by name (`/proc/self/task/*/schedstat`, sampled every 50 ms while the
+//! run goes on, so a thread's last 50 ms before it ends are missed; start-up, discovery and
+//! shut-down included), and the UDP datagrams sent on the machine meanwhile
+//! (`/proc/net/snmp`, everyone's).
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
@@ -42,10 +46,11 @@ struct Options {
     reps: usize,
     seed: u64,
     domain: Option<u16>,
+    threads: bool,
 }
 
 const USAGE: &str =
-    "graph_bench [--setting NAME] [--iterations N] [--reps R] [--seed S] [--domain D]";
+    "graph_bench [--setting NAME] [--iterations N] [--reps R] [--seed S] [--domain D] [--threads]";
 
 fn parse_args() -> Result<Options, Box<dyn Error>> {
     let mut o = Options {
@@ -54,6 +59,7 @@ fn parse_args() -> Result<Options, Box<dyn Error>> {
         reps: 3,
         seed: 1,
         domain: None,
+        threads: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
@@ -67,6 +73,7 @@ fn parse_args() -> Result<Options, Box<dyn Error>> {
             "--reps" => o.reps = parse_number(&flag, &value()?)?,
             "--seed" => o.seed = parse_number(&flag, &value()?)?,
             "--domain" => o.domain = Some(parse_number(&flag, &value()?)?),
+            "--threads" => o.threads = true,
             other => return Err(format!("unknown argument `{other}`; usage: {USAGE}").into()),
         }
     }
@@ -167,6 +174,95 @@ fn over_dds(
     })
 }
 
+/// Per thread id: name, nanoseconds on a CPU, nanoseconds waiting for one, times scheduled.
+type ThreadTimes = std::collections::HashMap<String, (String, u64, u64, u64)>;
+
+fn thread_times() -> ThreadTimes {
+    let mut out = ThreadTimes::new();
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return out;
+    };
+    for entry in dir.flatten() {
+        let path = entry.path();
+        let name = std::fs::read_to_string(path.join("comm")).unwrap_or_default();
+        let stat = std::fs::read_to_string(path.join("schedstat")).unwrap_or_default();
+        let f: Vec<u64> = stat
+            .split_whitespace()
+            .filter_map(|x| x.parse().ok())
+            .collect();
+        if f.len() == 3 {
+            out.insert(
+                entry.file_name().to_string_lossy().into_owned(),
+                (name.trim().to_string(), f[0], f[1], f[2]),
+            );
+        }
+    }
+    out
+}
+
+/// The machine's UDP datagrams sent so far (`OutDatagrams` of `/proc/net/snmp`).
+fn udp_datagrams_sent() -> Option<u64> {
+    let snmp = std::fs::read_to_string("/proc/net/snmp").ok()?;
+    let mut udp = snmp.lines().filter(|l| l.starts_with("Udp:"));
+    let names: Vec<&str> = udp.next()?.split_whitespace().collect();
+    let values: Vec<&str> = udp.next()?.split_whitespace().collect();
+    let i = names.iter().position(|n| *n == "OutDatagrams")?;
+    values.get(i)?.parse().ok()
+}
+
+/// Samples [`thread_times`] every 50 ms while `run` goes on and prints, by thread name, what
+/// the threads that ran meanwhile used, and the UDP datagrams sent.
+fn with_thread_times<T>(
+    label: &str,
+    iterations: usize,
+    run: impl FnOnce() -> Result<T, Box<dyn Error>>,
+) -> Result<T, Box<dyn Error>> {
+    let before = thread_times();
+    let sent_before = udp_datagrams_sent();
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let sampler = {
+        let done = Arc::clone(&done);
+        std::thread::spawn(move || {
+            let mut last = ThreadTimes::new();
+            while !done.load(std::sync::atomic::Ordering::SeqCst) {
+                last.extend(thread_times());
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            last.extend(thread_times());
+            last
+        })
+    };
+    let outcome = run();
+    done.store(true, std::sync::atomic::Ordering::SeqCst);
+    let last = sampler.join().map_err(|_| "the thread sampler panicked")?;
+    let sent = udp_datagrams_sent()
+        .zip(sent_before)
+        .map(|(a, b)| a.saturating_sub(b));
+    let mut by_name: std::collections::BTreeMap<String, (f64, f64, u64)> = Default::default();
+    for (tid, (name, cpu, wait, switches)) in &last {
+        if name == "graph_bench" {
+            continue;
+        }
+        let (_, cpu0, wait0, switches0) = before.get(tid).cloned().unwrap_or_default();
+        let e = by_name.entry(name.clone()).or_default();
+        e.0 += cpu.saturating_sub(cpu0) as f64 / 1e9;
+        e.1 += wait.saturating_sub(wait0) as f64 / 1e9;
+        e.2 += switches.saturating_sub(switches0);
+    }
+    eprintln!("  {label}: threads by name: CPU s, run-queue wait s, times scheduled");
+    for (name, (cpu, wait, switches)) in by_name.iter().filter(|(_, v)| v.0 >= 0.005) {
+        eprintln!("    {name:<18} {cpu:7.3} {wait:7.3} {switches:8}");
+    }
+    match sent {
+        Some(n) => eprintln!(
+            "  {label}: {n} UDP datagrams sent on the machine ({:.0} per iteration)",
+            n as f64 / iterations as f64
+        ),
+        None => eprintln!("  {label}: UDP datagrams unknown (/proc/net/snmp)"),
+    }
+    outcome
+}
+
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
@@ -255,6 +351,11 @@ fn main() -> Result<(), Box<dyn Error>> {
                 };
                 let t = match *mode {
                     Mode::InProcess => in_process(&setting, options.seed, &out)?,
+                    Mode::Dds { envs } if options.threads => {
+                        with_thread_times(&format!("rep {rep} {mode}"), all_iterations, || {
+                            over_dds(&setting, &options, envs, &out)
+                        })?
+                    }
                     Mode::Dds { envs } => over_dds(&setting, &options, envs, &out)?,
                 };
                 if *mode != Mode::InProcess {
