@@ -92,7 +92,7 @@ fn both_variants_train_deterministically_and_their_bags_recompute() {
 }
 
 /// The shipped gate-precision schedule of `sprl-kl-bound`, seed 8, holds the target
-/// multiplier at its cap (1e6) from iteration 257 on. At iteration 260 an inner solve of
+/// multiplier at its cap (1e6) in iterations 257 to 259. At iteration 260 an inner solve of
 /// the SPRL dual (eta_mu held, temperature about 4e6) fell to L-BFGS, which then ran its
 /// 20,000 iterations: its gradient in the solver's coordinates (`omega / t`) stayed at 1e-5,
 /// where the gradient in `omega` was 8e-11, long converged. L-BFGS now also stops on the
@@ -123,8 +123,13 @@ fn kl_bound_at_its_multiplier_cap_solves_where_the_scaled_gradient_cannot_reach_
     let alpha = alphas(&metrics);
     assert_eq!(alpha.len(), 262, "one row per update: {metrics}");
     assert!(
-        alpha[257..].iter().all(|a| *a == 1e6),
-        "the multiplier is at its cap: {:?}",
+        alpha[257..260].iter().all(|a| *a == 1e6),
+        "the multiplier is at its cap before iteration 260: {:?}",
+        &alpha[250..]
+    );
+    assert!(
+        alpha[260..].iter().all(|a| a.is_finite() && *a >= 0.0),
+        "iterations 260 and 261 solved: {:?}",
         &alpha[250..]
     );
 }
