@@ -44,6 +44,14 @@ pub enum DamageKind {
         /// CRC of the bytes read.
         calculated: u32,
     },
+    /// The summary section's CRC in the footer does not match the bytes (its indexes and
+    /// statistics changed after they were written).
+    BadSummaryCrc {
+        /// CRC stored in the footer.
+        saved: u32,
+        /// CRC of the bytes read.
+        calculated: u32,
+    },
     /// A message refers to a channel never defined before it.
     UnknownChannel {
         /// The channel id.
@@ -87,6 +95,10 @@ impl fmt::Display for DamageKind {
             Self::BadDataCrc { saved, calculated } => write!(
                 f,
                 "data section CRC mismatch (stored {saved:08x}, computed {calculated:08x})"
+            ),
+            Self::BadSummaryCrc { saved, calculated } => write!(
+                f,
+                "summary section CRC mismatch (stored {saved:08x}, computed {calculated:08x})"
             ),
             Self::UnknownChannel { channel_id } => {
                 write!(f, "message on undefined channel {channel_id}")

@@ -133,6 +133,9 @@ pub(crate) fn scan<R: Read>(
     let mut offset = 8u64;
     s.intact_end = offset;
     let mut in_summary = false;
+    // The summary section's CRC (the footer's `summary_crc`): every byte from the first
+    // record after the data end up to the footer's `summary_offset_start`.
+    let mut summary_crc = crc32fast::Hasher::new();
     let mut body = Vec::new();
     loop {
         if offset == size {
@@ -200,6 +203,12 @@ pub(crate) fn scan<R: Read>(
         if !in_summary {
             crc.update(&head);
             crc.update(&body);
+        } else if opcode == OP_FOOTER {
+            summary_crc.update(&head);
+            summary_crc.update(&body[..body.len().min(16)]);
+        } else {
+            summary_crc.update(&head);
+            summary_crc.update(&body);
         }
         visit(
             &mut s,
@@ -213,6 +222,18 @@ pub(crate) fn scan<R: Read>(
             s.intact_end = offset;
         }
         if opcode == OP_FOOTER {
+            if in_summary && let Ok(Record::Footer(footer)) = mcap::parse_record(opcode, &body) {
+                let calculated = summary_crc.clone().finalize();
+                if footer.summary_crc != 0 && footer.summary_crc != calculated {
+                    s.damage.push(Damage {
+                        offset: record_offset,
+                        kind: DamageKind::BadSummaryCrc {
+                            saved: footer.summary_crc,
+                            calculated,
+                        },
+                    });
+                }
+            }
             // The closing magic must follow, and nothing after it.
             let left = size - offset;
             if left < 8 {

@@ -209,6 +209,41 @@ fn cut_in_the_summary_keeps_every_message() {
     }
 }
 
+/// A byte of the summary section changed after the bag was written (a statistics count, an
+/// index offset: what a reader that trusts the index would act on) breaks the footer's
+/// summary CRC: the file is named damaged at the footer, and `recover` rewrites its summary
+/// from the data, keeping every message.
+#[test]
+fn a_changed_summary_fails_its_crc_and_recover_rebuilds_it() {
+    let (dir, file) = finished_bag("summary-crc");
+    let file_name = file.file_name().unwrap().to_str().unwrap().to_string();
+    let bytes = std::fs::read(&file).unwrap();
+    let footer = mcap::read::footer(&bytes).unwrap();
+    assert_ne!(footer.summary_crc, 0, "the writer stores a summary CRC");
+    // The first summary record's last byte, well inside the summary section.
+    let at = footer.summary_start as usize + 20;
+    let bag = truncated_copy(&dir, &file, bytes.len() as u64, "summary-crc-copy", true);
+    let mut changed = bytes.clone();
+    changed[at] ^= 0x01;
+    std::fs::write(bag.join(&file_name), &changed).unwrap();
+    let info = BagInfo::read(&bag).unwrap();
+    let damage = &info.files[0].damage;
+    assert!(
+        damage
+            .iter()
+            .any(|d| matches!(d.kind, DamageKind::BadSummaryCrc { saved, .. } if saved == footer.summary_crc)),
+        "{info}"
+    );
+    assert!(!info.is_sound());
+    assert!(
+        info.to_string().contains("summary section CRC mismatch"),
+        "{info}"
+    );
+    recover_and_check(&bag, &file_name, &changed, ITERATIONS as usize * 21);
+    // The untouched bag is sound.
+    assert!(BagInfo::read(&dir).unwrap().is_sound());
+}
+
 #[test]
 fn corrupted_chunk_is_named_and_the_rest_kept() {
     let (dir, file) = finished_bag("corrupt");
