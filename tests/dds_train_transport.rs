@@ -235,7 +235,21 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
     let (ok, info) = sprl(&["bag", "info", bag_arg]);
     assert!(ok, "sprl bag info:\n{info}");
     assert_eq!(line, expected, "the DDS run's bag:\n{info}");
-    let errors: Vec<&str> = log.lines().filter(|l| l.contains("ERROR")).collect();
+    // rustdds 0.15.1 gives each endpoint removal 20 ms in a 4-slot channel to its event loop;
+    // on a loaded machine (load 8 to 12 here) the removals at shutdown can find it full and
+    // log `Cannot remove ... TrySendError::Full` (README, "Running the graph over DDS"): the
+    // endpoint goes with its participant anyway. Counted, not failed; any other error fails.
+    let removal_full = |l: &str| {
+        l.contains("rustdds::dds::pubsub: Cannot remove") && l.contains("TrySendError::Full")
+    };
+    let tolerated = log.lines().filter(|l| removal_full(l)).count();
+    if tolerated > 0 {
+        println!("{tolerated} rustdds `Cannot remove ... Full` lines at shutdown");
+    }
+    let errors: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("ERROR") && !removal_full(l))
+        .collect();
     assert!(errors.is_empty(), "errors logged:\n{}", errors.join("\n"));
 
     let (ok, verified) = sprl(&["bag", "verify", bag_arg]);
