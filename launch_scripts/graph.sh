@@ -25,6 +25,9 @@ set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
+me="graph.sh"
+# shellcheck source=lib.sh
+source "$here/lib.sh"
 
 setting="gate-precision"
 envs=1
@@ -51,30 +54,13 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 
-if [[ -f "$setting" ]]; then
-  params="$(cd "$(dirname "$setting")" && pwd)/$(basename "$setting")"
-  name="$(basename "$setting" .yaml)"
-else
-  params="$here/params/$setting.yaml"
-  name="$setting"
-fi
-[[ -f "$params" ]] || { echo "graph.sh: no parameter file $params" >&2; exit 2; }
+resolve_setting "$setting"
 [[ "$envs" =~ ^[1-9][0-9]*$ ]] || { echo "graph.sh: --envs must be a positive integer" >&2; exit 2; }
 [[ -z "$remote" || "$remote" =~ ^[1-9][0-9]*$ ]] || { echo "graph.sh: --remote-envs must be a positive integer" >&2; exit 2; }
 run_id="${run_id:-$name-seed$seed}"
 out="${out:-$root/runs/$name-seed$seed-dds}"
 
-bin="${SPRL_BIN_DIR:-}"
-if [[ -z "$bin" ]]; then
-  for candidate in "$root/target/release" "$root/target/debug"; do
-    if [[ -x "$candidate/update" && -x "$candidate/curriculum" && ( -z "$record" || -x "$candidate/recorder" ) ]]; then bin="$candidate"; break; fi
-  done
-fi
-if [[ -z "$bin" ]]; then
-  echo "graph.sh: building the node binaries (cargo build --release -p sprl-nodes --bins)"
-  (cd "$root" && cargo build --release -q -p sprl-nodes --bins)
-  bin="$root/target/release"
-fi
+find_bins update curriculum ${record:+recorder}
 
 logs="$out/logs"
 mkdir -p "$logs"
@@ -90,20 +76,6 @@ start() { # name binary [args...]
   names+=("$name")
 }
 
-stopping=0
-stop_all() {
-  [[ $stopping -eq 1 ]] && return
-  stopping=1
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for _ in $(seq 1 50); do
-    local alive=0
-    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [[ $alive -eq 0 ]] && break
-    sleep 0.1
-  done
-  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
-  wait 2>/dev/null || true
-}
 on_signal() {
   echo "graph.sh: stopping the graph"
   stop_all

@@ -32,6 +32,9 @@ set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
+me="worker.sh"
+# shellcheck source=lib.sh
+source "$here/lib.sh"
 
 setting=""
 envs=1
@@ -66,14 +69,7 @@ done
 
 fail() { echo "worker.sh: $*" >&2; exit 2; }
 [[ -n "$setting" ]] || fail "--setting is required (the learner's)"
-if [[ -f "$setting" ]]; then
-  params="$(cd "$(dirname "$setting")" && pwd)/$(basename "$setting")"
-  name="$(basename "$setting" .yaml)"
-else
-  params="$here/params/$setting.yaml"
-  name="$setting"
-fi
-[[ -f "$params" ]] || fail "no parameter file $params"
+resolve_setting "$setting"
 [[ "$envs" =~ ^[1-9][0-9]*$ ]] || fail "--envs must be a positive integer"
 [[ "$first" =~ ^[0-9]+$ ]] || fail "--first must be a non-negative integer"
 workers="${workers:-$((first + envs))}"
@@ -107,17 +103,7 @@ fi
 ip -4 route get 239.255.0.1 >/dev/null 2>&1 \
   || fail "no route for multicast (239.255.0.1): add a default route or ip route add 224.0.0.0/4 dev ${iface:-DEV}"
 
-bin="${SPRL_BIN_DIR:-}"
-if [[ -z "$bin" ]]; then
-  for candidate in "$root/target/release" "$root/target/debug"; do
-    if [[ -x "$candidate/environment" ]]; then bin="$candidate"; break; fi
-  done
-fi
-if [[ -z "$bin" ]]; then
-  echo "worker.sh: building the node binaries (cargo build --release -p sprl-nodes --bins)"
-  (cd "$root" && cargo build --release -q -p sprl-nodes --bins)
-  bin="$root/target/release"
-fi
+find_bins environment
 
 logs="${logs:-$root/runs/$name-seed$seed-worker-$first/logs}"
 mkdir -p "$logs"
@@ -135,20 +121,6 @@ for ((k = first; k < first + envs; k++)); do
 done
 echo "worker.sh: $name, seed $seed, run id $run_id, domain $domain; logs in $logs"
 
-stopping=0
-stop_all() {
-  [[ $stopping -eq 1 ]] && return
-  stopping=1
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for _ in $(seq 1 50); do
-    local alive=0
-    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
-    [[ $alive -eq 0 ]] && break
-    sleep 0.1
-  done
-  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
-  wait 2>/dev/null || true
-}
 trap 'echo "worker.sh: stopping"; stop_all; exit 130' INT TERM
 trap stop_all EXIT
 
