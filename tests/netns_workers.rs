@@ -23,7 +23,7 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use netns::Net;
-use support::{Graph, SMALL, episode_results, in_process, node_bin, read_bag, run_args, scratch};
+use support::{Graph, SMALL, in_process, node_bin, run_args, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(150);
 
@@ -160,27 +160,7 @@ fn small_reference() -> &'static str {
 /// The in-process run of FAULTS, recorded: (metrics.csv, bag directory).
 fn faults_reference() -> &'static (String, PathBuf) {
     static REF: OnceLock<(String, PathBuf)> = OnceLock::new();
-    REF.get_or_init(|| {
-        let dir = scratch("netns-inproc-faults");
-        let bag = dir.join("bag");
-        let mut cmd: Vec<String> = vec!["train".into()];
-        for (k, v) in FAULTS {
-            if *k == "setting" {
-                cmd.extend(["--setting".into(), v.to_string()]);
-            } else {
-                cmd.extend(["-p".into(), format!("{k}:={v}")]);
-            }
-        }
-        cmd.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
-        cmd.push(dir.join("run").display().to_string());
-        cmd.push("--bag".into());
-        cmd.push(bag.display().to_string());
-        let cmd: Vec<&str> = cmd.iter().map(String::as_str).collect();
-        let (ok, out) = support::sprl(&cmd);
-        assert!(ok, "sprl train:\n{out}");
-        let metrics = std::fs::read_to_string(dir.join("run/metrics.csv")).expect("metrics.csv");
-        (metrics, bag)
-    })
+    REF.get_or_init(|| support::record_reference(FAULTS, &scratch("netns-inproc-faults")))
 }
 
 /// A run of SMALL with `placement` (host of each environment node): its metrics equal the
@@ -235,53 +215,7 @@ fn four_remote_environment_nodes_on_two_hosts_match_the_in_process_run() {
 /// (attempt 0) are the in-process requests, byte for byte, and any others are retries; the
 /// episode results, duplicates from retries set aside, are the in-process results.
 fn check_bag(bag: &Path) {
-    let (ok, out) = support::sprl(&["bag", "verify", bag.to_str().expect("utf-8 path")]);
-    assert!(ok, "sprl bag verify {}:\n{out}", bag.display());
-    let want = read_bag(&faults_reference().1);
-    let got = read_bag(bag);
-    assert!(got.info.is_sound(), "{}", got.info);
-    for topic in [
-        "/sprl/contexts",
-        "/sprl/weights",
-        "/sprl/policy",
-        "/sprl/context_distribution",
-        "/sprl/summary",
-    ] {
-        let (g, w) = (&got.messages[topic], &want.messages[topic]);
-        assert_eq!(g.len(), w.len(), "{topic}: message count");
-        assert!(g == w, "{topic}: messages differ from the in-process run's");
-    }
-    let topic = "/sprl/episode_requests";
-    let (first, again): (Vec<&Vec<u8>>, Vec<&Vec<u8>>) =
-        got.messages[topic].iter().partition(|m| {
-            let r: sprl_msgs::msg::EpisodeRequest = sprl_msgs::decode(m).expect("a request");
-            r.attempt == 0
-        });
-    let want_requests: Vec<&Vec<u8>> = want.messages[topic].iter().collect();
-    assert_eq!(first.len(), want_requests.len(), "{topic}: first requests");
-    assert!(first == want_requests, "{topic}: first requests differ");
-    let topic = "/sprl/episode_results";
-    let mut results = episode_results(&got.messages[topic]);
-    let recorded = results.len();
-    results.dedup();
-    let keys: std::collections::BTreeSet<(i64, u32)> = results.iter().map(|r| (r.0, r.1)).collect();
-    assert_eq!(
-        keys.len(),
-        results.len(),
-        "two different results for one episode"
-    );
-    assert_eq!(
-        results,
-        episode_results(&want.messages[topic]),
-        "{topic}: the episodes differ from the in-process run's"
-    );
-    eprintln!(
-        "bag {}: {} retried requests, {} results recorded for {} episodes",
-        bag.display(),
-        again.len(),
-        recorded,
-        results.len()
-    );
+    support::assert_bag_matches(bag, &faults_reference().1, false);
 }
 
 /// A faulted run of FAULTS with two workers (environment_0 in host 1, environment_1 in host

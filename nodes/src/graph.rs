@@ -13,6 +13,15 @@
 //!    `weights`, `policy` and `context_distribution` for `i + 1`, then `summary` for `i`.
 //!
 //! Every node stops once `summary` reports the last iteration.
+//!
+//! Any node may die and be started again with the same command line: an environment node has
+//! no state; a curriculum or policy node takes the iteration the run has reached from the
+//! latched `summary` and the distribution or policy of that iteration from the latched
+//! `context_distribution` or `policy`, and goes on from there (what it publishes again for
+//! earlier iterations is the same bytes, and ignored); an update node given `-p resume:=BAG`
+//! recomputes the bag the recorder is writing and goes on where it ends, publishing its latest
+//! update again for nodes that start after it. A node whose peers have gone silent fails
+//! after `peer_timeout` ([`crate::peers`]), naming them; the update node after its retries.
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -30,10 +39,12 @@ use sprl_msgs::SprlMessage;
 use sprl_msgs::foreign::definitions::MARKER_ARRAY_DDS;
 use sprl_msgs::msg;
 
+use crate::bag::resume::Continuation;
 use crate::convert::{self, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
 use crate::marker_msgs;
 use crate::node_params::{ParamValue, RoleParams, ShellParams};
+use crate::peers::{Publishers, Silence};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
 use crate::transport::{self, Acknowledged, Pub, RawSample, Sub, Transport, TransportError};
@@ -82,7 +93,8 @@ pub enum NodeError {
     Sink(#[from] sprl_core::sink::SinkError),
     /// An iteration stayed incomplete after every retry.
     #[error(
-        "iteration {iteration}: {missing} episodes still missing after {retries} retries of {timeout:?}"
+        "iteration {iteration}: {missing} episodes still missing after {retries} retries of \
+         {timeout:?}; waiting for {waiting_for}"
     )]
     Stalled {
         /// Iteration.
@@ -93,7 +105,24 @@ pub enum NodeError {
         retries: u64,
         /// Wait per retry.
         timeout: Duration,
+        /// What is missing, and the nodes that publish it.
+        waiting_for: String,
     },
+    /// Nothing arrived from the node's peers for `peer_timeout`.
+    #[error(
+        "received nothing for {waited:?} (peer_timeout) while waiting for {awaiting}; {publishers}"
+    )]
+    PeersSilent {
+        /// The limit.
+        waited: Duration,
+        /// What the node waited for.
+        awaiting: String,
+        /// The nodes that publish it, and whether discovery still reports them.
+        publishers: String,
+    },
+    /// The bag to resume from cannot be continued.
+    #[error("resume: {0}")]
+    Resume(#[from] crate::bag::resume::ResumeError),
     /// The node waited longer than `max_seconds` in total.
     #[error("gave up after {0:?} without seeing the run's last summary")]
     Timeout(Duration),
@@ -108,6 +137,13 @@ pub enum NodeError {
 /// The node parameter (seconds) bounding the wait, once the run is over, for every matched
 /// reader to acknowledge everything the node published ([`Common::flush`]).
 const FLUSH_TIMEOUT: &str = "flush_timeout";
+
+/// The node parameter bounding the wait for anything from the node's peers ([`crate::peers`]).
+const PEER_TIMEOUT: &str = "peer_timeout";
+
+/// How often a node notes who publishes what ([`Common::check_peers`]), so that a node gone
+/// from discovery before the wait runs out is still named.
+const LOOK_EVERY: Duration = Duration::from_secs(1);
 
 /// The node parameter naming the nodes that must read what a node publishes.
 const WAIT_FOR_NODES: &str = "wait_for_nodes";
@@ -167,6 +203,13 @@ struct Common {
     max: Option<Duration>,
     finished: bool,
     stop: Option<Arc<std::sync::atomic::AtomicBool>>,
+    /// `peer_timeout`, 0 as `None`.
+    peer_timeout: Option<Duration>,
+    silence: Silence,
+    publishers: Publishers,
+    last_look: Option<Instant>,
+    /// The latest iteration a valid summary reported: where the run is.
+    latest_summary: Option<i64>,
 }
 
 impl Common {
@@ -175,6 +218,8 @@ impl Common {
         let p = &startup.params.common;
         let settle = SettleParams::new(p.discovery_quiet, p.discovery_min, p.discovery_timeout)?;
         let flush = seconds_parameter(FLUSH_TIMEOUT, p.flush_timeout)?;
+        let peer_timeout =
+            Some(seconds_parameter(PEER_TIMEOUT, p.peer_timeout)?).filter(|d| !d.is_zero());
         let wanted = wanted_nodes(startup)?;
         let started = Instant::now();
         let mut transport = Transport::new(startup.node.clone())?;
@@ -199,6 +244,11 @@ impl Common {
             max,
             finished: false,
             stop: startup.stop.clone(),
+            peer_timeout,
+            silence: Silence::new(peer_timeout, started),
+            publishers: Publishers::default(),
+            last_look: None,
+            latest_summary: None,
         })
     }
 
@@ -217,8 +267,13 @@ impl Common {
                 run_id: &self.run_id,
             };
             match check.common(&s, self.shapes.iterations.clone()) {
-                Ok(()) if s.iteration + 1 >= self.shapes.iterations.end => self.finished = true,
-                Ok(()) => {}
+                Ok(()) => {
+                    self.silence.heard(Instant::now());
+                    self.latest_summary = self.latest_summary.max(Some(s.iteration));
+                    if s.iteration + 1 >= self.shapes.iterations.end {
+                        self.finished = true;
+                    }
+                }
                 Err(r) => r.log(),
             }
         }
@@ -268,7 +323,10 @@ impl Common {
             stop.as_ref()
                 .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
         };
-        match watch.settle(&writers, *settle, *started, &stopped) {
+        let outcome = watch.settle(&writers, *settle, *started, &stopped);
+        // The peers' silence counts from here: a node may take the whole discovery wait to join.
+        self.silence = Silence::new(self.peer_timeout, Instant::now());
+        match outcome {
             SettleOutcome::Settled(after) => {
                 tracing::info!(
                     after_ms = after.as_millis() as u64,
@@ -328,6 +386,44 @@ impl Common {
         Ok(self.wakeup.watch(sub)?)
     }
 
+    /// Something arrived from the node's peers.
+    fn heard(&mut self) {
+        self.silence.heard(Instant::now());
+    }
+
+    /// Notes who publishes what (every [`LOOK_EVERY`]) and fails once nothing has arrived for
+    /// `peer_timeout`, with what the node waits for (`awaiting`: a description and the ROS
+    /// topics it comes on) and who publishes it.
+    fn check_peers(
+        &mut self,
+        awaiting: impl FnOnce(&Common) -> (String, Vec<String>),
+    ) -> Result<(), NodeError> {
+        let now = Instant::now();
+        if self
+            .last_look
+            .is_none_or(|t| now.duration_since(t) >= LOOK_EVERY)
+        {
+            self.publishers.observe(self.watch.publishing_nodes());
+            self.last_look = Some(now);
+        }
+        let Some(waited) = self.silence.exceeded(now) else {
+            return Ok(());
+        };
+        let (awaiting, topics) = awaiting(self);
+        let topics: Vec<String> = topics.iter().map(|t| format!("rt{t}")).collect();
+        Err(NodeError::PeersSilent {
+            waited,
+            awaiting,
+            publishers: self.publishers.describe(&topics),
+        })
+    }
+
+    /// Where a restarted node goes on: the iteration after the latest summary, if later than
+    /// `next`.
+    fn catch_up(&self, next: i64) -> Option<i64> {
+        self.latest_summary.map(|s| s + 1).filter(|n| *n > next)
+    }
+
     /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
     fn stop_requested(&self) -> bool {
         self.stop
@@ -358,10 +454,18 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
         let mut busy = false;
         for m in distributions.drain() {
             busy = true;
+            c.heard();
             let check = c.checker(&distributions);
             if let Some(g) = log_rejection(convert::distribution_from_msg(&check, &c.shapes, &m)) {
                 pending.insert(m.iteration, g);
             }
+        }
+        if let Some(n) = c.catch_up(next) {
+            tracing::info!(
+                iteration = n,
+                "the run is past iteration {next}; going on from {n}"
+            );
+            next = n;
         }
         while next < c.shapes.iterations.end {
             if next > 0 {
@@ -382,6 +486,19 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
         }
         pending.retain(|i, _| *i >= next);
         if !busy {
+            c.check_peers(|c| {
+                if next < c.shapes.iterations.end {
+                    (
+                        format!("the context distribution of iteration {next}"),
+                        vec![distributions.topic().to_string()],
+                    )
+                } else {
+                    (
+                        "the run's last summary".to_string(),
+                        vec![c.summaries.topic().to_string()],
+                    )
+                }
+            })?;
             c.wait(transport::WAKEUP_CAP);
         }
     }
@@ -416,6 +533,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
         let mut busy = false;
         for m in batches.drain() {
             busy = true;
+            c.heard();
             let check = c.checker(&batches);
             if let Some(b) = log_rejection(convert::contexts_from_msg(&check, &c.shapes, &m))
                 && b.iteration >= next
@@ -425,12 +543,21 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
         }
         for m in policies.drain() {
             busy = true;
+            c.heard();
             let check = c.checker(&policies);
             if let Some(p) = log_rejection(convert::policy_from_msg(&check, &c.shapes, &m))
                 && m.iteration > policy_iteration
             {
                 pending_policies.insert(m.iteration, p);
             }
+        }
+        if let Some(n) = c.catch_up(next) {
+            tracing::info!(
+                iteration = n,
+                "the run is past iteration {next}; going on from {n}"
+            );
+            next = n;
+            pending_batches.retain(|i, _| *i >= next);
         }
         while let Some(batch) = pending_batches.remove(&next) {
             if next > policy_iteration {
@@ -464,6 +591,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
         pending_policies.retain(|i, _| *i >= next);
         for m in retries.drain() {
             busy = true;
+            c.heard();
             let check = c.checker(&retries);
             let Some(episodes) = log_rejection(convert::retry_from_msg(&check, &c.shapes, &m))
             else {
@@ -491,6 +619,25 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             );
         }
         if !busy {
+            let have_batch = pending_batches.contains_key(&next);
+            c.check_peers(|c| {
+                if next >= c.shapes.iterations.end {
+                    (
+                        "the run's last summary".to_string(),
+                        vec![c.summaries.topic().to_string()],
+                    )
+                } else if have_batch {
+                    (
+                        format!("the policy of iteration {next}"),
+                        vec![policies.topic().to_string()],
+                    )
+                } else {
+                    (
+                        format!("the contexts of iteration {next}"),
+                        vec![batches.topic().to_string()],
+                    )
+                }
+            })?;
             c.wait(transport::WAKEUP_CAP);
         }
     }
@@ -520,9 +667,19 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     while !c.poll_finished()? {
         let batch = requests.drain();
         if batch.is_empty() {
+            c.check_peers(|c| {
+                (
+                    "episode requests or the run's last summary".to_string(),
+                    vec![
+                        requests.topic().to_string(),
+                        c.summaries.topic().to_string(),
+                    ],
+                )
+            })?;
             c.wait(transport::WAKEUP_CAP);
             continue;
         }
+        c.heard();
         for m in batch {
             if m.attempt == 0 && u64::from(m.episode) % workers != index {
                 continue;
@@ -586,6 +743,59 @@ fn insert_once<V: PartialEq + std::fmt::Debug>(
             "ignored a duplicate that differs from the first ({old:?} vs {value:?})"
         ),
     }
+}
+
+/// What an iteration that stays incomplete waits for: the requests (from the policy node)
+/// and the results (from the environment nodes that served those episodes before, or any
+/// publisher of results), with what discovery says of each node.
+fn stalled_on(
+    collected: Option<&Collect>,
+    missing: &[u32],
+    served_by: &BTreeMap<u32, String>,
+    publishers: &Publishers,
+    (requests, results): (&str, &str),
+) -> String {
+    let without_request = missing
+        .iter()
+        .filter(|e| !collected.is_some_and(|k| k.requests.contains_key(e)))
+        .count();
+    let without_result: Vec<u32> = missing
+        .iter()
+        .copied()
+        .filter(|e| !collected.is_some_and(|k| k.results.contains_key(e)))
+        .collect();
+    let mut parts = Vec::new();
+    if without_request > 0 {
+        parts.push(format!(
+            "the requests of {without_request} episodes ({})",
+            publishers.describe(&[format!("rt{requests}")])
+        ));
+    }
+    if !without_result.is_empty() {
+        let servers: std::collections::BTreeSet<&String> = without_result
+            .iter()
+            .filter_map(|e| served_by.get(e))
+            .collect();
+        let topic = format!("rt{results}");
+        let who = if servers.is_empty() {
+            publishers.describe(&[topic])
+        } else {
+            let all = publishers.of(&topic);
+            let named: Vec<String> = servers
+                .iter()
+                .map(|n| match all.iter().find(|p| &&p.node == n) {
+                    Some(p) => p.to_string(),
+                    None => format!("{n} (never seen in discovery)"),
+                })
+                .collect();
+            format!("last served by {}", named.join(", "))
+        };
+        parts.push(format!(
+            "the results of {} episodes ({who})",
+            without_result.len()
+        ));
+    }
+    parts.join(" and ")
 }
 
 /// Whether `name` may change while the update node runs: the KL bound and the alpha schedule.
@@ -668,13 +878,23 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     let RoleParams::Update(p) = &startup.params.role else {
         return Err(NodeError::WrongRole(startup.role));
     };
-    let mut learner = Learner::new(&setting, env, startup.seed, p.eval_workers as usize)?;
-    if setting.update().markers {
-        learner.draw_markers(MarkerBuilder::new(
-            &setting,
-            sprl_envs::build_scenery(&setting)?,
-        ));
-    }
+    let eval_workers = p.eval_workers as usize;
+    let with_markers = |mut learner: Learner| -> Result<Learner, NodeError> {
+        if setting.update().markers {
+            learner.draw_markers(MarkerBuilder::new(
+                &setting,
+                sprl_envs::build_scenery(&setting)?,
+            ));
+        }
+        Ok(learner)
+    };
+    let mut learner = with_markers(Learner::new(
+        &setting,
+        env.clone(),
+        startup.seed,
+        eval_workers,
+    )?)?;
+    let resume = p.resume.clone();
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
     let linger = Duration::from_secs_f64(p.linger);
@@ -724,11 +944,62 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
 
     let episodes = c.shapes.episodes;
     let iterations = c.shapes.iterations.end;
+    let algorithm = setting.update().algorithm.to_string();
     let mut collect: BTreeMap<i64, Collect> = BTreeMap::new();
     let mut current = c.shapes.iterations.start;
+    let mut last: Option<roles::UpdateResult> = None;
+    // After the discovery wait, so that what the recorder received from the node before this
+    // one has been flushed to the bag (it flushes every second).
+    if !resume.is_empty() {
+        let from = Continuation::read(std::path::Path::new(&resume))?;
+        from.check_run(&startup.setting, startup.seed, &c.run_id)?;
+        current = from.next_iteration();
+        for (i, rec) in from.pending() {
+            let k = collect.entry(i).or_default();
+            k.requests = rec.requests.clone();
+            k.results = rec.results.clone();
+        }
+        if let Some(d) = dir.as_mut() {
+            for row in &from.rows {
+                d.record(row)?;
+            }
+        }
+        if let Some(state) = from.state {
+            learner = with_markers(Learner::resumed(
+                &setting,
+                env.clone(),
+                state.update,
+                eval_workers,
+            )?)?;
+            // The latched topics' history died with the node before: nodes that start after
+            // this one get the latest update from here (the same bytes again).
+            let m = UpdateMessages::of(
+                SummaryContext {
+                    run_id: &c.run_id,
+                    iterations: iterations as u32,
+                    algorithm: &algorithm,
+                    epsilon: setting.update().epsilon,
+                },
+                &state.last,
+            );
+            weights_pub.publish(m.weights)?;
+            policy_pub.publish(m.policy)?;
+            distribution_pub.publish(m.distribution)?;
+            summary_pub.publish(m.summary)?;
+            last = Some(state.last);
+        }
+        tracing::info!(
+            bag = %resume,
+            iteration = current,
+            updates = from.rows.len(),
+            "resumed from the bag"
+        );
+    }
+    // The environment node that last served each episode index, to name it if its results
+    // go missing.
+    let mut served_by: BTreeMap<u32, String> = BTreeMap::new();
     let mut deadline = Instant::now() + timeout;
     let mut retried = 0u64;
-    let mut last: Option<roles::UpdateResult> = None;
     let started = Instant::now();
     while current < iterations {
         let mut busy = false;
@@ -748,6 +1019,9 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             if let Some(r) = log_rejection(convert::result_from_msg(&check, &c.shapes, &m))
                 && r.iteration >= current
             {
+                if served_by.get(&r.episode) != Some(&m.worker) {
+                    served_by.insert(r.episode, m.worker.clone());
+                }
                 let slot = &mut collect.entry(r.iteration).or_default().results;
                 insert_once(slot, r.episode, r, results.topic(), r.iteration);
             }
@@ -776,7 +1050,6 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                     publisher.publish(RawSample(bytes))?;
                 }
                 dir.accept(BusMessage::Update(&u))?;
-                let algorithm = setting.update().algorithm.to_string();
                 let m = UpdateMessages::of(
                     SummaryContext {
                         run_id: &c.run_id,
@@ -806,11 +1079,20 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
         if Instant::now() > deadline {
             if retried >= max_retries {
+                c.publishers.observe(c.watch.publishing_nodes());
+                let waiting_for = stalled_on(
+                    collect.get(&current),
+                    &missing,
+                    &served_by,
+                    &c.publishers,
+                    (requests.topic(), results.topic()),
+                );
                 return Err(NodeError::Stalled {
                     iteration: current,
                     missing: missing.len(),
                     retries: retried,
                     timeout,
+                    waiting_for,
                 });
             }
             tracing::warn!(
@@ -828,6 +1110,11 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
         c.poll_finished()?;
         if !busy {
+            // Who publishes what, noted while the nodes are there, for `stalled_on`.
+            if c.last_look.is_none_or(|t| t.elapsed() >= LOOK_EVERY) {
+                c.publishers.observe(c.watch.publishing_nodes());
+                c.last_look = Some(Instant::now());
+            }
             c.wait(deadline.saturating_duration_since(Instant::now()));
         }
     }

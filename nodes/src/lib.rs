@@ -20,7 +20,7 @@
 //! - [`bag`]: the rosbag2 tooling: an in-process run recorded, the `recorder` node, replay
 //!   (verify, resume), `sprl bag play`, and QoS as rosbag2 YAML;
 //! - [`discovery`], [`settle`]: when discovery has settled enough for a node's first sample,
-//!   and the wait for it;
+//!   and the wait for it; [`peers`]: which nodes a node waits for, and its `peer_timeout`;
 //! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
@@ -36,6 +36,7 @@ pub mod marker_msgs;
 pub mod names;
 pub mod node_params;
 pub mod params;
+pub mod peers;
 pub mod role;
 pub mod rosout;
 pub mod settle;

@@ -224,6 +224,10 @@ node_params! {
         /// Seconds to wait, once the run is over, for every matched reader to acknowledge
         /// everything the node published.
         flush_timeout: f64 = 60.0,
+        /// Seconds a node waits, once it has started, without receiving anything from the
+        /// nodes it depends on before it fails naming them (0: never). The update node's bound
+        /// is `episode_timeout` times `max_retries` instead.
+        peer_timeout: f64 = 60.0,
     }
 }
 
@@ -251,6 +255,9 @@ node_params! {
         eval_workers: u64 = 1,
         /// Seconds the node stays after the run, for late readers.
         linger: f64 = 1.0,
+        /// A bag of this run to continue from (empty: start the run): a restarted update node
+        /// recomputes the recorded iterations and goes on where the bag ends.
+        resume: String = String::new(),
     }
 }
 
@@ -402,11 +409,13 @@ mod tests {
                 "discovery_min",
                 "discovery_timeout",
                 "flush_timeout",
+                "peer_timeout",
                 "episode_timeout",
                 "max_retries",
                 "out",
                 "eval_workers",
-                "linger"
+                "linger",
+                "resume"
             ]
         );
         let changed = UpdateParams {

@@ -3,7 +3,7 @@
 //! publishes, which says which nodes a participant holds) and the wait before a node's first
 //! sample until it has settled.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
 use ros2_client::QosProfile;
@@ -158,6 +158,24 @@ impl DiscoveryWatch {
                 Err(e) => tracing::debug!("an unreadable {DISCOVERY_TOPIC} sample: {e}"),
             }
         }
+    }
+
+    /// The nodes that own a discovered writer, by DDS topic ([`crate::peers::publishing_nodes`]).
+    pub fn publishing_nodes(&mut self) -> BTreeMap<String, BTreeSet<String>> {
+        self.take_announcements();
+        let writers: Vec<(Guid, String)> = self
+            .participant
+            .discovered_writers()
+            .into_iter()
+            .map(|w| {
+                (
+                    w.writer_proxy.remote_writer_guid.to_bytes(),
+                    w.publication_topic_data.topic_name.clone(),
+                )
+            })
+            .collect();
+        let participants: Vec<AnnouncedParticipant> = self.announced.values().cloned().collect();
+        crate::peers::publishing_nodes(&writers, &participants)
     }
 
     /// The discovery state now, for `writers`.

@@ -22,6 +22,7 @@ use sprl_core::runner::{self, ResumeState, RunOptions};
 use sprl_core::sink::{Sink, SinkError};
 use sprl_nodes::bag::bus_recorder::{Recorder, RunIdentity};
 use sprl_nodes::bag::replay::RecordedRun;
+use sprl_nodes::bag::resume::Continuation;
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphError, LocalGraphOptions, SettingSource};
 
 /// How the four roles of a run talk to each other.
@@ -177,23 +178,8 @@ struct Resume {
 
 /// Reads and recomputes the bag to resume from.
 fn load_resume(bag: &Path) -> anyhow::Result<Resume> {
-    let run = RecordedRun::read(bag).with_context(|| format!("reading bag {}", bag.display()))?;
-    for p in &run.info.problems {
-        tracing::warn!(bag = %bag.display(), "{p}");
-    }
-    if let Err(e) = run.info.check() {
-        tracing::warn!("{e}; resuming from the intact part");
-    }
-    let replay = run
-        .replay()
-        .with_context(|| format!("recomputing the run in {}", bag.display()))?;
-    if let Some(m) = &replay.mismatch {
-        bail!(
-            "{}: the recorded run does not recompute ({m}); not resuming from it",
-            bag.display()
-        );
-    }
-    let Some(state) = replay.state else {
+    let c = Continuation::read(bag)?;
+    let Some(state) = c.state else {
         bail!(
             "{}: no complete iteration recorded; start a new run instead",
             bag.display()
@@ -201,9 +187,9 @@ fn load_resume(bag: &Path) -> anyhow::Result<Resume> {
     };
     Ok(Resume {
         bag: bag.to_path_buf(),
-        run,
+        run: c.run,
         state,
-        rows: replay.summaries,
+        rows: c.rows,
     })
 }
 

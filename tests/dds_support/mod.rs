@@ -357,3 +357,109 @@ pub fn episode_results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
     v.sort_unstable();
     v
 }
+
+/// Each distinct message once, in the order of first appearance: what a topic held before a
+/// restarted node published some of its messages again (the same bytes).
+pub fn first_of_each(messages: &[Vec<u8>]) -> Vec<&Vec<u8>> {
+    let mut seen = std::collections::BTreeSet::new();
+    messages.iter().filter(|m| seen.insert(*m)).collect()
+}
+
+/// Checks the recorder's bag `bag` of a DDS run against `want`, the in-process bag of the
+/// same run: it verifies, is sound, holds the in-process contexts, weights, policies, context
+/// distributions, summaries and first requests (attempt 0) byte for byte, and its episode
+/// results, duplicates from retries set aside, are the in-process ones. With `repeats`,
+/// identical repeats of a message (from restarted nodes) are set aside first. Prints the
+/// retried requests and duplicate results it saw.
+pub fn assert_bag_matches(bag: &Path, want: &Path, repeats: bool) {
+    let (ok, out) = sprl(&["bag", "verify", bag.to_str().expect("utf-8 path")]);
+    assert!(ok, "sprl bag verify {}:\n{out}", bag.display());
+    let want = read_bag(want);
+    let got = read_bag(bag);
+    assert!(got.info.is_sound(), "{}", got.info);
+    let view = |m: &[Vec<u8>]| -> Vec<Vec<u8>> {
+        if repeats {
+            first_of_each(m).into_iter().cloned().collect()
+        } else {
+            m.to_vec()
+        }
+    };
+    for topic in [
+        "/sprl/contexts",
+        "/sprl/weights",
+        "/sprl/policy",
+        "/sprl/context_distribution",
+        "/sprl/summary",
+    ] {
+        let (g, w) = (view(&got.messages[topic]), &want.messages[topic]);
+        assert_eq!(g.len(), w.len(), "{topic}: message count");
+        assert!(
+            &g == w,
+            "{topic}: messages differ from the in-process run's"
+        );
+    }
+    let topic = "/sprl/episode_requests";
+    let (first, again): (Vec<Vec<u8>>, Vec<Vec<u8>>) =
+        view(&got.messages[topic]).into_iter().partition(|m| {
+            let r: sprl_msgs::msg::EpisodeRequest = sprl_msgs::decode(m).expect("a request");
+            r.attempt == 0
+        });
+    let want_requests = &want.messages[topic];
+    assert_eq!(first.len(), want_requests.len(), "{topic}: first requests");
+    assert!(&first == want_requests, "{topic}: first requests differ");
+    let topic = "/sprl/episode_results";
+    let mut results = episode_results(&got.messages[topic]);
+    let recorded = results.len();
+    results.dedup();
+    let keys: std::collections::BTreeSet<(i64, u32)> = results.iter().map(|r| (r.0, r.1)).collect();
+    assert_eq!(
+        keys.len(),
+        results.len(),
+        "two different results for one episode"
+    );
+    assert_eq!(
+        results,
+        episode_results(&want.messages[topic]),
+        "{topic}: the episodes differ from the in-process run's"
+    );
+    eprintln!(
+        "bag {}: {} retried requests, {} results recorded for {} episodes",
+        bag.display(),
+        again.len(),
+        recorded,
+        results.len()
+    );
+}
+
+/// Records the in-process run of `overrides` (seed 1) to `<dir>/bag`, its run directory in
+/// `<dir>/run`: (metrics.csv, bag directory).
+pub fn record_reference(overrides: &[(&str, &str)], dir: &Path) -> (String, PathBuf) {
+    let bag = dir.join("bag");
+    let mut cmd: Vec<String> = vec!["train".into()];
+    for (k, v) in overrides {
+        if *k == "setting" {
+            cmd.extend(["--setting".into(), v.to_string()]);
+        } else {
+            cmd.extend(["-p".into(), format!("{k}:={v}")]);
+        }
+    }
+    cmd.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
+    cmd.push(dir.join("run").display().to_string());
+    cmd.push("--bag".into());
+    cmd.push(bag.display().to_string());
+    let cmd: Vec<&str> = cmd.iter().map(String::as_str).collect();
+    let (ok, out) = sprl(&cmd);
+    assert!(ok, "sprl train:\n{out}");
+    let metrics = std::fs::read_to_string(dir.join("run/metrics.csv")).expect("metrics.csv");
+    (metrics, bag)
+}
+
+/// Sends SIGINT to `child` (a process this test started).
+pub fn interrupt(child: &Child) {
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill")
+        .success();
+    assert!(ok, "kill -INT {}", child.id());
+}
