@@ -63,8 +63,7 @@ impl std::fmt::Display for Publisher {
         if self.present {
             write!(
                 f,
-                "{} (still in discovery: a node killed without a goodbye stays there until its \
-                 lease ends)",
+                "{} (in discovery: running, or killed less than a lease ago)",
                 self.node
             )
         } else {
@@ -214,7 +213,10 @@ mod tests {
         );
         let text = p.describe(&[contexts, "rt/sprl/policy".to_string()]);
         assert!(
-            text.starts_with("/sprl/contexts is published by /sprl/a (gone from discovery), /sprl/b (still in discovery"),
+            text.starts_with(
+                "/sprl/contexts is published by /sprl/a (gone from discovery), /sprl/b (in \
+                 discovery: running, or killed less than a lease ago)"
+            ),
             "{text}"
         );
         assert!(
