@@ -141,15 +141,36 @@ impl Learner {
         requests: &[EpisodeRequest],
         results: &[EpisodeResult],
     ) -> Result<Option<UpdateResult>, StepError> {
-        let Some(mut out) = self.update.ingest(iteration, requests, results)? else {
+        let Some(mut out) = self.update(iteration, requests, results)? else {
             return Ok(None);
         };
+        self.evaluate(&mut out)?;
+        Ok(Some(out))
+    }
+
+    /// The first half of [`Learner::step`]: the update alone, its summary without the
+    /// evaluation. A driver may publish the new policy before [`Learner::evaluate`], so that
+    /// the next iteration's episodes run while the policy is evaluated; the outcome is the
+    /// same.
+    pub fn update(
+        &mut self,
+        iteration: i64,
+        requests: &[EpisodeRequest],
+        results: &[EpisodeResult],
+    ) -> Result<Option<UpdateResult>, StepError> {
+        Ok(self.update.ingest(iteration, requests, results)?)
+    }
+
+    /// The second half of [`Learner::step`]: evaluates `update`'s policy into its summary when
+    /// the evaluation protocol says so.
+    pub fn evaluate(&mut self, update: &mut UpdateResult) -> Result<(), StepError> {
+        let iteration = update.iteration;
         if self.evaluation.due(iteration, self.iterations.end) {
             let (stats, episodes) = self
                 .evaluator
-                .evaluate_traced(&out.policy, iteration, self.workers, self.traced)
+                .evaluate_traced(&update.policy, iteration, self.workers, self.traced)
                 .map_err(|source| StepError::Evaluation { iteration, source })?;
-            out.summary.eval = Some(stats);
+            update.summary.eval = Some(stats);
             if self.traced > 0 {
                 self.traces = Some(EvaluationTraces {
                     iteration,
@@ -157,7 +178,7 @@ impl Learner {
                 });
             }
         }
-        Ok(Some(out))
+        Ok(())
     }
 
     /// From the next update on, draws each update's markers with `builder`

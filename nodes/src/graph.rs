@@ -10,7 +10,8 @@
 //! 4. the update node collects the `N` requests and results of `i`, keyed by episode (duplicates
 //!    ignored, malformed messages rejected), asks for missing episodes on `episode_retries`
 //!    after `episode_timeout` seconds, runs the update (from `i = 0` on) and publishes
-//!    `weights`, `policy` and `context_distribution` for `i + 1`, then `summary` for `i`.
+//!    `weights`, `policy` and `context_distribution` for `i + 1`, then evaluates the new
+//!    policy (while the next iteration's episodes run) and publishes `summary` for `i`.
 //!
 //! Every node stops once `summary` reports the last iteration.
 //!
@@ -1036,8 +1037,21 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting) {
                 learner.retune(setting.update());
             }
-            if let Some(u) = learner.step(current, &reqs, &ress)? {
+            if let Some(mut u) = learner.update(current, &reqs, &ress)? {
                 let i = u.iteration;
+                let context = SummaryContext {
+                    run_id: &c.run_id,
+                    iterations: iterations as u32,
+                    algorithm: &algorithm,
+                    epsilon: setting.update().epsilon,
+                };
+                // The next iteration needs only the policy and the context distribution: they
+                // go out before the evaluation, which then runs while the next episodes do.
+                let m = UpdateMessages::of(context, &u);
+                weights_pub.publish(m.weights)?;
+                policy_pub.publish(m.policy)?;
+                distribution_pub.publish(m.distribution)?;
+                learner.evaluate(&mut u)?;
                 if let (Some(shapes), Some(publisher)) = (learner.markers(&u, &reqs), &markers_pub)
                 {
                     let bytes =
@@ -1050,19 +1064,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                     publisher.publish(RawSample(bytes))?;
                 }
                 dir.accept(BusMessage::Update(&u))?;
-                let m = UpdateMessages::of(
-                    SummaryContext {
-                        run_id: &c.run_id,
-                        iterations: iterations as u32,
-                        algorithm: &algorithm,
-                        epsilon: setting.update().epsilon,
-                    },
-                    &u,
-                );
-                weights_pub.publish(m.weights)?;
-                policy_pub.publish(m.policy)?;
-                distribution_pub.publish(m.distribution)?;
-                summary_pub.publish(m.summary)?;
+                summary_pub.publish(convert::summary_to_msg(context, &u.summary))?;
                 tracing::info!(
                     iteration = i,
                     mean_reward = u.summary.mean_reward,
