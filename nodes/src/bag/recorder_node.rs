@@ -10,7 +10,10 @@
 //!   and not recorded: without their definition the bag could not describe them.
 //! - The subscription asks for what the first writers offer (reliable only from reliable
 //!   writers, transient-local only from transient-local ones, so that it matches them and
-//!   receives the latched samples published before it joined), with a deep history.
+//!   receives the latched samples published before it joined). Its history depth is how far
+//!   the recorder may fall behind without losing a sample and, because rustdds keeps that
+//!   many samples of each topic for good, what the topic costs in memory: 4,096 for the
+//!   per-episode topics, 128 for the others (`PER_EPISODE_DEPTH`, `PER_ITERATION_DEPTH`).
 //! - Each message is stored as its received CDR bytes, without the zero bytes RTPS pads a
 //!   payload with to a multiple of 4 (RustDDS writers do not announce them; they are found by
 //!   decoding the message, and only removed when the bytes before them re-encode exactly); its
@@ -70,8 +73,40 @@ const DISCOVERY_PERIOD: Duration = Duration::from_millis(200);
 /// How often the bag is flushed while messages arrive.
 const FLUSH_PERIOD: Duration = Duration::from_secs(1);
 
-/// History depth of the recorder's subscriptions.
-const HISTORY: usize = transport::EPISODE_HISTORY;
+/// History depth of the recorder's subscriptions to the per-episode topics (episode requests,
+/// results and retries): [`transport::EPISODE_HISTORY`], as the graph's own readers of them.
+///
+/// The depth of a subscription is both what the topic costs the recorder in memory and how far
+/// the recorder may fall behind before it loses a sample. rustdds keeps a topic's received
+/// samples in one cache per participant and topic, whose limit is the largest of the
+/// `KeepLast` depths and `RESOURCE_LIMITS max_samples` (64 when none is given) of the topic and
+/// the readers created on it, and never shrinks (rustdds 0.15.1 `src/structure/dds_cache.rs`
+/// 180-212, called from `src/dds/participant.rs` 1580 and `src/dds/pubsub.rs` 1171; what remote
+/// writers offer is not used). The cache evicts by count only, oldest first and whether or not
+/// the reader took the samples (`remove_changes_before`, dds_cache.rs 489-551, always called
+/// with `Timestamp::ZERO`, dds_cache.rs 107 and 340); a take only moves the reader's read
+/// pointer (`src/dds/with_key/simpledatareader.rs` 381-384). So each topic holds its last
+/// `depth` samples for the whole run, and a sample evicted before it was taken is gone: the
+/// reader acknowledged it on arrival, so the writer does not send it again.
+const PER_EPISODE_DEPTH: usize = transport::EPISODE_HISTORY;
+
+/// History depth of the recorder's subscriptions to every other topic: those of one sample per
+/// iteration (policy, context distribution, summary, weights, markers, context batches).
+///
+/// With [`PER_EPISODE_DEPTH`] for these too the recorder held the last 4,096 of each, about
+/// 47 KB per iteration (markers 25 KB, weights 16 KB, policy 2 KB, context batch 1.7 KB for
+/// gate-precision), so it grew by about 45 MiB per 1,000 iterations until iteration 4,096 and
+/// only then stayed flat (README, "Soak"). 128 samples hold more iterations than the
+/// per-episode depth does (4,096 / 100 episodes = 41 iterations for the gate, 82 for the
+/// reacher's 50), so the recorder may fall as far behind as before without losing any of
+/// them, and they are at least [`transport::BATCH_BACKLOG`], so that the latched context
+/// batches a late recorder receives at once all fit.
+const PER_ITERATION_DEPTH: usize = 128;
+
+// The two promises of PER_ITERATION_DEPTH: the latched backlog fits, and its iterations cover
+// the per-episode depth's at 50 episodes per iteration (the reacher's; the gate's 100 need less).
+const _: () = assert!(PER_ITERATION_DEPTH >= transport::BATCH_BACKLOG);
+const _: () = assert!(PER_ITERATION_DEPTH * 50 >= PER_EPISODE_DEPTH);
 
 /// Why the recorder could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -204,12 +239,12 @@ pub struct RecordReport {
     pub stopped_by: &'static str,
 }
 
-/// A graph topic's QoS, by the type and name it has in `namespace`.
-fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Delivery> {
+/// The graph's topics: relative name, ROS type and delivery.
+fn graph_topics() -> [(&'static str, String, Delivery); 9] {
     fn one<T: SprlMessage>(spec: &transport::TopicSpec<T>) -> (&'static str, String, Delivery) {
         (spec.name, T::ros_type_name(), spec.delivery)
     }
-    let graph = [
+    [
         one(&transport::CONTEXTS),
         one(&transport::EPISODE_REQUESTS),
         one(&transport::EPISODE_RESULTS),
@@ -223,8 +258,12 @@ fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Deliv
             MARKER_ARRAY.to_string(),
             transport::MARKERS.delivery,
         ),
-    ];
-    graph
+    ]
+}
+
+/// A graph topic's QoS, by the type and name it has in `namespace`.
+fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Delivery> {
+    graph_topics()
         .into_iter()
         .find(|(name, ty, _)| {
             ty == type_name
@@ -260,8 +299,23 @@ fn offered_qos_text(
     discovered_qos(&offered)
 }
 
-/// The QoS the recorder subscribes with: what every writer in `writers` offers.
-fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
+/// The history depth the recorder subscribes to a topic of `type_name` with:
+/// [`PER_EPISODE_DEPTH`] for the graph's per-episode types (in any namespace),
+/// [`PER_ITERATION_DEPTH`] for the others.
+fn subscription_depth(type_name: &str) -> usize {
+    let per_episode = graph_topics()
+        .iter()
+        .any(|(_, ty, d)| ty == type_name && *d == Delivery::PerEpisode);
+    if per_episode {
+        PER_EPISODE_DEPTH
+    } else {
+        PER_ITERATION_DEPTH
+    }
+}
+
+/// The QoS the recorder subscribes with: what every writer in `writers` offers, with the
+/// history depth of [`subscription_depth`] for their type `type_name`.
+fn requested_qos(type_name: &str, writers: &[&DiscoveredWriter]) -> QosProfile {
     let reliable = writers
         .iter()
         .all(|w| matches!(w.qos.reliability, Reliability::Reliable { .. }));
@@ -281,7 +335,9 @@ fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
         } else {
             Durability::Volatile
         })
-        .history(History::KeepLast { depth: HISTORY })
+        .history(History::KeepLast {
+            depth: subscription_depth(type_name),
+        })
 }
 
 /// Whether a writer offering `offered` matches a subscription requesting `requested`
@@ -482,7 +538,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                 for o in &same {
                     writers_seen.insert(o.guid.clone());
                 }
-                let qos = requested_qos(&same);
+                let qos = requested_qos(&w.type_name, &same);
                 let sub = transport.raw_subscription(&w.topic, &w.type_name, &qos)?;
                 let bag_spec = sprl_rosbag::TopicSpec {
                     name: w.topic.clone(),
@@ -765,6 +821,39 @@ mod tests {
     }
 
     #[test]
+    fn only_the_per_episode_topics_get_the_deep_history() {
+        for ty in [
+            msg::EpisodeRequest::ros_type_name(),
+            msg::EpisodeResult::ros_type_name(),
+            msg::EpisodeRetry::ros_type_name(),
+        ] {
+            assert_eq!(subscription_depth(&ty), PER_EPISODE_DEPTH, "{ty}");
+        }
+        for ty in [
+            msg::ContextBatch::ros_type_name(),
+            msg::Policy::ros_type_name(),
+            msg::ContextDistribution::ros_type_name(),
+            msg::IterationSummary::ros_type_name(),
+            msg::Weights::ros_type_name(),
+            MARKER_ARRAY.to_string(),
+        ] {
+            assert_eq!(subscription_depth(&ty), PER_ITERATION_DEPTH, "{ty}");
+        }
+        let w = DiscoveredWriter {
+            guid: "g".into(),
+            topic: "/sprl/markers".into(),
+            type_name: MARKER_ARRAY.into(),
+            qos: transport::latched_qos(),
+        };
+        assert_eq!(
+            requested_qos(MARKER_ARRAY, &[&w]).history,
+            History::KeepLast {
+                depth: PER_ITERATION_DEPTH
+            }
+        );
+    }
+
+    #[test]
     fn graph_topics_get_the_graphs_qos() {
         let t = msg::Policy::ros_type_name();
         assert_eq!(
@@ -789,7 +878,7 @@ mod tests {
         let text = offered_qos_text("/sprl", "/other/policy", &t, &[&w]);
         assert!(text.contains("history: unknown"), "{text}");
         assert!(text.contains("durability: transient_local"), "{text}");
-        let q = requested_qos(&[&w]);
+        let q = requested_qos(&t, &[&w]);
         assert_eq!(q.durability, Durability::TransientLocal);
         assert!(offer_matches(&w.qos, &q));
         assert!(!offer_matches(&transport::per_episode_qos(), &q));
