@@ -195,6 +195,11 @@ pub struct RawReceived {
     pub source_time_ns: Option<u64>,
     /// The writer's GUID, as text.
     pub writer: String,
+    /// The sample's RTPS sequence number with its writer: consecutive for the samples one
+    /// writer sends, so a jump between two samples taken from the same writer means the ones
+    /// between were never handed out (the recorder counts them, see
+    /// `crate::bag::recorder_node`).
+    pub sequence_number: i64,
 }
 
 /// Nanoseconds since the Unix epoch of an RTPS timestamp (seconds and 2^-32 fractions).
@@ -232,6 +237,7 @@ impl RawSub {
                         .map(timestamp_ns);
                     return Some(RawReceived {
                         source_time_ns,
+                        sequence_number: i64::from(change.sequence_number),
                         writer: format!("{:?}", change.writer_guid),
                         sample: change.into_value(),
                     });
