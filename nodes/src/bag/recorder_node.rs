@@ -235,6 +235,14 @@ pub struct RecordReport {
     pub refused: u64,
     /// Messages of another run (a run id other than the recorder's `run_id`), not recorded.
     pub foreign: u64,
+    /// Samples never handed to the recorder, per topic (topics without any left out): the
+    /// gaps in the sequence numbers of each writer's samples after the first one received
+    /// ([`Gaps`]). Nonzero when the recorder fell further behind than its subscription's depth
+    /// (or a best-effort sample was lost).
+    pub missed: BTreeMap<String, u64>,
+    /// The most samples taken from a topic at once: how far the recorder fell behind, to
+    /// compare with its subscription's depth ([`PER_EPISODE_DEPTH`], [`PER_ITERATION_DEPTH`]).
+    pub largest_backlog: BTreeMap<String, usize>,
     /// Why it stopped.
     pub stopped_by: &'static str,
 }
@@ -404,6 +412,43 @@ struct Recorded {
     spec: sprl_rosbag::TopicSpec,
     id: Option<TopicId>,
     count: u64,
+    gaps: Gaps,
+    largest_backlog: usize,
+}
+
+/// The samples of a topic's writers that never reached the recorder, found by their sequence
+/// numbers: each writer numbers its samples 1, 2, 3, ..., so a jump past the next number
+/// between two samples taken from it means that the ones between were not handed out (evicted
+/// from rustdds's topic cache before they were taken, see [`PER_EPISODE_DEPTH`], or lost on
+/// a best-effort topic). Samples before a writer's first one received are not counted: a
+/// volatile writer does not send what it wrote before it matched the recorder.
+#[derive(Debug, Default)]
+struct Gaps {
+    /// The sequence number expected next from each writer.
+    next: BTreeMap<String, i64>,
+    /// Samples missed so far.
+    missed: u64,
+}
+
+impl Gaps {
+    /// Notes a sample numbered `sequence_number` of `writer`; returns how many samples of that
+    /// writer were skipped just before it.
+    fn observe(&mut self, writer: &str, sequence_number: i64) -> u64 {
+        let next = sequence_number.saturating_add(1);
+        let skipped = match self.next.get_mut(writer) {
+            None => {
+                self.next.insert(writer.to_string(), next);
+                0
+            }
+            Some(expected) => {
+                let skipped = u64::try_from(sequence_number - *expected).unwrap_or(0);
+                *expected = (*expected).max(next);
+                skipped
+            }
+        };
+        self.missed += skipped;
+        skipped
+    }
 }
 
 /// The bag, once it exists.
@@ -566,19 +611,35 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         spec: bag_spec,
                         id,
                         count: 0,
+                        gaps: Gaps::default(),
+                        largest_backlog: 0,
                     },
                 );
             }
         }
         let mut busy = false;
         for (name, t) in topics.iter_mut() {
-            for received in t.sub.drain() {
+            let backlog = t.sub.drain();
+            t.largest_backlog = t.largest_backlog.max(backlog.len());
+            for received in backlog {
                 busy = true;
                 let RawReceived {
                     sample,
                     source_time_ns,
-                    ..
+                    writer,
+                    sequence_number,
                 } = received;
+                let skipped = t.gaps.observe(&writer, sequence_number);
+                if skipped > 0 {
+                    tracing::warn!(
+                        topic = %name,
+                        writer = %writer,
+                        sequence_number,
+                        depth = ?t.qos.history,
+                        "{skipped} samples before this one never reached the recorder \
+                         (it fell further behind than its subscription's depth): not recorded"
+                    );
+                }
                 let data = without_padding(&t.type_name, &sample.0);
                 // A foreign participant changes nothing: what another run (or a user's tool)
                 // publishes on the graph's topics is not part of this run's record.
@@ -661,6 +722,15 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         }
     };
     let counts: BTreeMap<String, u64> = topics.iter().map(|(n, t)| (n.clone(), t.count)).collect();
+    let missed: BTreeMap<String, u64> = topics
+        .iter()
+        .filter(|(_, t)| t.gaps.missed > 0)
+        .map(|(n, t)| (n.clone(), t.gaps.missed))
+        .collect();
+    let largest_backlog: BTreeMap<String, usize> = topics
+        .iter()
+        .map(|(n, t)| (n.clone(), t.largest_backlog))
+        .collect();
     let path = match bag {
         Some(mut b) => {
             // Topics subscribed to but silent are in the bag too.
@@ -681,6 +751,8 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         counts,
         refused,
         foreign,
+        missed,
+        largest_backlog,
         stopped_by,
     };
     if stopped_by == "max_seconds" {
@@ -693,12 +765,14 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
 /// Logs where the bag went and how many messages each topic got.
 pub fn log_report(report: &RecordReport) {
     let total: u64 = report.counts.values().sum();
+    let missed: u64 = report.missed.values().sum();
     match &report.bag {
         Some(b) => tracing::info!(
             bag = %b.display(),
             messages = total,
             refused = report.refused,
             foreign = report.foreign,
+            missed,
             stopped_by = report.stopped_by,
             "bag finished"
         ),
@@ -708,7 +782,13 @@ pub fn log_report(report: &RecordReport) {
         ),
     }
     for (topic, n) in &report.counts {
-        tracing::info!(topic = %topic, messages = n, "recorded");
+        tracing::info!(
+            topic = %topic,
+            messages = n,
+            missed = report.missed.get(topic).copied().unwrap_or(0),
+            largest_backlog = report.largest_backlog.get(topic).copied().unwrap_or(0),
+            "recorded"
+        );
     }
 }
 
@@ -851,6 +931,21 @@ mod tests {
                 depth: PER_ITERATION_DEPTH
             }
         );
+    }
+
+    #[test]
+    fn gaps_in_a_writers_sequence_numbers_are_counted() {
+        let mut g = Gaps::default();
+        // A writer's first sample may come late (a volatile writer matched mid-run).
+        assert_eq!(g.observe("a", 7), 0);
+        assert_eq!(g.observe("a", 8), 0);
+        assert_eq!(g.observe("b", 1), 0);
+        assert_eq!(g.observe("a", 12), 3);
+        // A repeat or an older sample is no gap and does not move the expectation back.
+        assert_eq!(g.observe("a", 10), 0);
+        assert_eq!(g.observe("a", 13), 0);
+        assert_eq!(g.observe("b", 3), 1);
+        assert_eq!(g.missed, 4);
     }
 
     #[test]
