@@ -86,6 +86,13 @@ awk -F'\t' -v n="$iterations" '
         name[c], first[c], first_it[c], last[c], last_it[c], growth
     }
   }' "$samples"
+# The recorder's own account (its last log lines): per topic the messages recorded, the samples
+# that never reached it (gaps in a writer's sequence numbers) and the most samples it took at
+# once, to compare with its subscription's depth (4096 per-episode, 128 for the rest).
+echo "soak.sh: recorder, per topic: messages, samples missed, most samples taken at once"
+sed 's/\x1b\[[0-9;]*m//g' "$work/run/logs/recorder.log" |
+  sed -n 's/.* recorded topic=\([^ ]*\) messages=\([0-9]*\) missed=\([0-9]*\) largest_backlog=\([0-9]*\).*/  \1: \2 messages, \3 missed, at most \4 at once/p'
+missed=$(sed 's/\x1b\[[0-9;]*m//g' "$work/run/logs/recorder.log" | grep -c ' recorded topic=.* missed=[1-9]' || true)
 echo "soak.sh: bag $(du -sh "$work/bag" | cut -f1)"
 "$sprl" bag verify "$work/bag" | tail -n 3
 "$sprl" train --setting "$setting" --seed "$seed" --iterations "$iterations" --no-record --quiet \
@@ -94,6 +101,10 @@ if cmp -s "$work/run/metrics.csv" "$work/in-process/metrics.csv"; then
   echo "soak.sh: metrics.csv identical to the in-process run"
 else
   echo "soak.sh: metrics.csv DIFFERS from the in-process run ($work/run, $work/in-process)" >&2
+  exit 1
+fi
+if [[ "$missed" -ne 0 ]]; then
+  echo "soak.sh: the recorder MISSED samples on $missed topic(s) ($work/run/logs/recorder.log)" >&2
   exit 1
 fi
 echo "soak.sh: uptime after: $(uptime)"
