@@ -948,6 +948,89 @@ mod tests {
         assert_eq!(g.missed, 4);
     }
 
+    /// What the recorder's bound and its loss count rest on, over DDS (domain 153): rustdds
+    /// keeps only the last `depth` samples of a topic that the reader has not taken (so a
+    /// topic's cache holds at most that many, whatever the writer sends), and the ones it
+    /// dropped show as gaps in the writer's sequence numbers.
+    #[test]
+    fn a_subscription_keeps_its_depth_of_untaken_samples_and_the_dropped_show_as_gaps() {
+        let node = |name: &str| NodeSpec {
+            name: name.into(),
+            namespace: "/recorder_depth_test".into(),
+            remaps: Vec::new(),
+            domain_id: 153,
+            parameters: Vec::new(),
+            parameter_check: None,
+        };
+        let ty = msg::Policy::ros_type_name();
+        let mut writer_side = Transport::new(node("writer")).expect("writer node");
+        let mut reader_side = Transport::new(node("reader")).expect("reader node");
+        let pubr = writer_side
+            .raw_publisher(
+                "policy_depth",
+                &ty,
+                &transport::per_episode_qos(),
+                transport::CdrByteOrder::Little,
+            )
+            .expect("publisher");
+        let w = DiscoveredWriter {
+            guid: "g".into(),
+            topic: "/recorder_depth_test/policy_depth".into(),
+            type_name: ty.clone(),
+            qos: transport::per_episode_qos(),
+        };
+        let sub = reader_side
+            .raw_subscription("policy_depth", &ty, &requested_qos(&ty, &[&w]))
+            .expect("subscription");
+        assert!(pubr.wait_for_subscriptions(1, Duration::from_secs(20)));
+        // 2 KB samples, as large as a policy.
+        let sample = |i: u32| {
+            let mut b = vec![0x00, 0x01, 0x00, 0x00];
+            b.extend(i.to_le_bytes());
+            b.resize(2000, 7);
+            transport::RawSample(b)
+        };
+        let mut gaps = Gaps::default();
+        let take = |gaps: &mut Gaps| -> Vec<u32> {
+            sub.drain()
+                .into_iter()
+                .map(|r| {
+                    gaps.observe(&r.writer, r.sequence_number);
+                    u32::from_le_bytes(r.sample.0[4..8].try_into().expect("4 bytes"))
+                })
+                .collect()
+        };
+        // The first sample is taken at once, as the recorder does.
+        pubr.publish(sample(0)).expect("publish");
+        let start = Instant::now();
+        let mut first = Vec::new();
+        while first.is_empty() && start.elapsed() < Duration::from_secs(10) {
+            first = take(&mut gaps);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(first, vec![0]);
+        // Then 3 x depth samples that nobody takes until all are acknowledged.
+        let n = 3 * PER_ITERATION_DEPTH as u32;
+        for i in 1..=n {
+            pubr.publish(sample(i)).expect("publish");
+        }
+        assert!(
+            pubr.wait_for_acknowledgments(Duration::from_secs(20))
+                .expect("acknowledgments")
+        );
+        let kept = take(&mut gaps);
+        // rustdds evicts at every 8th sample of this size (and every 4 s): between depth and
+        // depth + 8 are left, the newest, in order.
+        assert!(
+            (PER_ITERATION_DEPTH..=PER_ITERATION_DEPTH + 8).contains(&kept.len()),
+            "{} kept",
+            kept.len()
+        );
+        let expected: Vec<u32> = (n + 1 - kept.len() as u32..=n).collect();
+        assert_eq!(kept, expected);
+        assert_eq!(gaps.missed, u64::from(n) - kept.len() as u64);
+    }
+
     #[test]
     fn graph_topics_get_the_graphs_qos() {
         let t = msg::Policy::ros_type_name();
