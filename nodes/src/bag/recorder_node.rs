@@ -10,7 +10,10 @@
 //!   and not recorded: without their definition the bag could not describe them.
 //! - The subscription asks for what the first writers offer (reliable only from reliable
 //!   writers, transient-local only from transient-local ones, so that it matches them and
-//!   receives the latched samples published before it joined), with a deep history.
+//!   receives the latched samples published before it joined). Its history depth is how far
+//!   the recorder may fall behind without losing a sample and, because rustdds keeps that
+//!   many samples of each topic for good, what the topic costs in memory: 4,096 for the
+//!   per-episode topics, 128 for the others (`PER_EPISODE_DEPTH`, `PER_ITERATION_DEPTH`).
 //! - Each message is stored as its received CDR bytes, without the zero bytes RTPS pads a
 //!   payload with to a multiple of 4 (RustDDS writers do not announce them; they are found by
 //!   decoding the message, and only removed when the bytes before them re-encode exactly); its
@@ -70,8 +73,40 @@ const DISCOVERY_PERIOD: Duration = Duration::from_millis(200);
 /// How often the bag is flushed while messages arrive.
 const FLUSH_PERIOD: Duration = Duration::from_secs(1);
 
-/// History depth of the recorder's subscriptions.
-const HISTORY: usize = transport::EPISODE_HISTORY;
+/// History depth of the recorder's subscriptions to the per-episode topics (episode requests,
+/// results and retries): [`transport::EPISODE_HISTORY`], as the graph's own readers of them.
+///
+/// The depth of a subscription is both what the topic costs the recorder in memory and how far
+/// the recorder may fall behind before it loses a sample. rustdds keeps a topic's received
+/// samples in one cache per participant and topic, whose limit is the largest of the
+/// `KeepLast` depths and `RESOURCE_LIMITS max_samples` (64 when none is given) of the topic and
+/// the readers created on it, and never shrinks (rustdds 0.15.1 `src/structure/dds_cache.rs`
+/// 180-212, called from `src/dds/participant.rs` 1580 and `src/dds/pubsub.rs` 1171; what remote
+/// writers offer is not used). The cache evicts by count only, oldest first and whether or not
+/// the reader took the samples (`remove_changes_before`, dds_cache.rs 489-551, always called
+/// with `Timestamp::ZERO`, dds_cache.rs 107 and 340); a take only moves the reader's read
+/// pointer (`src/dds/with_key/simpledatareader.rs` 381-384). So each topic holds its last
+/// `depth` samples for the whole run, and a sample evicted before it was taken is gone: the
+/// reader acknowledged it on arrival, so the writer does not send it again.
+const PER_EPISODE_DEPTH: usize = transport::EPISODE_HISTORY;
+
+/// History depth of the recorder's subscriptions to every other topic: those of one sample per
+/// iteration (policy, context distribution, summary, weights, markers, context batches).
+///
+/// With [`PER_EPISODE_DEPTH`] for these too the recorder held the last 4,096 of each, about
+/// 47 KB per iteration (markers 25 KB, weights 16 KB, policy 2 KB, context batch 1.7 KB for
+/// gate-precision), so it grew by about 45 MiB per 1,000 iterations until iteration 4,096 and
+/// only then stayed flat (README, "Soak"). 128 samples hold more iterations than the
+/// per-episode depth does (4,096 / 100 episodes = 41 iterations for the gate, 82 for the
+/// reacher's 50), so the recorder may fall as far behind as before without losing any of
+/// them, and they are at least [`transport::BATCH_BACKLOG`], so that the latched context
+/// batches a late recorder receives at once all fit.
+const PER_ITERATION_DEPTH: usize = 128;
+
+// The two promises of PER_ITERATION_DEPTH: the latched backlog fits, and its iterations cover
+// the per-episode depth's at 50 episodes per iteration (the reacher's; the gate's 100 need less).
+const _: () = assert!(PER_ITERATION_DEPTH >= transport::BATCH_BACKLOG);
+const _: () = assert!(PER_ITERATION_DEPTH * 50 >= PER_EPISODE_DEPTH);
 
 /// Why the recorder could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -200,16 +235,24 @@ pub struct RecordReport {
     pub refused: u64,
     /// Messages of another run (a run id other than the recorder's `run_id`), not recorded.
     pub foreign: u64,
+    /// Samples never handed to the recorder, per topic (topics without any left out): the
+    /// gaps in the sequence numbers of each writer's samples after the first one received
+    /// ([`Gaps`]). Nonzero when the recorder fell further behind than its subscription's depth
+    /// (or a best-effort sample was lost).
+    pub missed: BTreeMap<String, u64>,
+    /// The most samples taken from a topic at once: how far the recorder fell behind, to
+    /// compare with its subscription's depth ([`PER_EPISODE_DEPTH`], [`PER_ITERATION_DEPTH`]).
+    pub largest_backlog: BTreeMap<String, usize>,
     /// Why it stopped.
     pub stopped_by: &'static str,
 }
 
-/// A graph topic's QoS, by the type and name it has in `namespace`.
-fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Delivery> {
+/// The graph's topics: relative name, ROS type and delivery.
+fn graph_topics() -> [(&'static str, String, Delivery); 9] {
     fn one<T: SprlMessage>(spec: &transport::TopicSpec<T>) -> (&'static str, String, Delivery) {
         (spec.name, T::ros_type_name(), spec.delivery)
     }
-    let graph = [
+    [
         one(&transport::CONTEXTS),
         one(&transport::EPISODE_REQUESTS),
         one(&transport::EPISODE_RESULTS),
@@ -223,8 +266,12 @@ fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Deliv
             MARKER_ARRAY.to_string(),
             transport::MARKERS.delivery,
         ),
-    ];
-    graph
+    ]
+}
+
+/// A graph topic's QoS, by the type and name it has in `namespace`.
+fn graph_delivery(namespace: &str, topic: &str, type_name: &str) -> Option<Delivery> {
+    graph_topics()
         .into_iter()
         .find(|(name, ty, _)| {
             ty == type_name
@@ -260,8 +307,23 @@ fn offered_qos_text(
     discovered_qos(&offered)
 }
 
-/// The QoS the recorder subscribes with: what every writer in `writers` offers.
-fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
+/// The history depth the recorder subscribes to a topic of `type_name` with:
+/// [`PER_EPISODE_DEPTH`] for the graph's per-episode types (in any namespace),
+/// [`PER_ITERATION_DEPTH`] for the others.
+fn subscription_depth(type_name: &str) -> usize {
+    let per_episode = graph_topics()
+        .iter()
+        .any(|(_, ty, d)| ty == type_name && *d == Delivery::PerEpisode);
+    if per_episode {
+        PER_EPISODE_DEPTH
+    } else {
+        PER_ITERATION_DEPTH
+    }
+}
+
+/// The QoS the recorder subscribes with: what every writer in `writers` offers, with the
+/// history depth of [`subscription_depth`] for their type `type_name`.
+fn requested_qos(type_name: &str, writers: &[&DiscoveredWriter]) -> QosProfile {
     let reliable = writers
         .iter()
         .all(|w| matches!(w.qos.reliability, Reliability::Reliable { .. }));
@@ -281,7 +343,9 @@ fn requested_qos(writers: &[&DiscoveredWriter]) -> QosProfile {
         } else {
             Durability::Volatile
         })
-        .history(History::KeepLast { depth: HISTORY })
+        .history(History::KeepLast {
+            depth: subscription_depth(type_name),
+        })
 }
 
 /// Whether a writer offering `offered` matches a subscription requesting `requested`
@@ -348,6 +412,43 @@ struct Recorded {
     spec: sprl_rosbag::TopicSpec,
     id: Option<TopicId>,
     count: u64,
+    gaps: Gaps,
+    largest_backlog: usize,
+}
+
+/// The samples of a topic's writers that never reached the recorder, found by their sequence
+/// numbers: each writer numbers its samples 1, 2, 3, ..., so a jump past the next number
+/// between two samples taken from it means that the ones between were not handed out (evicted
+/// from rustdds's topic cache before they were taken, see [`PER_EPISODE_DEPTH`], or lost on
+/// a best-effort topic). Samples before a writer's first one received are not counted: a
+/// volatile writer does not send what it wrote before it matched the recorder.
+#[derive(Debug, Default)]
+struct Gaps {
+    /// The sequence number expected next from each writer.
+    next: BTreeMap<String, i64>,
+    /// Samples missed so far.
+    missed: u64,
+}
+
+impl Gaps {
+    /// Notes a sample numbered `sequence_number` of `writer`; returns how many samples of that
+    /// writer were skipped just before it.
+    fn observe(&mut self, writer: &str, sequence_number: i64) -> u64 {
+        let next = sequence_number.saturating_add(1);
+        let skipped = match self.next.get_mut(writer) {
+            None => {
+                self.next.insert(writer.to_string(), next);
+                0
+            }
+            Some(expected) => {
+                let skipped = u64::try_from(sequence_number - *expected).unwrap_or(0);
+                *expected = (*expected).max(next);
+                skipped
+            }
+        };
+        self.missed += skipped;
+        skipped
+    }
 }
 
 /// The bag, once it exists.
@@ -482,7 +583,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                 for o in &same {
                     writers_seen.insert(o.guid.clone());
                 }
-                let qos = requested_qos(&same);
+                let qos = requested_qos(&w.type_name, &same);
                 let sub = transport.raw_subscription(&w.topic, &w.type_name, &qos)?;
                 let bag_spec = sprl_rosbag::TopicSpec {
                     name: w.topic.clone(),
@@ -510,19 +611,35 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         spec: bag_spec,
                         id,
                         count: 0,
+                        gaps: Gaps::default(),
+                        largest_backlog: 0,
                     },
                 );
             }
         }
         let mut busy = false;
         for (name, t) in topics.iter_mut() {
-            for received in t.sub.drain() {
+            let backlog = t.sub.drain();
+            t.largest_backlog = t.largest_backlog.max(backlog.len());
+            for received in backlog {
                 busy = true;
                 let RawReceived {
                     sample,
                     source_time_ns,
-                    ..
+                    writer,
+                    sequence_number,
                 } = received;
+                let skipped = t.gaps.observe(&writer, sequence_number);
+                if skipped > 0 {
+                    tracing::warn!(
+                        topic = %name,
+                        writer = %writer,
+                        sequence_number,
+                        depth = ?t.qos.history,
+                        "{skipped} samples before this one never reached the recorder \
+                         (it fell further behind than its subscription's depth): not recorded"
+                    );
+                }
                 let data = without_padding(&t.type_name, &sample.0);
                 // A foreign participant changes nothing: what another run (or a user's tool)
                 // publishes on the graph's topics is not part of this run's record.
@@ -605,6 +722,15 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         }
     };
     let counts: BTreeMap<String, u64> = topics.iter().map(|(n, t)| (n.clone(), t.count)).collect();
+    let missed: BTreeMap<String, u64> = topics
+        .iter()
+        .filter(|(_, t)| t.gaps.missed > 0)
+        .map(|(n, t)| (n.clone(), t.gaps.missed))
+        .collect();
+    let largest_backlog: BTreeMap<String, usize> = topics
+        .iter()
+        .map(|(n, t)| (n.clone(), t.largest_backlog))
+        .collect();
     let path = match bag {
         Some(mut b) => {
             // Topics subscribed to but silent are in the bag too.
@@ -625,6 +751,8 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         counts,
         refused,
         foreign,
+        missed,
+        largest_backlog,
         stopped_by,
     };
     if stopped_by == "max_seconds" {
@@ -637,12 +765,14 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
 /// Logs where the bag went and how many messages each topic got.
 pub fn log_report(report: &RecordReport) {
     let total: u64 = report.counts.values().sum();
+    let missed: u64 = report.missed.values().sum();
     match &report.bag {
         Some(b) => tracing::info!(
             bag = %b.display(),
             messages = total,
             refused = report.refused,
             foreign = report.foreign,
+            missed,
             stopped_by = report.stopped_by,
             "bag finished"
         ),
@@ -652,7 +782,13 @@ pub fn log_report(report: &RecordReport) {
         ),
     }
     for (topic, n) in &report.counts {
-        tracing::info!(topic = %topic, messages = n, "recorded");
+        tracing::info!(
+            topic = %topic,
+            messages = n,
+            missed = report.missed.get(topic).copied().unwrap_or(0),
+            largest_backlog = report.largest_backlog.get(topic).copied().unwrap_or(0),
+            "recorded"
+        );
     }
 }
 
@@ -765,6 +901,137 @@ mod tests {
     }
 
     #[test]
+    fn only_the_per_episode_topics_get_the_deep_history() {
+        for ty in [
+            msg::EpisodeRequest::ros_type_name(),
+            msg::EpisodeResult::ros_type_name(),
+            msg::EpisodeRetry::ros_type_name(),
+        ] {
+            assert_eq!(subscription_depth(&ty), PER_EPISODE_DEPTH, "{ty}");
+        }
+        for ty in [
+            msg::ContextBatch::ros_type_name(),
+            msg::Policy::ros_type_name(),
+            msg::ContextDistribution::ros_type_name(),
+            msg::IterationSummary::ros_type_name(),
+            msg::Weights::ros_type_name(),
+            MARKER_ARRAY.to_string(),
+        ] {
+            assert_eq!(subscription_depth(&ty), PER_ITERATION_DEPTH, "{ty}");
+        }
+        let w = DiscoveredWriter {
+            guid: "g".into(),
+            topic: "/sprl/markers".into(),
+            type_name: MARKER_ARRAY.into(),
+            qos: transport::latched_qos(),
+        };
+        assert_eq!(
+            requested_qos(MARKER_ARRAY, &[&w]).history,
+            History::KeepLast {
+                depth: PER_ITERATION_DEPTH
+            }
+        );
+    }
+
+    #[test]
+    fn gaps_in_a_writers_sequence_numbers_are_counted() {
+        let mut g = Gaps::default();
+        // A writer's first sample may come late (a volatile writer matched mid-run).
+        assert_eq!(g.observe("a", 7), 0);
+        assert_eq!(g.observe("a", 8), 0);
+        assert_eq!(g.observe("b", 1), 0);
+        assert_eq!(g.observe("a", 12), 3);
+        // A repeat or an older sample is no gap and does not move the expectation back.
+        assert_eq!(g.observe("a", 10), 0);
+        assert_eq!(g.observe("a", 13), 0);
+        assert_eq!(g.observe("b", 3), 1);
+        assert_eq!(g.missed, 4);
+    }
+
+    /// What the recorder's bound and its loss count rest on, over DDS (domain 153): rustdds
+    /// keeps only the last `depth` samples of a topic that the reader has not taken (so a
+    /// topic's cache holds at most that many, whatever the writer sends), and the ones it
+    /// dropped show as gaps in the writer's sequence numbers.
+    #[test]
+    fn a_subscription_keeps_its_depth_of_untaken_samples_and_the_dropped_show_as_gaps() {
+        let node = |name: &str| NodeSpec {
+            name: name.into(),
+            namespace: "/recorder_depth_test".into(),
+            remaps: Vec::new(),
+            domain_id: 153,
+            parameters: Vec::new(),
+            parameter_check: None,
+        };
+        let ty = msg::Policy::ros_type_name();
+        let mut writer_side = Transport::new(node("writer")).expect("writer node");
+        let mut reader_side = Transport::new(node("reader")).expect("reader node");
+        let pubr = writer_side
+            .raw_publisher(
+                "policy_depth",
+                &ty,
+                &transport::per_episode_qos(),
+                transport::CdrByteOrder::Little,
+            )
+            .expect("publisher");
+        let w = DiscoveredWriter {
+            guid: "g".into(),
+            topic: "/recorder_depth_test/policy_depth".into(),
+            type_name: ty.clone(),
+            qos: transport::per_episode_qos(),
+        };
+        let sub = reader_side
+            .raw_subscription("policy_depth", &ty, &requested_qos(&ty, &[&w]))
+            .expect("subscription");
+        assert!(pubr.wait_for_subscriptions(1, Duration::from_secs(20)));
+        // 2 KB samples, as large as a policy.
+        let sample = |i: u32| {
+            let mut b = vec![0x00, 0x01, 0x00, 0x00];
+            b.extend(i.to_le_bytes());
+            b.resize(2000, 7);
+            transport::RawSample(b)
+        };
+        let mut gaps = Gaps::default();
+        let take = |gaps: &mut Gaps| -> Vec<u32> {
+            sub.drain()
+                .into_iter()
+                .map(|r| {
+                    gaps.observe(&r.writer, r.sequence_number);
+                    u32::from_le_bytes(r.sample.0[4..8].try_into().expect("4 bytes"))
+                })
+                .collect()
+        };
+        // The first sample is taken at once, as the recorder does.
+        pubr.publish(sample(0)).expect("publish");
+        let start = Instant::now();
+        let mut first = Vec::new();
+        while first.is_empty() && start.elapsed() < Duration::from_secs(10) {
+            first = take(&mut gaps);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(first, vec![0]);
+        // Then 3 x depth samples that nobody takes until all are acknowledged.
+        let n = 3 * PER_ITERATION_DEPTH as u32;
+        for i in 1..=n {
+            pubr.publish(sample(i)).expect("publish");
+        }
+        assert!(
+            pubr.wait_for_acknowledgments(Duration::from_secs(20))
+                .expect("acknowledgments")
+        );
+        let kept = take(&mut gaps);
+        // rustdds evicts at every 8th sample of this size (and every 4 s): between depth and
+        // depth + 8 are left, the newest, in order.
+        assert!(
+            (PER_ITERATION_DEPTH..=PER_ITERATION_DEPTH + 8).contains(&kept.len()),
+            "{} kept",
+            kept.len()
+        );
+        let expected: Vec<u32> = (n + 1 - kept.len() as u32..=n).collect();
+        assert_eq!(kept, expected);
+        assert_eq!(gaps.missed, u64::from(n) - kept.len() as u64);
+    }
+
+    #[test]
     fn graph_topics_get_the_graphs_qos() {
         let t = msg::Policy::ros_type_name();
         assert_eq!(
@@ -789,7 +1056,7 @@ mod tests {
         let text = offered_qos_text("/sprl", "/other/policy", &t, &[&w]);
         assert!(text.contains("history: unknown"), "{text}");
         assert!(text.contains("durability: transient_local"), "{text}");
-        let q = requested_qos(&[&w]);
+        let q = requested_qos(&t, &[&w]);
         assert_eq!(q.durability, Durability::TransientLocal);
         assert!(offer_matches(&w.qos, &q));
         assert!(!offer_matches(&transport::per_episode_qos(), &q));
