@@ -4,7 +4,8 @@
 //! uninterrupted in-process run and the recorder's bag verifies and holds the in-process
 //! messages (identical repeats from the restarted nodes set aside). A node that is not
 //! started again makes the others fail within their bounds (`peer_timeout`, the update node's
-//! retries), each naming the node it waited for, and the recorder finishes a sound bag.
+//! retries), each naming the node it waited for, and the recorder (its `peer_timeout` too)
+//! finishes a sound bag.
 
 #[path = "dds_support/mod.rs"]
 mod support;
@@ -159,7 +160,7 @@ fn a_node_that_stays_dead_is_named_by_the_others_within_their_bounds() {
     let (bag, out) = (dir.join("bag"), dir.join("run"));
     let args = run_args("restart-dead", RUN);
     let mut nodes = layout(&bag, &out, &[]);
-    for n in nodes.iter_mut().filter(|n| n.0 != "recorder") {
+    for n in &mut nodes {
         n.2.extend(p("peer_timeout:=4".into()));
         if n.0 == "update" {
             n.2.extend(p("max_retries:=4".into()));
@@ -174,7 +175,7 @@ fn a_node_that_stays_dead_is_named_by_the_others_within_their_bounds() {
     let (curriculum, recorder) = (by_name("curriculum"), by_name("recorder"));
     let mut ended = Vec::new();
     for (k, &i) in procs.iter().enumerate() {
-        if k == curriculum || k == recorder {
+        if k == curriculum {
             continue;
         }
         let status = graph.wait(i, Duration::from_secs(60));
@@ -189,14 +190,10 @@ fn a_node_that_stays_dead_is_named_by_the_others_within_their_bounds() {
         );
         assert!(*after < Duration::from_secs(30), "{name} took {after:?}");
     }
-    // The recorder stops as a launcher stops it once a node has failed (SIGINT), and
-    // finishes the bag.
-    support::interrupt(&graph.procs[procs[recorder]].child);
-    let status = graph.wait(procs[recorder], Duration::from_secs(30));
+    let log = graph.log(procs[recorder]);
     assert!(
-        status.success(),
-        "recorder: {status}\n{}",
-        graph.log(procs[recorder])
+        log.contains("recorded nothing for 4s (peer_timeout)"),
+        "the recorder does not say why it stopped:\n{log}"
     );
     let policy = graph.log(procs[by_name("policy")]);
     assert!(

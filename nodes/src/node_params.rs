@@ -275,6 +275,9 @@ node_params! {
         setting: String = String::new(),
         /// Give up after this many seconds (0: never).
         max_seconds: f64 = 0.0,
+        /// With `stop_after_summary`: once a message of the run has been recorded, stop and
+        /// finish the bag after this many seconds without another (0: never).
+        peer_timeout: f64 = 60.0,
         /// Seconds to go on recording after the run's last summary.
         linger: f64 = 1.0,
         /// Stop after the run's last summary.

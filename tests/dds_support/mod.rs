@@ -453,13 +453,3 @@ pub fn record_reference(overrides: &[(&str, &str)], dir: &Path) -> (String, Path
     let metrics = std::fs::read_to_string(dir.join("run/metrics.csv")).expect("metrics.csv");
     (metrics, bag)
 }
-
-/// Sends SIGINT to `child` (a process this test started).
-pub fn interrupt(child: &Child) {
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill")
-        .success();
-    assert!(ok, "kill -INT {}", child.id());
-}

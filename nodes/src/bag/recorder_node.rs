@@ -133,6 +133,13 @@ pub enum RecorderError {
         "stopped after max_seconds = {0:?} without the run's last summary (the bag is finished)"
     )]
     Timeout(Duration),
+    /// Nothing of the run arrived for `peer_timeout` before its last summary (the bag is
+    /// finished).
+    #[error(
+        "recorded nothing for {0:?} (peer_timeout) before the run's last summary: the graph's \
+         nodes are gone or stalled (the bag is finished)"
+    )]
+    Silent(Duration),
 }
 
 /// What the recorder does, from its command line.
@@ -153,6 +160,9 @@ pub struct RecorderSpec {
     pub linger: Duration,
     /// Give up after this long (`None`: never).
     pub max_time: Option<Duration>,
+    /// With `stop_after_summary`, give up once nothing of the run has been recorded for this
+    /// long after a first message (`-p peer_timeout:=S`; `None`: never).
+    pub peer_timeout: Option<Duration>,
     /// Start a new bag file `<bag>_<n+1>.mcap` past this many bytes (`-p max_file_size:=N`;
     /// 0, the default, never splits).
     pub max_file_size: Option<u64>,
@@ -211,6 +221,7 @@ impl RecorderSpec {
             .filter(|b| !b.is_empty())
             .map(PathBuf::from);
         let max = seconds("max_seconds", p.max_seconds)?;
+        let silent = seconds("peer_timeout", p.peer_timeout)?;
         Ok(Self {
             node,
             bag,
@@ -219,6 +230,8 @@ impl RecorderSpec {
             stop_after_summary,
             linger: Duration::from_secs_f64(seconds("linger", p.linger)?),
             max_time: (max > 0.0).then(|| Duration::from_secs_f64(max)),
+            peer_timeout: (silent > 0.0 && stop_after_summary)
+                .then(|| Duration::from_secs_f64(silent)),
             max_file_size,
         })
     }
@@ -523,6 +536,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
     let mut foreign = 0u64;
     let mut foreign_topics: BTreeSet<String> = BTreeSet::new();
     let started = Instant::now();
+    let mut last_recorded: Option<Instant> = None;
     let stopped_by = loop {
         if stop.load(Ordering::SeqCst) {
             break "signal";
@@ -536,6 +550,12 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
             && started.elapsed() > max
         {
             break "max_seconds";
+        }
+        if let (Some(limit), Some(t)) = (spec.peer_timeout, last_recorded)
+            && last_summary.is_none()
+            && t.elapsed() > limit
+        {
+            break "peer_timeout";
         }
         if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
             last_discovery = Some(Instant::now());
@@ -690,6 +710,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                     Ok(()) => {
                         t.count += 1;
                         b.dirty = true;
+                        last_recorded = Some(Instant::now());
                     }
                     Err(e @ BagError::MissingEncapsulation { .. }) => {
                         refused += 1;
@@ -758,6 +779,10 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
     if stopped_by == "max_seconds" {
         log_report(&report);
         return Err(RecorderError::Timeout(spec.max_time.unwrap_or_default()));
+    }
+    if stopped_by == "peer_timeout" {
+        log_report(&report);
+        return Err(RecorderError::Silent(spec.peer_timeout.unwrap_or_default()));
     }
     Ok(report)
 }
