@@ -6,7 +6,8 @@
 //! and `sprl bag verify` and holds, byte for byte, the messages of the in-process run's bag
 //! (the episode results differ only in the `worker` field, which names the serving node), and
 //! its log has no errors (nor rustdds' shutdown errors). Options that need the in-process
-//! transport are refused before anything starts. Each run has a DDS domain of its own (120 to
+//! transport are refused before anything starts. A run killed mid-way continues with
+//! `--resume` over DDS to the uninterrupted run's metrics and a bag that recomputes whole. Each run has a DDS domain of its own (120 to
 //! 129) and a timeout.
 
 #[path = "dds_support/mod.rs"]
@@ -170,11 +171,7 @@ fn three_environment_nodes_in_process_over_dds_match_sprl_train() {
 fn options_that_need_the_in_process_transport_are_refused() {
     let dir = scratch("transport-refused");
     let out = dir.join("run");
-    let cases: [(&[&str], &[&str]); 3] = [
-        (
-            &["--transport", "dds", "--resume", "bags/x"],
-            &["'--transport <TRANSPORT>' cannot be used with '--resume <BAG>'"],
-        ),
+    let cases: [(&[&str], &[&str]); 2] = [
         (
             &["--transport", "dds", "--bag", "bags/x", "--no-record"],
             &["'--bag <BAG>' cannot be used with '--no-record'"],
@@ -310,4 +307,88 @@ fn over_dds_sprl_train_records_the_bag_of_the_in_process_run() {
         episode_results(&want_messages[topic]),
         "{topic}"
     );
+}
+
+#[test]
+fn a_killed_run_over_dds_resumed_over_dds_ends_with_the_uninterrupted_metrics() {
+    let dir = scratch("transport-resume");
+    let reference = dir.join("inprocess");
+    in_process(&["--iterations", "200"], &reference);
+    let (cut, bag) = (dir.join("cut"), dir.join("cut-bag"));
+    let text = |p: &Path| p.display().to_string();
+    let mut graph = Graph::new(126, &dir);
+    let first = graph.spawn(
+        "cut",
+        &node_bin("sprl"),
+        &[
+            "train".into(),
+            "--transport".into(),
+            "dds".into(),
+            "--iterations".into(),
+            "200".into(),
+            "--quiet".into(),
+            "--out".into(),
+            text(&cut),
+            "--bag".into(),
+            text(&bag),
+        ],
+    );
+    // Killed once the recorder has flushed some updates (it flushes every second).
+    let rows =
+        |p: &Path| std::fs::read_to_string(p.join("metrics.csv")).map_or(0, |t| t.lines().count());
+    let start = std::time::Instant::now();
+    while rows(&cut) < 4 || start.elapsed() < Duration::from_secs(2) && rows(&cut) < 150 {
+        assert!(
+            graph.procs[first].child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed\n{}",
+            graph.log(first)
+        );
+        assert!(
+            start.elapsed() < TIMEOUT,
+            "no updates:\n{}",
+            graph.log(first)
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(1200));
+    graph.kill(first);
+    assert!(rows(&cut) < 201, "the run had ended");
+    let (resumed, new_bag) = (dir.join("resumed"), dir.join("resumed-bag"));
+    let second = graph.spawn(
+        "resumed",
+        &node_bin("sprl"),
+        &[
+            "train".into(),
+            "--transport".into(),
+            "dds".into(),
+            "--resume".into(),
+            text(&bag),
+            "--quiet".into(),
+            "--out".into(),
+            text(&resumed),
+            "--bag".into(),
+            text(&new_bag),
+        ],
+    );
+    let status = graph.wait(second, TIMEOUT);
+    let log = graph.log(second);
+    assert!(status.success(), "{status}\n{log}");
+    let updates: u64 = log
+        .lines()
+        .find(|l| l.contains("resumed from the bag"))
+        .and_then(|l| l.split("updates=").nth(1))
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no resume line:\n{log}"));
+    assert!(updates > 0, "nothing was resumed:\n{log}");
+    assert_eq!(
+        read(&resumed, "metrics.csv"),
+        read(&reference, "metrics.csv")
+    );
+    // The new bag holds the old one's messages and the rest of the run: all of it recomputes.
+    let (ok, out) = sprl(&["bag", "verify", &text(&new_bag)]);
+    assert!(
+        ok && out.contains("200 of 200 updates"),
+        "sprl bag verify:\n{out}"
+    );
+    eprintln!("resumed after {updates} updates");
 }

@@ -161,6 +161,7 @@ fn over_dds(
         eval_workers: 1,
         domain_id: options.domain,
         run_id: None,
+        resume: None,
     })?;
     if graph.setting().raw() != setting.raw() {
         return Err("the DDS nodes resolved another setting than the in-process run".into());

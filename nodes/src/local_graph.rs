@@ -38,12 +38,14 @@ use crate::transport::{self, DEFAULT_NAMESPACE, NodeSpec};
 const UNICAST_PARTICIPANTS: usize = 12;
 
 /// Where the graph's setting comes from.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum SettingSource {
     /// A built-in setting by name (`-p setting:=NAME` for every node).
     Builtin(String),
     /// A ROS 2 parameter file (`--params-file FILE` for every node).
     File(PathBuf),
+    /// A setting already loaded (a recorded run's, to resume it).
+    Loaded(Box<Setting>),
 }
 
 /// What a graph run is made of.
@@ -66,6 +68,9 @@ pub struct LocalGraphOptions {
     pub domain_id: Option<u16>,
     /// The run id every message carries; `None`: `<setting>-<algorithm>-seed<seed>`.
     pub run_id: Option<String>,
+    /// A bag of this run to continue: the update node resumes from it (`-p resume:=BAG`) and
+    /// the recorder, if any, writes its messages to the new bag first (`-p continue_from`).
+    pub resume: Option<PathBuf>,
 }
 
 /// Why a graph run failed.
@@ -144,6 +149,7 @@ pub struct LocalGraph {
     out: Option<PathBuf>,
     envs: usize,
     recorder: Option<RecorderSpec>,
+    resume: Option<PathBuf>,
 }
 
 /// What [`LocalGraph::run_recorded`] leaves.
@@ -176,6 +182,7 @@ fn resolve_setting(options: &LocalGraphOptions) -> Result<Setting, LocalGraphErr
     let mut setting = match &options.setting {
         SettingSource::Builtin(name) => Setting::builtin(name)?,
         SettingSource::File(path) => Setting::load(path)?,
+        SettingSource::Loaded(setting) => (**setting).clone(),
     };
     for (name, value) in &options.overrides {
         if !sprl_core::config::SECTIONS
@@ -226,6 +233,7 @@ fn node_params(
     role: Role,
     index: usize,
     out: Option<&str>,
+    resume: Option<&str>,
 ) -> NodeParams {
     let mut params = NodeParams::for_role(role);
     params.run = run_params(options);
@@ -233,6 +241,7 @@ fn node_params(
         RoleParams::Update(p) => {
             p.eval_workers = options.eval_workers as u64;
             p.out = out.unwrap_or_default().to_string();
+            p.resume = resume.unwrap_or_default().to_string();
         }
         RoleParams::Environment(p) => {
             p.worker_index = index as u64;
@@ -351,11 +360,16 @@ impl LocalGraph {
             .as_deref()
             .map(|p| path_text("out", p))
             .transpose()?;
+        let resume = options
+            .resume
+            .as_deref()
+            .map(|p| path_text("resume", p))
+            .transpose()?;
         let stop = Arc::new(AtomicBool::new(false));
         let mut startups = Vec::new();
         let mut env_index = 0;
         for (name, role) in nodes(options.envs) {
-            let params = node_params(options, role, env_index, out.as_deref());
+            let params = node_params(options, role, env_index, out.as_deref(), resume.as_deref());
             if role == Role::Environment {
                 env_index += 1;
             }
@@ -374,6 +388,7 @@ impl LocalGraph {
             out: options.out.clone(),
             envs: options.envs,
             recorder: None,
+            resume: options.resume.clone(),
         })
     }
 
@@ -401,6 +416,10 @@ impl LocalGraph {
         let params = RecorderParams {
             bag: path_text("bag", bag)?,
             max_file_size: max_file_size.unwrap_or(0),
+            continue_from: match &self.resume {
+                Some(p) => path_text("resume", p)?,
+                None => String::new(),
+            },
             seed: first.seed,
             run_id: first.run_id.clone(),
             ..RecorderParams::default()
@@ -664,6 +683,7 @@ mod tests {
             eval_workers: 2,
             domain_id: Some(120),
             run_id: None,
+            resume: None,
         }
     }
 

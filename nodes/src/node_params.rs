@@ -284,6 +284,9 @@ node_params! {
         stop_after_summary: bool = true,
         /// Start a new bag file past this many bytes (0: never).
         max_file_size: u64 = 0,
+        /// A bag of this run to continue (empty: none): a recorder started again after it was
+        /// killed writes that bag's messages to its new bag first, then records on.
+        continue_from: String = String::new(),
     }
 }
 

@@ -6,7 +6,7 @@
 //! run on threads of this process over DDS (`sprl_nodes::local_graph`), `--envs K`
 //! environment nodes sharing the episodes; the run directory is the same, bit for bit in its
 //! metrics, and the `recorder` node, one more thread, records the graph to the same bag
-//! directory unless `--no-record` (`--resume` is refused: a resumed run continues in process).
+//! directory unless `--no-record`; `--resume` continues a recorded run over DDS as well.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -95,14 +95,9 @@ pub struct TrainArgs {
     /// How the roles talk: `inprocess` or `dds` (the curriculum, policy, environment and
     /// update nodes on threads of this process, over DDS on loopback in the domain of
     /// ROS_DOMAIN_ID; same run directory and bit-identical metrics). With `dds` the recorder
-    /// node records the graph to the same bag (--bag, --no-record); --resume is refused (a
-    /// resumed run continues in process, so --resume takes no --transport).
-    #[arg(
-        long,
-        value_enum,
-        default_value_t = Transport::Inprocess,
-        conflicts_with = "resume"
-    )]
+    /// node records the graph to the same bag (--bag, --no-record), and --resume continues a
+    /// bag over DDS (the update node resumes from it, the recorder copies it to the new bag).
+    #[arg(long, value_enum, default_value_t = Transport::Inprocess)]
     pub transport: Transport,
     /// With `--transport dds`: environment nodes sharing the episodes (episode e goes to node
     /// e % K; results do not depend on K) [default: 1].
@@ -429,12 +424,22 @@ fn show_progress(bar: &ProgressBar, metrics: &Path) {
 /// `sprl train --transport dds`: the graph inside this process, the update node writing the
 /// run directory, the recorder node the bag.
 fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
-    let setting = resolve_setting(&args)?;
-    let seed = args.seed;
+    // A resumed run is the bag's: its setting, seed and run id (the update node recomputes
+    // the bag and checks it again before it goes on).
+    let recorded = args
+        .resume
+        .as_deref()
+        .map(|bag| RecordedRun::read(bag).with_context(|| format!("reading bag {}", bag.display())))
+        .transpose()?;
+    let (setting, seed, run_id) = match &recorded {
+        Some(r) => (r.setting.clone(), r.seed, Some(r.run_id.clone())),
+        None => (resolve_setting(&args)?, args.seed, None),
+    };
     let algorithm = setting.update().algorithm;
-    let out = match &args.out {
-        Some(o) => o.clone(),
-        None => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name())),
+    let out = match (&args.out, &args.resume) {
+        (Some(o), _) => o.clone(),
+        (None, Some(bag)) => PathBuf::from(format!("runs/{}-resumed", dir_name(bag)?)),
+        (None, None) => PathBuf::from(format!("runs/{}-{algorithm}-seed{seed}", setting.name())),
     };
     // The update node refuses such a directory too, but only after the others have started.
     if out.join("metrics.csv").exists() {
@@ -443,17 +448,23 @@ fn run_dds(args: TrainArgs) -> anyhow::Result<()> {
     let bag_dir = bag_dir(&args, &out)?;
     let envs = args.envs.unwrap_or(1);
     let mut graph = LocalGraph::prepare(&LocalGraphOptions {
-        setting: match &args.params_file {
-            Some(path) => SettingSource::File(path.clone()),
-            None => SettingSource::Builtin(args.setting.clone()),
+        setting: match (&recorded, &args.params_file) {
+            (Some(r), _) => SettingSource::Loaded(Box::new(r.setting.clone())),
+            (None, Some(path)) => SettingSource::File(path.clone()),
+            (None, None) => SettingSource::Builtin(args.setting.clone()),
         },
-        overrides: overrides(&args)?,
+        overrides: if recorded.is_some() {
+            Vec::new()
+        } else {
+            overrides(&args)?
+        },
         seed,
         envs: envs as usize,
         out: Some(out.clone()),
         eval_workers: args.workers.max(1),
         domain_id: None,
-        run_id: None,
+        run_id,
+        resume: args.resume.clone(),
     })?;
     if graph.setting().raw() != setting.raw() {
         bail!(

@@ -140,6 +140,14 @@ pub enum RecorderError {
          nodes are gone or stalled (the bag is finished)"
     )]
     Silent(Duration),
+    /// The bag to continue cannot be read, or is of another run.
+    #[error("continue_from {path}: {reason}")]
+    Continue {
+        /// The bag to continue.
+        path: PathBuf,
+        /// Why not.
+        reason: String,
+    },
 }
 
 /// What the recorder does, from its command line.
@@ -166,6 +174,8 @@ pub struct RecorderSpec {
     /// Start a new bag file `<bag>_<n+1>.mcap` past this many bytes (`-p max_file_size:=N`;
     /// 0, the default, never splits).
     pub max_file_size: Option<u64>,
+    /// A bag of the same run whose messages go to the new bag first (`-p continue_from:=BAG`).
+    pub continue_from: Option<PathBuf>,
 }
 
 impl RecorderSpec {
@@ -233,6 +243,9 @@ impl RecorderSpec {
             peer_timeout: (silent > 0.0 && stop_after_summary)
                 .then(|| Duration::from_secs_f64(silent)),
             max_file_size,
+            continue_from: Some(p.continue_from.clone())
+                .filter(|b| !b.is_empty())
+                .map(PathBuf::from),
         })
     }
 }
@@ -250,11 +263,11 @@ pub struct RecordReport {
     pub foreign: u64,
     /// Samples never handed to the recorder, per topic (topics without any left out): the
     /// gaps in the sequence numbers of each writer's samples after the first one received
-    /// ([`Gaps`]). Nonzero when the recorder fell further behind than its subscription's depth
+    /// (see `Gaps`). Nonzero when the recorder fell further behind than its subscription's depth
     /// (or a best-effort sample was lost).
     pub missed: BTreeMap<String, u64>,
     /// The most samples taken from a topic at once: how far the recorder fell behind, to
-    /// compare with its subscription's depth ([`PER_EPISODE_DEPTH`], [`PER_ITERATION_DEPTH`]).
+    /// compare with its subscription's depth (4,096 for the per-episode topics, 128 for the others).
     pub largest_backlog: BTreeMap<String, usize>,
     /// Why it stopped.
     pub stopped_by: &'static str,
@@ -517,6 +530,85 @@ impl Bag {
     }
 }
 
+/// A topic of the bag a restarted recorder continues, already in its new bag.
+#[derive(Debug)]
+struct Continued {
+    type_name: String,
+    id: TopicId,
+    count: u64,
+}
+
+/// Writes every message of the bag at `from` (its intact part: a recorder killed mid-run left
+/// it unfinished) to `b`, in the old bag's order with its times, after checking that it is
+/// of the run `run_id`; returns its topics.
+fn continue_bag(
+    from: &Path,
+    run_id: Option<&str>,
+    b: &mut Bag,
+) -> Result<BTreeMap<String, Continued>, RecorderError> {
+    let refuse = |reason: String| RecorderError::Continue {
+        path: from.to_path_buf(),
+        reason,
+    };
+    let mut messages: Vec<(String, MessageTimes, Vec<u8>)> = Vec::new();
+    let info = sprl_rosbag::BagInfo::read_with_messages(from, |m| {
+        let times = MessageTimes {
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        messages.push((m.topic.to_string(), times, m.data.to_vec()));
+    })
+    .map_err(|e| refuse(e.to_string()))?;
+    let recorded_id = match &info.metadata {
+        sprl_rosbag::MetadataState::Present(m) => m
+            .custom_data
+            .as_ref()
+            .and_then(|c| c.get(CUSTOM_RUN_ID).cloned()),
+        _ => None,
+    };
+    if let (Some(want), Some(have)) = (run_id, recorded_id.as_deref())
+        && want != have
+    {
+        return Err(refuse(format!(
+            "it holds run {have}, this recorder records {want}"
+        )));
+    }
+    let mut topics = BTreeMap::new();
+    for t in &info.topics {
+        let spec = sprl_rosbag::TopicSpec {
+            name: t.name.clone(),
+            type_name: t.type_name.clone(),
+            definition: t.definition.clone(),
+            offered_qos_profiles: t.offered_qos_profiles.clone(),
+            type_description_hash: known_type_hash(&t.type_name).unwrap_or_default(),
+        };
+        let id = b.add(&spec)?;
+        topics.insert(
+            t.name.clone(),
+            Continued {
+                type_name: t.type_name.clone(),
+                id,
+                count: 0,
+            },
+        );
+    }
+    for (topic, times, data) in &messages {
+        let Some(t) = topics.get_mut(topic) else {
+            continue;
+        };
+        b.writer.write(t.id, *times, data).map_err(b.error())?;
+        t.count += 1;
+        b.last_log_time = b.last_log_time.max(times.log_time);
+    }
+    b.writer.flush().map_err(b.error())?;
+    tracing::info!(
+        bag = %from.display(),
+        messages = messages.len(),
+        "continued: the old bag's messages are in the new one"
+    );
+    Ok(topics)
+}
+
 /// Records until the run's last summary (and `linger`), `stop`, or `max_time`.
 pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, RecorderError> {
     let known: BTreeMap<String, String> = known_definitions().into_iter().collect();
@@ -524,6 +616,16 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
         (Some(path), _) => Some(Bag::create(path, spec)?),
         (None, Some(id)) => Some(Bag::create(&Path::new("bags").join(id), spec)?),
         (None, None) => None,
+    };
+    let mut continued = match (&spec.continue_from, bag.as_mut()) {
+        (Some(from), Some(b)) => continue_bag(from, spec.run_id.as_deref(), b)?,
+        (Some(from), None) => {
+            return Err(RecorderError::Continue {
+                path: from.clone(),
+                reason: "name the new bag (-p bag:=DIR) or the run (-p run_id:=ID) as well".into(),
+            });
+        }
+        (None, _) => BTreeMap::new(),
     };
     let mut transport = Transport::new(spec.node.clone())?;
     let namespace = spec.node.namespace.clone();
@@ -586,6 +688,19 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                     }
                     continue;
                 }
+                if continued
+                    .get(&w.topic)
+                    .is_some_and(|c| c.type_name != w.type_name)
+                {
+                    if skipped.insert((w.topic.clone(), w.type_name.clone())) {
+                        tracing::warn!(
+                            topic = %w.topic,
+                            type_name = %w.type_name,
+                            "not recorded: the continued bag has this topic with another type"
+                        );
+                    }
+                    continue;
+                }
                 let Some(definition) = known.get(&w.type_name) else {
                     if skipped.insert((w.topic.clone(), w.type_name.clone())) {
                         tracing::info!(
@@ -617,9 +732,11 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                     ),
                     type_description_hash: known_type_hash(&w.type_name).unwrap_or_default(),
                 };
-                let id = match bag.as_mut() {
-                    Some(b) => Some(b.add(&bag_spec)?),
-                    None => None,
+                let old = continued.remove(&w.topic);
+                let id = match (bag.as_mut(), &old) {
+                    (_, Some(c)) => Some(c.id),
+                    (Some(b), None) => Some(b.add(&bag_spec)?),
+                    (None, None) => None,
                 };
                 tracing::info!(topic = %w.topic, type_name = %w.type_name, qos = ?qos, "subscribed");
                 topics.insert(
@@ -630,7 +747,7 @@ pub fn record(spec: &RecorderSpec, stop: &AtomicBool) -> Result<RecordReport, Re
                         sub,
                         spec: bag_spec,
                         id,
-                        count: 0,
+                        count: old.map_or(0, |c| c.count),
                         gaps: Gaps::default(),
                         largest_backlog: 0,
                     },
