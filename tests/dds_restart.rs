@@ -56,7 +56,7 @@ fn p(rule: String) -> [String; 2] {
 }
 
 /// Each node's extra arguments in a graph of two environment nodes and a recorder writing
-/// `bag`: (binary, name, arguments after the run's).
+/// `bag`, `extra` for every node but the recorder: (binary, name, arguments after the run's).
 fn layout(bag: &Path, out: &Path, extra: &[String]) -> Vec<(&'static str, String, Vec<String>)> {
     let mut nodes = Vec::new();
     let mut update: Vec<String> = p(format!("out:={}", out.display())).to_vec();
@@ -84,7 +84,8 @@ fn layout(bag: &Path, out: &Path, extra: &[String]) -> Vec<(&'static str, String
         "curriculum".to_string(),
         p("wait_for_nodes:=[policy, recorder]".into()).to_vec(),
     ));
-    for n in &mut nodes {
+    // The graph's nodes' parameters (the recorder has its own).
+    for n in nodes.iter_mut().filter(|n| n.0 != "recorder") {
         n.2.extend(extra.iter().cloned());
     }
     nodes
@@ -107,7 +108,11 @@ fn every_node_killed_and_started_again_keeps_the_metrics_and_the_bag() {
     let (bag, out) = (dir.join("bag"), dir.join("run"));
     // The in-process run's id, so that the bags compare byte for byte.
     let args = run_args("gate-global-creps-seed1", RUN);
-    let nodes = layout(&bag, &out, &[]);
+    // The killed nodes' readers stay matched until their lease ends, so each writer waits
+    // `flush_timeout` for their acknowledgments at the end (README, "Not done yet"): 5 s, not
+    // the default 60.
+    let flush = p("flush_timeout:=5".into());
+    let nodes = layout(&bag, &out, &flush);
     let mut graph = Graph::new(200, &dir);
     let mut procs = start(&mut graph, &args, &nodes);
     let by_name = |name: &str| nodes.iter().position(|n| n.1 == name).unwrap();
@@ -124,7 +129,7 @@ fn every_node_killed_and_started_again_keeps_the_metrics_and_the_bag() {
         if victim == update {
             // A new run directory: the restarted node writes the rows so far from the bag.
             let resumed = dir.join("run-resumed");
-            extra = layout(&bag, &resumed, &[])[update].2.clone();
+            extra = layout(&bag, &resumed, &flush)[update].2.clone();
             extra.extend(p(format!("resume:={}", bag.display())));
             restarted_update = Some(resumed);
         }
