@@ -1,7 +1,7 @@
 //! Random bytes published on every topic of the graph during a run, by a stranger's raw DDS
 //! writers (well-formed CDR headers, bodies of random length and content), change nothing:
 //! the final metrics are those of the in-process run, and every node that reads a topic logs
-//! the samples it could not decode, with the topic.
+//! the samples it could not decode, with the topic, the field and the byte offset.
 
 #[path = "dds_support/mod.rs"]
 mod support;
@@ -141,11 +141,14 @@ fn random_bytes_on_every_topic_change_nothing() {
         (2, "policy", "/sprl/episode_retries"),
         (3, "curriculum", "/sprl/context_distribution"),
     ] {
+        // The rejection names the field and the byte offset where decoding broke.
         let log = graph.log(index);
         assert!(
-            log.lines()
-                .any(|l| l.contains(&format!("topic={topic}")) && l.contains("dropped")),
-            "the {node} node logged no dropped sample on {topic}:\n{}",
+            log.lines().any(|l| l.contains(&format!("topic={topic}"))
+                && l.contains("dropped")
+                && l.contains("field `")
+                && l.contains(" at byte ")),
+            "the {node} node logged no dropped sample with field and offset on {topic}:\n{}",
             log.lines().rev().take(20).collect::<Vec<_>>().join("\n")
         );
     }

@@ -296,22 +296,6 @@ impl Transport {
         )?)
     }
 
-    pub(super) fn topic<T: SprlMessage>(
-        &mut self,
-        spec: &TopicSpec<T>,
-    ) -> Result<(String, ros2_client::dds::rustdds::Topic), TransportError> {
-        let resolved = self.resolve(spec.name)?;
-        let name = Name::parse(&resolved).map_err(|_| NameError {
-            name: resolved.clone(),
-            reason: "rejected by ros2-client",
-        })?;
-        let topic = self
-            .node_mut()
-            .create_topic(&name, T::message_type_name(), &spec.delivery.qos())
-            .map_err(create_error(format!("topic {resolved}")))?;
-        Ok((resolved, topic))
-    }
-
     /// A publisher on `spec`'s topic with `spec`'s QoS: a DDS writer of this node's participant
     /// that sends the message's CDR little-endian bytes ([`sprl_msgs::encode`]), listed under
     /// the node like [`Self::raw_publisher`], with a send window of `SEND_WINDOW`. It is a rustdds writer rather than a ros2-client
@@ -347,20 +331,18 @@ impl Transport {
         )
     }
 
-    /// A subscription to `spec`'s topic with `spec`'s QoS.
+    /// A subscription to `spec`'s topic with `spec`'s QoS: a DDS reader of this node's
+    /// participant, listed under the node like [`Self::raw_subscription`], whose samples are
+    /// decoded by [`sprl_msgs::decode`] ([`Sub`]).
     pub fn subscription<T: SprlMessage>(
         &mut self,
         spec: &TopicSpec<T>,
     ) -> Result<Sub<T>, TransportError> {
-        let (resolved, topic) = self.topic(spec)?;
-        let inner = self
-            .node_mut()
-            .create_subscription(&topic, Some(spec.delivery.qos()))
-            .map_err(create_error(format!("a subscription to {resolved}")))?;
-        self.node_endpoints_changed();
+        let inner = self.raw_subscription(spec.name, &T::ros_type_name(), &spec.delivery.qos())?;
         Ok(Sub {
+            topic: inner.topic().to_string(),
             inner,
-            topic: resolved,
+            message: std::marker::PhantomData,
         })
     }
 
@@ -435,21 +417,6 @@ impl Transport {
     /// Number of matched subscriptions of a publisher.
     pub fn subscription_count<T: SprlMessage>(&self, publisher: &Pub<T>) -> usize {
         publisher.raw.subscription_count()
-    }
-
-    /// Number of matched publishers of a subscription.
-    pub fn publisher_count<T: SprlMessage>(&self, subscription: &Sub<T>) -> usize {
-        use futures::FutureExt;
-        // As in `subscription_count`.
-        if subscription
-            .inner
-            .wait_for_publisher(self.node())
-            .now_or_never()
-            .is_none()
-        {
-            return 0;
-        }
-        subscription.inner.get_publisher_count(self.node())
     }
 
     /// Waits until `publisher` has at least `count` matched subscriptions, `timeout` passes,

@@ -174,7 +174,7 @@ impl RawPub {
 
 /// A subscription that hands out samples as their bytes (see [`RawSample`]).
 pub struct RawSub {
-    reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
+    pub(super) reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
     topic: String,
 }
 

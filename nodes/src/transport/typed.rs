@@ -5,13 +5,12 @@
 use std::marker::PhantomData;
 use std::time::Duration;
 
-use ros2_client::Subscription;
 use ros2_client::dds::rustdds;
 use ros2_client::dds::rustdds::mio1;
 use sprl_msgs::SprlMessage;
 
 use super::error::TransportError;
-use super::raw::RawPub;
+use super::raw::{RawPub, RawSub};
 use super::sample::RawSample;
 
 /// A typed publisher that knows its topic (see [`Transport::publisher`](super::Transport::publisher)).
@@ -79,10 +78,14 @@ impl Acknowledged for RawPub {
     }
 }
 
-/// A typed subscription that knows its topic.
+/// A typed subscription that knows its topic: a DDS reader of this node's participant that
+/// takes each sample's bytes and decodes them with [`sprl_msgs::decode`], so that a sample
+/// that does not decode is refused with the field and byte offset where it broke (not only
+/// its topic and type, as ros2-client's subscription says).
 pub struct Sub<T: SprlMessage> {
-    pub(super) inner: Subscription<T>,
+    pub(super) inner: RawSub,
     pub(super) topic: String,
+    pub(super) message: PhantomData<fn() -> T>,
 }
 
 impl<T: SprlMessage> std::fmt::Debug for Sub<T> {
@@ -98,12 +101,12 @@ impl<T: SprlMessage> Sub<T> {
     }
 
     /// The next received message, if any. A sample that does not decode as `T` is logged with
-    /// the topic and dropped.
+    /// the topic, the field and the offset, and dropped.
     pub fn try_take(&self) -> Option<T> {
         loop {
-            match self.inner.take() {
-                Ok(Some((message, _info))) => return Some(message),
-                Ok(None) => return None,
+            let received = self.inner.try_take()?;
+            match sprl_msgs::decode::<T>(&received.sample.0) {
+                Ok(message) => return Some(message),
                 Err(e) => {
                     tracing::warn!(topic = %self.topic, "dropped a malformed {}: {e}", T::NAME);
                 }
@@ -160,7 +163,11 @@ impl Wakeup {
         self.poll
             .borrow()
             .registry()
-            .register(&mut sub.inner, mio1::Token(0), mio1::Interest::READABLE)
+            .register(
+                &mut sub.inner.reader,
+                mio1::Token(0),
+                mio1::Interest::READABLE,
+            )
             .map_err(|e| TransportError::Wakeup(format!("{}: {e}", sub.topic)))
     }
 
