@@ -69,30 +69,6 @@ fn wait_for_log(graph: &Graph, index: usize, needle: &str) {
     }
 }
 
-/// `sprl train` in process with `overrides` and seed 1, its metrics in `dir/run`, and, if `bag`
-/// is given, its bag there; returns the metrics text.
-fn in_process(overrides: &[(&str, &str)], dir: &Path, bag: Option<&Path>) -> String {
-    let run = dir.join("run");
-    let mut cmd = vec!["train".to_string()];
-    for (k, v) in overrides {
-        if *k == "setting" {
-            cmd.extend(["--setting".into(), v.to_string()]);
-        } else {
-            cmd.extend(["-p".into(), format!("{k}:={v}")]);
-        }
-    }
-    cmd.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
-    cmd.push(run.display().to_string());
-    match bag {
-        Some(b) => cmd.extend(["--bag".to_string(), b.display().to_string()]),
-        None => cmd.push("--no-record".into()),
-    }
-    let cmd: Vec<&str> = cmd.iter().map(String::as_str).collect();
-    let (ok, out) = sprl(&cmd);
-    assert!(ok, "sprl train {cmd:?}:\n{out}");
-    std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv of the in-process run")
-}
-
 /// The graph of a recorded run whose environment nodes, named `environments`, are started by
 /// `envs` (after the recorder and the update node, before the policy and curriculum nodes,
 /// which wait for the nodes that read them: environments, update, recorder; policy, recorder).
@@ -308,7 +284,7 @@ fn without_noise_the_rclpy_gate_gives_the_rust_gates_rewards() {
 
     // The short graph run, the rclpy node serving alone, recorded; the same run in process.
     let want_bag = dir.join("reference-bag");
-    let want_metrics = in_process(QUIET, &dir.join("reference"), Some(&want_bag));
+    let want_metrics = support::train_in_process(QUIET, &dir.join("reference"), Some(&want_bag));
     let run_id = "rclpy-env-quiet";
     let args = run_args(run_id, QUIET);
     let (out, bag) = (dir.join("run"), dir.join("bag"));
@@ -367,7 +343,7 @@ fn an_rclpy_and_a_rust_environment_node_serve_one_run_together() {
     let dir = scratch("ros2-env-mixed");
     let started = Instant::now();
     let want_bag = dir.join("reference-bag");
-    let want_metrics = in_process(QUIET, &dir.join("reference"), Some(&want_bag));
+    let want_metrics = support::train_in_process(QUIET, &dir.join("reference"), Some(&want_bag));
     let run_id = "rclpy-env-mixed";
     let args = run_args(run_id, QUIET);
     let (out, bag) = (dir.join("run"), dir.join("bag"));
@@ -510,7 +486,7 @@ fn a_full_run_with_the_rclpy_environment_learns_as_the_rust_one_does() {
     let dir = scratch("ros2-env-full");
     let overrides: &[(&str, &str)] = &[("setting", "gate-precision")];
     let started = Instant::now();
-    let want_metrics = in_process(overrides, &dir.join("reference"), None);
+    let want_metrics = support::train_in_process(overrides, &dir.join("reference"), None);
     let in_process_seconds = started.elapsed().as_secs_f64();
     let run_id = "rclpy-env-full";
     let args = run_args(run_id, overrides);

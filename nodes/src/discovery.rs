@@ -380,10 +380,12 @@ pub fn qualify(name: &str, namespace: &str) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn guid(participant: u8, entity: u8) -> Guid {
+    /// A GUID of participant `participant`, entity `entity` (for tests here and in
+    /// [`crate::peers`]).
+    pub(crate) fn guid(participant: u8, entity: u8) -> Guid {
         let mut g = [0; 16];
         g[0] = participant;
         g[15] = entity;

@@ -399,15 +399,8 @@ impl Common {
         &mut self,
         awaiting: impl FnOnce(&Common) -> (String, Vec<String>),
     ) -> Result<(), NodeError> {
-        let now = Instant::now();
-        if self
-            .last_look
-            .is_none_or(|t| now.duration_since(t) >= LOOK_EVERY)
-        {
-            self.publishers.observe(self.watch.publishing_nodes());
-            self.last_look = Some(now);
-        }
-        let Some(waited) = self.silence.exceeded(now) else {
+        self.look_at_publishers(false);
+        let Some(waited) = self.silence.exceeded(Instant::now()) else {
             return Ok(());
         };
         let (awaiting, topics) = awaiting(self);
@@ -419,10 +412,29 @@ impl Common {
         })
     }
 
-    /// Where a restarted node goes on: the iteration after the latest summary, if later than
-    /// `next`.
-    fn catch_up(&self, next: i64) -> Option<i64> {
-        self.latest_summary.map(|s| s + 1).filter(|n| *n > next)
+    /// Notes which nodes publish what, as discovery reports it now: every [`LOOK_EVERY`], or
+    /// `now` regardless.
+    fn look_at_publishers(&mut self, now: bool) {
+        if now || self.last_look.is_none_or(|t| t.elapsed() >= LOOK_EVERY) {
+            self.publishers.observe(self.watch.publishing_nodes());
+            self.last_look = Some(Instant::now());
+        }
+    }
+
+    /// Where a restarted node goes on: moves `next` to the iteration after the latest summary
+    /// if that is later, and says so.
+    fn catch_up(&self, next: &mut i64) -> bool {
+        match self.latest_summary.map(|s| s + 1).filter(|n| *n > *next) {
+            Some(n) => {
+                tracing::info!(
+                    iteration = n,
+                    "the run is past iteration {next}; going on from {n}"
+                );
+                *next = n;
+                true
+            }
+            None => false,
+        }
     }
 
     /// Whether whoever runs the node in its process asked it to stop ([`Startup::stop`]).
@@ -461,13 +473,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
                 pending.insert(m.iteration, g);
             }
         }
-        if let Some(n) = c.catch_up(next) {
-            tracing::info!(
-                iteration = n,
-                "the run is past iteration {next}; going on from {n}"
-            );
-            next = n;
-        }
+        c.catch_up(&mut next);
         while next < c.shapes.iterations.end {
             if next > 0 {
                 let Some(g) = pending.remove(&next) else {
@@ -552,12 +558,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
                 pending_policies.insert(m.iteration, p);
             }
         }
-        if let Some(n) = c.catch_up(next) {
-            tracing::info!(
-                iteration = n,
-                "the run is past iteration {next}; going on from {n}"
-            );
-            next = n;
+        if c.catch_up(&mut next) {
             pending_batches.retain(|i, _| *i >= next);
         }
         while let Some(batch) = pending_batches.remove(&next) {
@@ -946,6 +947,14 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     let episodes = c.shapes.episodes;
     let iterations = c.shapes.iterations.end;
     let algorithm = setting.update().algorithm.to_string();
+    let run_id = c.run_id.clone();
+    // The summary's context; epsilon may change at run time.
+    let context_of = |setting: &Setting| SummaryContext {
+        run_id: &run_id,
+        iterations: iterations as u32,
+        algorithm: &algorithm,
+        epsilon: setting.update().epsilon,
+    };
     let mut collect: BTreeMap<i64, Collect> = BTreeMap::new();
     let mut current = c.shapes.iterations.start;
     let mut last: Option<roles::UpdateResult> = None;
@@ -974,15 +983,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             )?)?;
             // The latched topics' history died with the node before: nodes that start after
             // this one get the latest update from here (the same bytes again).
-            let m = UpdateMessages::of(
-                SummaryContext {
-                    run_id: &c.run_id,
-                    iterations: iterations as u32,
-                    algorithm: &algorithm,
-                    epsilon: setting.update().epsilon,
-                },
-                &state.last,
-            );
+            let m = UpdateMessages::of(context_of(&setting), &state.last);
             weights_pub.publish(m.weights)?;
             policy_pub.publish(m.policy)?;
             distribution_pub.publish(m.distribution)?;
@@ -1039,12 +1040,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             }
             if let Some(mut u) = learner.update(current, &reqs, &ress)? {
                 let i = u.iteration;
-                let context = SummaryContext {
-                    run_id: &c.run_id,
-                    iterations: iterations as u32,
-                    algorithm: &algorithm,
-                    epsilon: setting.update().epsilon,
-                };
+                let context = context_of(&setting);
                 // The next iteration needs only the policy and the context distribution: they
                 // go out before the evaluation, which then runs while the next episodes do.
                 let m = UpdateMessages::of(context, &u);
@@ -1081,7 +1077,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         }
         if Instant::now() > deadline {
             if retried >= max_retries {
-                c.publishers.observe(c.watch.publishing_nodes());
+                c.look_at_publishers(true);
                 let waiting_for = stalled_on(
                     collect.get(&current),
                     &missing,
@@ -1113,10 +1109,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         c.poll_finished()?;
         if !busy {
             // Who publishes what, noted while the nodes are there, for `stalled_on`.
-            if c.last_look.is_none_or(|t| t.elapsed() >= LOOK_EVERY) {
-                c.publishers.observe(c.watch.publishing_nodes());
-                c.last_look = Some(Instant::now());
-            }
+            c.look_at_publishers(false);
             c.wait(deadline.saturating_duration_since(Instant::now()));
         }
     }

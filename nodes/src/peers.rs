@@ -145,13 +145,7 @@ impl Silence {
 mod tests {
     use super::*;
     use crate::discovery::AnnouncedNode;
-
-    fn guid(participant: u8, entity: u8) -> Guid {
-        let mut g = [0; 16];
-        g[0] = participant;
-        g[15] = entity;
-        g
-    }
+    use crate::discovery::tests::guid;
 
     fn participant(p: u8, name: &str, writers: &[u8]) -> AnnouncedParticipant {
         AnnouncedParticipant {

@@ -93,16 +93,9 @@ pub fn setting_of(overrides: &[(&str, &str)]) -> Setting {
 /// Runs the setting in process with `sprl train` (the reference of the determinism tests) and
 /// returns the text of its metrics.csv.
 pub fn in_process(overrides: &[(&str, &str)], seed: u64, dir: &Path) -> String {
-    let mut cmd = Command::new(node_bin("sprl"));
-    cmd.arg("train");
-    for (k, v) in overrides {
-        if *k == "setting" {
-            cmd.args(["--setting", v]);
-        } else {
-            cmd.args(["-p", &format!("{k}:={v}")]);
-        }
-    }
-    let output = cmd
+    let output = Command::new(node_bin("sprl"))
+        .arg("train")
+        .args(setting_args(overrides))
         .args([
             "--seed",
             &seed.to_string(),
@@ -431,25 +424,41 @@ pub fn assert_bag_matches(bag: &Path, want: &Path, repeats: bool) {
     );
 }
 
+/// `sprl train`'s options for `overrides`: `--setting NAME` for `setting`, `-p k:=v` for
+/// the rest.
+pub fn setting_args(overrides: &[(&str, &str)]) -> Vec<String> {
+    let mut args = Vec::new();
+    for (k, v) in overrides {
+        if *k == "setting" {
+            args.extend(["--setting".into(), v.to_string()]);
+        } else {
+            args.extend(["-p".into(), format!("{k}:={v}")]);
+        }
+    }
+    args
+}
+
+/// `sprl train` in process with `overrides` and seed 1, its run directory in `<dir>/run`,
+/// and, if `bag` is given, its bag there (else `--no-record`); returns the metrics text.
+pub fn train_in_process(overrides: &[(&str, &str)], dir: &Path, bag: Option<&Path>) -> String {
+    let run = dir.join("run");
+    let mut cmd = vec!["train".to_string()];
+    cmd.extend(setting_args(overrides));
+    cmd.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
+    cmd.push(run.display().to_string());
+    match bag {
+        Some(b) => cmd.extend(["--bag".to_string(), b.display().to_string()]),
+        None => cmd.push("--no-record".into()),
+    }
+    let cmd: Vec<&str> = cmd.iter().map(String::as_str).collect();
+    let (ok, out) = sprl(&cmd);
+    assert!(ok, "sprl train {cmd:?}:\n{out}");
+    std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv of the in-process run")
+}
+
 /// Records the in-process run of `overrides` (seed 1) to `<dir>/bag`, its run directory in
 /// `<dir>/run`: (metrics.csv, bag directory).
 pub fn record_reference(overrides: &[(&str, &str)], dir: &Path) -> (String, PathBuf) {
     let bag = dir.join("bag");
-    let mut cmd: Vec<String> = vec!["train".into()];
-    for (k, v) in overrides {
-        if *k == "setting" {
-            cmd.extend(["--setting".into(), v.to_string()]);
-        } else {
-            cmd.extend(["-p".into(), format!("{k}:={v}")]);
-        }
-    }
-    cmd.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
-    cmd.push(dir.join("run").display().to_string());
-    cmd.push("--bag".into());
-    cmd.push(bag.display().to_string());
-    let cmd: Vec<&str> = cmd.iter().map(String::as_str).collect();
-    let (ok, out) = sprl(&cmd);
-    assert!(ok, "sprl train:\n{out}");
-    let metrics = std::fs::read_to_string(dir.join("run/metrics.csv")).expect("metrics.csv");
-    (metrics, bag)
+    (train_in_process(overrides, dir, Some(&bag)), bag)
 }

@@ -340,7 +340,6 @@ impl Transport {
     ) -> Result<Sub<T>, TransportError> {
         let inner = self.raw_subscription(spec.name, &T::ros_type_name(), &spec.delivery.qos())?;
         Ok(Sub {
-            topic: inner.topic().to_string(),
             inner,
             message: std::marker::PhantomData,
         })

@@ -84,20 +84,19 @@ impl Acknowledged for RawPub {
 /// its topic and type, as ros2-client's subscription says).
 pub struct Sub<T: SprlMessage> {
     pub(super) inner: RawSub,
-    pub(super) topic: String,
     pub(super) message: PhantomData<fn() -> T>,
 }
 
 impl<T: SprlMessage> std::fmt::Debug for Sub<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sub").field("topic", &self.topic).finish()
+        f.debug_struct("Sub").field("topic", &self.topic()).finish()
     }
 }
 
 impl<T: SprlMessage> Sub<T> {
     /// The resolved topic name.
     pub fn topic(&self) -> &str {
-        &self.topic
+        self.inner.topic()
     }
 
     /// The next received message, if any. A sample that does not decode as `T` is logged with
@@ -108,7 +107,7 @@ impl<T: SprlMessage> Sub<T> {
             match sprl_msgs::decode::<T>(&received.sample.0) {
                 Ok(message) => return Some(message),
                 Err(e) => {
-                    tracing::warn!(topic = %self.topic, "dropped a malformed {}: {e}", T::NAME);
+                    tracing::warn!(topic = %self.topic(), "dropped a malformed {}: {e}", T::NAME);
                 }
             }
         }
@@ -168,7 +167,7 @@ impl Wakeup {
                 mio1::Token(0),
                 mio1::Interest::READABLE,
             )
-            .map_err(|e| TransportError::Wakeup(format!("{}: {e}", sub.topic)))
+            .map_err(|e| TransportError::Wakeup(format!("{}: {e}", sub.topic())))
     }
 
     /// Returns once a watched subscription has received something since the last drain, or
