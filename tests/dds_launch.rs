@@ -10,7 +10,7 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use support::{SMALL, in_process, node_bin, read_bag, scratch, sprl};
+use support::{SMALL, assert_bag_matches, in_process, node_bin, read_bag, scratch, sprl};
 
 fn script() -> String {
     format!("{}/launch_scripts/gate.sh", env!("CARGO_MANIFEST_DIR"))
@@ -156,13 +156,15 @@ fn with_record_the_script_records_every_message_of_the_run() {
     ]);
     assert!(ok, "{log}");
     let (want, got) = (read_bag(&reference).info, read_bag(&bag).info);
-    assert!(got.is_sound(), "{got}");
     for t in &want.topics {
         let g = got
             .topic(&t.name)
             .unwrap_or_else(|| panic!("{} is not in the bag of gate.sh --record\n{got}", t.name));
-        assert_eq!(g.message_count, t.message_count, "{}\n{got}", t.name);
+        // Requests and results are compared below, where the update node's retries (on a
+        // slow machine) may have added repeats.
+        if !t.name.starts_with("/sprl/episode_") {
+            assert_eq!(g.message_count, t.message_count, "{}\n{got}", t.name);
+        }
     }
-    let (ok, verified) = sprl(&["bag", "verify", bag.to_str().expect("utf-8")]);
-    assert!(ok, "sprl bag verify:\n{verified}");
+    assert_bag_matches(&bag, &reference, false);
 }

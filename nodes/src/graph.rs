@@ -9,7 +9,7 @@
 //!    request) and publishes `EpisodeResult`s on `episode_results`;
 //! 4. the update node collects the `N` requests and results of `i`, keyed by episode (duplicates
 //!    ignored, malformed messages rejected), asks for missing episodes on `episode_retries`
-//!    after `episode_timeout` seconds, runs the update (from `i = 0` on) and publishes
+//!    after `episode_timeout` seconds without a new one of `i`, runs the update (from `i = 0` on) and publishes
 //!    `weights`, `policy` and `context_distribution` for `i + 1`, then evaluates the new
 //!    policy (while the next iteration's episodes run) and publishes `summary` for `i`.
 //!
@@ -732,10 +732,11 @@ fn insert_once<V: PartialEq + std::fmt::Debug>(
     value: V,
     topic: &str,
     iteration: i64,
-) {
+) -> bool {
     match map.get(&key) {
         None => {
             map.insert(key, value);
+            return true;
         }
         Some(old) if *old == value => {}
         Some(old) => tracing::warn!(
@@ -745,6 +746,7 @@ fn insert_once<V: PartialEq + std::fmt::Debug>(
             "ignored a duplicate that differs from the first ({old:?} vs {value:?})"
         ),
     }
+    false
 }
 
 /// What an iteration that stays incomplete waits for: the requests (from the policy node)
@@ -1005,6 +1007,9 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     let started = Instant::now();
     while current < iterations {
         let mut busy = false;
+        // A new request or result of the current iteration: the wait for the rest starts
+        // again, so that a slow machine is not taken for a lost episode.
+        let mut progressed = false;
         for m in requests.drain() {
             busy = true;
             let check = c.checker(&requests);
@@ -1012,7 +1017,12 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 && r.iteration >= current
             {
                 let slot = &mut collect.entry(r.iteration).or_default().requests;
-                insert_once(slot, r.episode, r.clone(), requests.topic(), r.iteration);
+                let iteration = r.iteration;
+                if insert_once(slot, r.episode, r.clone(), requests.topic(), iteration)
+                    && iteration == current
+                {
+                    progressed = true;
+                }
             }
         }
         for m in results.drain() {
@@ -1025,8 +1035,16 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                     served_by.insert(r.episode, m.worker.clone());
                 }
                 let slot = &mut collect.entry(r.iteration).or_default().results;
-                insert_once(slot, r.episode, r, results.topic(), r.iteration);
+                let iteration = r.iteration;
+                if insert_once(slot, r.episode, r, results.topic(), iteration)
+                    && iteration == current
+                {
+                    progressed = true;
+                }
             }
+        }
+        if progressed {
+            deadline = Instant::now() + timeout;
         }
         let missing = collect
             .get(&current)

@@ -245,7 +245,8 @@ node_params! {
 node_params! {
     /// The update node's waits, run directory and evaluation threads.
     UpdateParams {
-        /// Seconds without the missing episodes before they are asked for again.
+        /// Seconds without a new request or result of the current iteration before its
+        /// missing episodes are asked for again.
         episode_timeout: f64 = 2.0,
         /// How often missing episodes are asked for before the node gives up.
         max_retries: u64 = 30,
