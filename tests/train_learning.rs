@@ -124,6 +124,54 @@ fn identical_seeds_give_identical_metrics_for_any_worker_count() {
     assert_ne!(a, c, "a different seed must give a different run");
 }
 
+/// Every message the in-process runner hands its sink, in order, printed exactly (`{:?}` of
+/// an `f64` is the shortest text that reads back to the same bits).
+fn messages(setting: &Setting, workers: usize) -> Vec<String> {
+    let env: Arc<_> = sprl_envs::build_environment(setting).expect("environment");
+    let mut out = Vec::new();
+    let mut sink = sink::from_fn(|m| {
+        out.push(format!("{m:?}"));
+        Ok(())
+    });
+    runner::train(
+        setting,
+        env,
+        RunOptions {
+            seed: 5,
+            workers,
+            scenery: Some(sprl_envs::build_scenery(setting).expect("scenery")),
+        },
+        &mut sink,
+    )
+    .expect("training runs");
+    out
+}
+
+#[test]
+fn the_sink_gets_the_same_messages_in_the_same_order_for_any_worker_count() {
+    // From 2 workers on, each update's evaluation runs beside the next iteration's episodes
+    // and update; the sink must not see the difference (markers on: they read the
+    // evaluation's traced episodes).
+    let mut s = short("gate-precision", "sprl", 12);
+    s.set("update.markers", "true").expect("markers");
+    let one = messages(&s, 1);
+    assert!(
+        one.iter().any(|m| m.starts_with("Markers"))
+            && one.iter().any(|m| m.contains("eval: Some")),
+        "markers and evaluations in the run"
+    );
+    for workers in [2, 3] {
+        let other = messages(&s, workers);
+        assert_eq!(other.len(), one.len(), "{workers} workers: message count");
+        if let Some(k) = (0..one.len()).find(|&k| one[k] != other[k]) {
+            panic!(
+                "{workers} workers: message {k} differs:\n{}\nagainst\n{}",
+                other[k], one[k]
+            );
+        }
+    }
+}
+
 #[test]
 fn bad_parameters_are_named_with_their_file() {
     let dir = std::env::temp_dir().join(format!("sprl-bad-params-{}", std::process::id()));

@@ -4,22 +4,27 @@
 //! transport replaces only the bus.
 
 use std::sync::Arc;
+use std::thread::ScopedJoinHandle;
 
 use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
 use crate::markers::MarkerBuilder;
-use crate::roles::{Curriculum, EnvironmentRole, PolicyRole, UpdateResult, UpdateRole};
+use crate::roles::{
+    Curriculum, EnvironmentRole, EpisodeRequest, PolicyRole, UpdateResult, UpdateRole,
+};
 use crate::scene::Scenery;
 use crate::sink::{Sink, SinkError};
-use crate::step::{Learner, StepError};
+use crate::step::{Evaluated, Learner, StepError};
 
 /// Options of a run that are not part of the setting.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// The run's seed.
     pub seed: u64,
-    /// Threads for episodes and evaluation (results do not depend on it).
+    /// Threads for episodes and evaluation (results do not depend on it). From 2 on, each
+    /// update's evaluation runs on its own thread (with half of them) beside the next
+    /// iteration's episodes and update.
     pub workers: usize,
     /// The geometry of the environment's tasks, for the markers of each update (sent to the
     /// sink as [`BusMessage::Markers`] when the setting's `update.markers` is on); `None`:
@@ -117,34 +122,106 @@ pub fn train_from(
         learner.draw_markers(MarkerBuilder::new(setting, scenery));
     }
     let environment = EnvironmentRole::new(env, seed);
-    for iteration in first..learner.iterations().end {
-        let batch = curriculum.sample(iteration);
-        sink.accept(BusMessage::Contexts(&batch))?;
-        let requests = policy.requests(&batch);
-        for r in &requests {
-            sink.accept(BusMessage::Request(r))?;
+    let overlap = workers >= 2;
+    std::thread::scope(|s| -> Result<(), TrainError> {
+        // The last update, its episodes' requests and its evaluation: running on its own
+        // thread beside the next iteration's episodes and update when `overlap`, else done.
+        let mut pending: Option<Pending<'_>> = None;
+        for iteration in first..learner.iterations().end {
+            let batch = curriculum.sample(iteration);
+            let requests = policy.requests(&batch);
+            let results = environment.execute_all(&requests, workers);
+            let stepped = results
+                .as_ref()
+                .ok()
+                .map(|results| learner.update(iteration, &requests, results));
+            // The sink sees every message in the order of a run without the overlap: the
+            // previous update, then this iteration's contexts, requests and results.
+            if let Some(p) = pending.take() {
+                last = Some(p.finish(&mut learner, sink)?);
+            }
+            sink.accept(BusMessage::Contexts(&batch))?;
+            for r in &requests {
+                sink.accept(BusMessage::Request(r))?;
+            }
+            let results = results.map_err(|source| TrainError::Env { iteration, source })?;
+            for r in &results {
+                sink.accept(BusMessage::Result(r))?;
+            }
+            let Some(out) = stepped.expect("results were executed")? else {
+                continue;
+            };
+            curriculum.adopt(out.context.clone());
+            policy.adopt(out.policy.clone());
+            // With the overlap the evaluation keeps one worker's share of the threads.
+            let threads = if overlap { workers / 2 } else { workers };
+            let evaluation = match learner.evaluation(&out, threads) {
+                None => Evaluating::NotDue,
+                Some(e) if overlap => Evaluating::Running(s.spawn(move || e.run())),
+                Some(e) => Evaluating::Done(e.run()),
+            };
+            pending = Some(Pending {
+                update: out,
+                requests,
+                evaluation,
+            });
         }
-        let results = environment
-            .execute_all(&requests, workers)
-            .map_err(|source| TrainError::Env { iteration, source })?;
-        for r in &results {
-            sink.accept(BusMessage::Result(r))?;
+        if let Some(p) = pending.take() {
+            last = Some(p.finish(&mut learner, sink)?);
         }
-        let Some(out) = learner.step(iteration, &requests, &results)? else {
-            continue;
+        Ok(())
+    })?;
+    Ok(TrainOutcome {
+        last: last.expect("at least one iteration (validated)"),
+    })
+}
+
+/// An update whose evaluation may still be running.
+struct Pending<'scope> {
+    update: UpdateResult,
+    requests: Vec<EpisodeRequest>,
+    evaluation: Evaluating<'scope>,
+}
+
+/// Where an update's evaluation is.
+enum Evaluating<'scope> {
+    /// The protocol asks for none after this update.
+    NotDue,
+    /// On its own thread.
+    Running(ScopedJoinHandle<'scope, Result<Evaluated, StepError>>),
+    /// Finished.
+    Done(Result<Evaluated, StepError>),
+}
+
+impl Pending<'_> {
+    /// Waits for the evaluation, puts it into the update's summary and hands the update (and
+    /// its markers) to `sink`.
+    fn finish(
+        self,
+        learner: &mut Learner,
+        sink: &mut dyn Sink,
+    ) -> Result<UpdateResult, TrainError> {
+        let Pending {
+            mut update,
+            requests,
+            evaluation,
+        } = self;
+        let evaluated = match evaluation {
+            Evaluating::NotDue => None,
+            Evaluating::Running(h) => Some(h.join().expect("the evaluation thread panicked")),
+            Evaluating::Done(e) => Some(e),
         };
-        if let Some(shapes) = learner.markers(&out, &requests) {
+        if let Some(e) = evaluated {
+            learner.take_evaluation(&mut update, e?);
+        }
+        let iteration = update.iteration;
+        if let Some(shapes) = learner.markers(&update, &requests) {
             sink.accept(BusMessage::Markers {
                 iteration,
                 markers: &shapes,
             })?;
         }
-        sink.accept(BusMessage::Update(&out))?;
-        curriculum.adopt(out.context.clone());
-        policy.adopt(out.policy.clone());
-        last = Some(out);
+        sink.accept(BusMessage::Update(&update))?;
+        Ok(update)
     }
-    Ok(TrainOutcome {
-        last: last.expect("at least one iteration (validated)"),
-    })
 }

@@ -10,10 +10,11 @@ use crate::config::{EvaluationParams, Setting, UpdateParams};
 use crate::env::{EnvError, Environment};
 use crate::error::MathError;
 use crate::markers::{Marker, MarkerBuilder, TRACED_EPISODES};
+use crate::policy::LinearGaussianPolicy;
 use crate::roles::{
-    EpisodeRequest, EpisodeResult, Evaluator, UpdateError, UpdateResult, UpdateRole,
+    EpisodeRequest, EpisodeResult, EvalStats, Evaluator, UpdateError, UpdateResult, UpdateRole,
 };
-use crate::scene::EvaluationTraces;
+use crate::scene::{EvaluationTraces, TracedEpisode};
 
 /// Why the learner could not be made or could not step.
 #[derive(Debug, thiserror::Error)]
@@ -85,13 +86,48 @@ pub fn check_dimensions(setting: &Setting, env: &dyn Environment) -> Result<(), 
 #[derive(Debug, Clone)]
 pub struct Learner {
     update: UpdateRole,
-    evaluator: Evaluator,
+    evaluator: Arc<Evaluator>,
     evaluation: EvaluationParams,
     iterations: Range<i64>,
     workers: usize,
     traced: usize,
     traces: Option<EvaluationTraces>,
     markers: Option<MarkerBuilder>,
+}
+
+/// The evaluation of one update's policy, taken out of the [`Learner`]
+/// ([`Learner::evaluation`]) to run on any thread.
+#[derive(Debug)]
+pub struct Evaluation {
+    evaluator: Arc<Evaluator>,
+    policy: LinearGaussianPolicy,
+    iteration: i64,
+    workers: usize,
+    traced: usize,
+}
+
+/// What an [`Evaluation`] found, for [`Learner::take_evaluation`].
+#[derive(Debug)]
+pub struct Evaluated {
+    iteration: i64,
+    stats: EvalStats,
+    episodes: Vec<TracedEpisode>,
+}
+
+impl Evaluation {
+    /// Runs the evaluation episodes ([`Evaluator::evaluate_traced`]).
+    pub fn run(self) -> Result<Evaluated, StepError> {
+        let iteration = self.iteration;
+        let (stats, episodes) = self
+            .evaluator
+            .evaluate_traced(&self.policy, iteration, self.workers, self.traced)
+            .map_err(|source| StepError::Evaluation { iteration, source })?;
+        Ok(Evaluated {
+            iteration,
+            stats,
+            episodes,
+        })
+    }
 }
 
 impl Learner {
@@ -117,7 +153,7 @@ impl Learner {
         check_dimensions(setting, env.as_ref())?;
         Ok(Self {
             update,
-            evaluator: Evaluator::new(setting, env),
+            evaluator: Arc::new(Evaluator::new(setting, env)),
             evaluation: setting.update().evaluation.clone(),
             iterations: iterations(setting),
             workers,
@@ -164,21 +200,42 @@ impl Learner {
     /// The second half of [`Learner::step`]: evaluates `update`'s policy into its summary when
     /// the evaluation protocol says so.
     pub fn evaluate(&mut self, update: &mut UpdateResult) -> Result<(), StepError> {
-        let iteration = update.iteration;
-        if self.evaluation.due(iteration, self.iterations.end) {
-            let (stats, episodes) = self
-                .evaluator
-                .evaluate_traced(&update.policy, iteration, self.workers, self.traced)
-                .map_err(|source| StepError::Evaluation { iteration, source })?;
-            update.summary.eval = Some(stats);
-            if self.traced > 0 {
-                self.traces = Some(EvaluationTraces {
-                    iteration,
-                    episodes,
-                });
-            }
+        if let Some(evaluation) = self.evaluation(update, self.workers) {
+            let evaluated = evaluation.run()?;
+            self.take_evaluation(update, evaluated);
         }
         Ok(())
+    }
+
+    /// [`Learner::evaluate`] taken apart, so that a driver can run the evaluation on another
+    /// thread while the learner goes on with the next update: the evaluation of `update`'s
+    /// policy on `workers` threads, `None` when the protocol does not ask for one after
+    /// `update`. Its outcome goes back with [`Learner::take_evaluation`], before the markers
+    /// of `update` are drawn; it does not depend on anything the learner does meanwhile.
+    pub fn evaluation(&self, update: &UpdateResult, workers: usize) -> Option<Evaluation> {
+        let iteration = update.iteration;
+        self.evaluation
+            .due(iteration, self.iterations.end)
+            .then(|| Evaluation {
+                evaluator: self.evaluator.clone(),
+                policy: update.policy.clone(),
+                iteration,
+                workers,
+                traced: self.traced,
+            })
+    }
+
+    /// Puts what [`Evaluation::run`] found into `update`'s summary (and keeps its traced
+    /// episodes for the markers).
+    pub fn take_evaluation(&mut self, update: &mut UpdateResult, evaluated: Evaluated) {
+        debug_assert_eq!(evaluated.iteration, update.iteration);
+        update.summary.eval = Some(evaluated.stats);
+        if self.traced > 0 {
+            self.traces = Some(EvaluationTraces {
+                iteration: evaluated.iteration,
+                episodes: evaluated.episodes,
+            });
+        }
     }
 
     /// From the next update on, draws each update's markers with `builder`

@@ -7,6 +7,7 @@
 //! interleave independent outputs, so their results are bit-identical to the simple forms
 //! (tested in `tests` below).
 
+use super::scratch::Scratch;
 use nalgebra::{DMatrix, DVector};
 use pulp::{Arch, Simd, WithSimd};
 
@@ -32,7 +33,7 @@ macro_rules! dispatched {
 
 dispatched!(TrDot { phi: &'a DMatrix<f64>, v: &'a [f64] } -> DVector<f64> = tr_dot_body);
 dispatched!(TrDotMany { phi: &'a DMatrix<f64>, vs: &'a [&'a [f64]] } -> Vec<DVector<f64>> = tr_dot_many_body);
-dispatched!(CenteredRows { phi_rows: &'a FeatureRows, rows: &'a [usize], d: &'a [f64], c: &'a [f64] } -> Vec<f64> = centered_rows_body);
+dispatched!(CenteredRows { phi_rows: &'a FeatureRows, rows: &'a [usize], d: &'a [f64], c: &'a [f64] } -> Scratch = centered_rows_body);
 dispatched!(MatVec { phi: &'a DMatrix<f64>, w: &'a [f64] } -> DVector<f64> = mat_vec_body);
 dispatched!(Gram { u: &'a [f64], m: usize, stride: usize } -> DMatrix<f64> = gram_rows_body);
 
@@ -173,7 +174,7 @@ fn mat_vec_body(phi: &DMatrix<f64>, w: &[f64]) -> DVector<f64> {
 /// the columns at every Hessian.
 #[derive(Debug, Clone)]
 pub(super) struct FeatureRows {
-    data: Vec<f64>,
+    data: Scratch,
     stride: usize,
 }
 
@@ -181,7 +182,7 @@ impl FeatureRows {
     pub(super) fn new(phi: &DMatrix<f64>) -> Self {
         let (n, f) = phi.shape();
         let stride = f.div_ceil(TILE) * TILE;
-        let mut data = vec![0.0; n * stride];
+        let mut data = Scratch::zeros(n * stride);
         if n > 0 {
             for (a, col) in phi.as_slice().chunks_exact(n).enumerate() {
                 for (i, v) in col.iter().enumerate() {
@@ -211,7 +212,7 @@ pub(super) fn centered_rows(
     rows: &[usize],
     d: &[f64],
     c: &[f64],
-) -> Vec<f64> {
+) -> Scratch {
     Arch::new().dispatch(CenteredRows {
         phi_rows,
         rows,
@@ -221,11 +222,11 @@ pub(super) fn centered_rows(
 }
 
 #[inline(always)]
-fn centered_rows_body(phi_rows: &FeatureRows, rows: &[usize], d: &[f64], c: &[f64]) -> Vec<f64> {
+fn centered_rows_body(phi_rows: &FeatureRows, rows: &[usize], d: &[f64], c: &[f64]) -> Scratch {
     let stride = phi_rows.stride;
     let mut c_padded = vec![0.0; stride];
     c_padded[..c.len()].copy_from_slice(c);
-    let mut u = Vec::with_capacity(rows.len() * stride);
+    let mut u = Scratch::with_capacity(rows.len() * stride);
     for &i in rows {
         let sd = d[i].sqrt();
         u.extend(

@@ -14,6 +14,7 @@ mod creps;
 mod fd_check;
 mod kernels;
 mod minimize;
+mod scratch;
 mod sprl;
 mod target_bound;
 mod term;
