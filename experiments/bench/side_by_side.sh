@@ -9,6 +9,8 @@
 #   AUTHORS_CHECKOUT: a checkout of https://github.com/psclklnk/self-paced-rl (not in this repo)
 #   AUTHORS_PYTHON: a python with numpy, scipy, matplotlib and scikit-learn
 #   SPRL=path runs a given sprl binary instead of building the release one
+#   WORKERS=n runs sprl with --workers n (default 2: this machine's cores; the authors' numpy
+#   uses its default threads too)
 # The authors' run_experiment.py imports mpi4py, cma and tensorflow, which the gate runs with
 # SPRL never use: stand-in modules for those three are put first on the path, and np.float
 # (removed in numpy 2) is set to float before the import (shared/NOTES.md).
@@ -16,6 +18,7 @@ set -euo pipefail
 authors="$(cd "$1" && pwd)"
 python="$2"
 pairs="${3:-3}"
+workers="${WORKERS:-2}"
 cd "$(dirname "$0")/../.."
 if [ -n "${SPRL:-}" ]; then
   sprl="$SPRL"
@@ -56,10 +59,10 @@ for i in $(seq 1 "$pairs"); do
   (cd "$work" && PYTHONPATH="$work/stubs:$authors" "$python" "$work/authors.py" >"$work/authors.log" 2>&1) \
     || { tail -20 "$work/authors.log" >&2; exit 1; }
   t1=$(now)
-  "$sprl" train --setting gate-precision-authors --seed 1 --no-record --quiet --out "$work/a$i" >"$work/a$i.log" 2>&1 \
+  "$sprl" train --setting gate-precision-authors --seed 1 --no-record --quiet --workers "$workers" --out "$work/a$i" >"$work/a$i.log" 2>&1 \
     || { tail -5 "$work/a$i.log" >&2; exit 1; }
   t2=$(now)
-  "$sprl" train --setting gate-precision --seed 1 --no-record --quiet --out "$work/t$i" >"$work/t$i.log" 2>&1 \
+  "$sprl" train --setting gate-precision --seed 1 --no-record --quiet --workers "$workers" --out "$work/t$i" >"$work/t$i.log" 2>&1 \
     || { tail -5 "$work/t$i.log" >&2; exit 1; }
   t3=$(now)
   a=$(echo "$t1 - $t0" | bc -l); b=$(echo "$t2 - $t1" | bc -l); c=$(echo "$t3 - $t2" | bc -l)
@@ -70,4 +73,5 @@ done
 summary() { printf '%s\n' "$@" | sort -g | awk '{v[NR]=$1} END {m = (NR % 2) ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2; printf "median %.1f, range %.1f to %.1f", m, v[1], v[NR]}'; }
 echo "authors / gate-precision-authors: $(summary "${ratios_a[@]}")"
 echo "authors / gate-precision:         $(summary "${ratios_t[@]}")"
+echo "sprl --workers $workers"
 echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
