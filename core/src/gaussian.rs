@@ -168,6 +168,24 @@ impl Gaussian {
         -0.5 * (maha + self.log_det + self.dim() as f64 * (2.0 * std::f64::consts::PI).ln())
     }
 
+    /// [`Gaussian::log_pdf`] of each of `xs`, with two buffers for all of them instead of two
+    /// allocations per point (the same operations in the same order, so the same bits).
+    pub fn log_pdf_many<'a>(&self, xs: impl IntoIterator<Item = &'a [f64]>) -> Vec<f64> {
+        let d = self.dim();
+        let log_2pi = d as f64 * (2.0 * std::f64::consts::PI).ln();
+        let mut diff = DVector::zeros(d);
+        let mut solved = DVector::zeros(d);
+        xs.into_iter()
+            .map(|x| {
+                diff.copy_from_slice(x);
+                diff -= &self.mean;
+                solved.copy_from(&diff);
+                self.chol.solve_mut(&mut solved);
+                -0.5 * (diff.dot(&solved) + self.log_det + log_2pi)
+            })
+            .collect()
+    }
+
     /// Differential entropy `1/2 ln det(2 pi e S)`.
     pub fn entropy(&self) -> f64 {
         0.5 * (self.log_det
@@ -250,6 +268,24 @@ mod tests {
             (2.0 * std::f64::consts::PI * std::f64::consts::E).ln(),
             epsilon = 1e-14
         );
+    }
+
+    #[test]
+    fn log_pdf_many_gives_the_bits_of_log_pdf() {
+        let a = g(
+            &[0.3, -1.2, 2.0],
+            &[2.0, 0.3, -0.1, 0.3, 0.5, 0.05, -0.1, 0.05, 1.1],
+        );
+        let xs: Vec<Vec<f64>> = (0..50)
+            .map(|k| {
+                let t = k as f64 * 0.37;
+                vec![t.sin() * 3.0, t.cos() - 1.0, 1e-3 * t * t]
+            })
+            .collect();
+        let many = a.log_pdf_many(xs.iter().map(Vec::as_slice));
+        for (x, m) in xs.iter().zip(&many) {
+            assert_eq!(a.log_pdf(x).to_bits(), m.to_bits(), "at {x:?}");
+        }
     }
 
     #[test]

@@ -833,10 +833,9 @@ impl UpdateRole {
         buffer_mean_reward: f64,
     ) -> Result<Fit, MathError> {
         let m = rewards.len();
-        let log_ratio: Vec<f64> = contexts
-            .iter()
-            .map(|c| self.target.log_pdf(c) - self.context.log_pdf(c))
-            .collect();
+        let target = self.target.log_pdf_many(contexts.iter().copied());
+        let current = self.context.log_pdf_many(contexts.iter().copied());
+        let log_ratio: Vec<f64> = target.iter().zip(&current).map(|(t, c)| t - c).collect();
         let kl_estimate = -log_ratio.iter().sum::<f64>() / m as f64;
         let inputs = DualInputs {
             iteration,
