@@ -48,7 +48,7 @@ use crate::node_params::{ParamValue, RoleParams, ShellParams};
 use crate::peers::{Publishers, Silence};
 use crate::settle::{DiscoveryWatch, SettleOutcome, SettlingWriter};
 use crate::shell::Startup;
-use crate::transport::{self, Acknowledged, Pub, RawSample, Sub, Transport, TransportError};
+use crate::transport::{self, Acknowledged, Hold, Pub, RawSample, Sub, Transport, TransportError};
 use crate::validate::{Checker, Rejection};
 use crate::wire::UpdateMessages;
 
@@ -299,7 +299,16 @@ impl Common {
     /// tool cannot), a transient-local one to late readers only from the writer's history.
     /// After `discovery_timeout` (since joining) it warns, saying what still blocks and how
     /// gaps are filled (`fallback`), and goes on.
-    fn settle(&mut self, outputs: &[Output<'_>], fallback: &str) -> Result<(), NodeError> {
+    ///
+    /// Meanwhile it keeps taking what `inputs` and the summaries receive into the node's memory
+    /// ([`Hold`]): a foreign participant publishing on the graph's topics during the wait could
+    /// otherwise push the run's first samples out of the readers' keep-last histories.
+    fn settle(
+        &mut self,
+        outputs: &[Output<'_>],
+        inputs: &[&dyn Hold],
+        fallback: &str,
+    ) -> Result<(), NodeError> {
         let Common {
             watch,
             transport,
@@ -307,8 +316,10 @@ impl Common {
             wanted,
             started,
             stop,
+            summaries,
             ..
         } = self;
+        let summaries: &Sub<msg::IterationSummary> = summaries;
         let transport: &Transport = transport;
         let writers: Vec<SettlingWriter<'_>> = outputs
             .iter()
@@ -320,11 +331,15 @@ impl Common {
                 wanted: wanted.clone(),
             })
             .collect();
-        let stopped = || {
+        let between = || {
+            for input in inputs {
+                input.hold();
+            }
+            summaries.hold();
             stop.as_ref()
                 .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
         };
-        let outcome = watch.settle(&writers, *settle, *started, &stopped);
+        let outcome = watch.settle(&writers, *settle, *started, &between);
         // The peers' silence counts from here: a node may take the whole discovery wait to join.
         self.silence = Silence::new(self.peer_timeout, Instant::now());
         match outcome {
@@ -459,6 +474,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
     c.watch(&mut distributions)?;
     c.settle(
         &[output(&transport::CONTEXTS, &contexts)],
+        &[&distributions],
         "late subscribers get the kept batches",
     )?;
     let mut next = c.shapes.iterations.start;
@@ -528,6 +544,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     c.watch(&mut retries)?;
     c.settle(
         &[output(&transport::EPISODE_REQUESTS, &requests)],
+        &[&batches, &policies, &retries],
         "retries fill gaps",
     )?;
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
@@ -662,6 +679,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
     c.settle(
         &[output(&transport::EPISODE_RESULTS, &results)],
+        &[&requests],
         "retries fill gaps",
     )?;
     let worker = c.transport.fully_qualified_name();
@@ -943,7 +961,11 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             matched: Box::new(move |_: &Transport| m.subscription_count()),
         });
     }
-    c.settle(&outputs, "late subscribers get the latest state")?;
+    c.settle(
+        &outputs,
+        &[&requests, &results],
+        "late subscribers get the latest state",
+    )?;
     drop(outputs);
 
     let episodes = c.shapes.episodes;

@@ -228,7 +228,8 @@ impl DiscoveryWatch {
     }
 
     /// Waits until discovery has settled for `writers` ([`crate::discovery`]), `params.timeout`
-    /// after `joined` at most, or until `stop()` (asked every poll).
+    /// after `joined` at most, or until `stop()` (called every poll, where a node also takes
+    /// in what its subscriptions received meanwhile) says to stop.
     pub fn settle(
         &mut self,
         writers: &[SettlingWriter<'_>],

@@ -24,7 +24,7 @@ pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub};
 pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawSample};
 pub use topics::{
     BATCH_BACKLOG, CONTEXT_DISTRIBUTION, CONTEXTS, DEFAULT_NAMESPACE, Delivery, EPISODE_HISTORY,
-    EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, MARKERS, POLICY, SUMMARY, TopicSpec,
-    WEIGHTS, backlog_qos, latched_qos, per_episode_qos,
+    EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, MARKERS, PER_ITERATION_READER_DEPTH,
+    POLICY, SUMMARY, TopicSpec, WEIGHTS, backlog_qos, latched_qos, per_episode_qos,
 };
-pub use typed::{Acknowledged, Pub, Sub, WAKEUP_CAP, Wakeup, idle};
+pub use typed::{Acknowledged, Hold, Pub, Sub, WAKEUP_CAP, Wakeup, idle};

@@ -338,10 +338,11 @@ impl Transport {
         &mut self,
         spec: &TopicSpec<T>,
     ) -> Result<Sub<T>, TransportError> {
-        let inner = self.raw_subscription(spec.name, &T::ros_type_name(), &spec.delivery.qos())?;
+        let inner =
+            self.raw_subscription(spec.name, &T::ros_type_name(), &spec.delivery.reader_qos())?;
         Ok(Sub {
             inner,
-            message: std::marker::PhantomData,
+            held: Default::default(),
         })
     }
 

@@ -69,13 +69,32 @@ pub enum Delivery {
     Backlog,
 }
 
+/// History depth of the graph's own readers of the latched and backlog topics: one sample
+/// per iteration, so 128 hold far more than a node ever falls behind, and samples of a foreign
+/// participant on the same topic cannot push the run's own out of a depth-1 history before the
+/// node takes them (history is not part of QoS matching: the writers keep their depth).
+pub const PER_ITERATION_READER_DEPTH: usize = 128;
+
+const _: () = assert!(PER_ITERATION_READER_DEPTH >= BATCH_BACKLOG);
+
 impl Delivery {
-    /// The QoS profile.
+    /// The QoS profile (of the writers, and of a reader that wants what they keep).
     pub const fn qos(self) -> QosProfile {
         match self {
             Delivery::PerEpisode => per_episode_qos(),
             Delivery::Latched => latched_qos(),
             Delivery::Backlog => backlog_qos(),
+        }
+    }
+
+    /// The QoS profile of the graph's own readers: [`Delivery::qos`], with a history of
+    /// [`PER_ITERATION_READER_DEPTH`] for the latched and backlog topics.
+    pub const fn reader_qos(self) -> QosProfile {
+        match self {
+            Delivery::PerEpisode => per_episode_qos(),
+            Delivery::Latched | Delivery::Backlog => self.qos().history(History::KeepLast {
+                depth: PER_ITERATION_READER_DEPTH,
+            }),
         }
     }
 }

@@ -2,6 +2,8 @@
 //! name. Publishers are rustdds writers of the node's participant, which can wait for
 //! acknowledgments ([`Acknowledged`]).
 
+use std::cell::RefCell;
+use std::collections::VecDeque;
 use std::marker::PhantomData;
 use std::time::Duration;
 
@@ -84,7 +86,8 @@ impl Acknowledged for RawPub {
 /// its topic and type, as ros2-client's subscription says).
 pub struct Sub<T: SprlMessage> {
     pub(super) inner: RawSub,
-    pub(super) message: PhantomData<fn() -> T>,
+    /// Messages taken from the reader by [`Sub::hold`] and not yet handed out.
+    pub(super) held: RefCell<VecDeque<T>>,
 }
 
 impl<T: SprlMessage> std::fmt::Debug for Sub<T> {
@@ -99,9 +102,16 @@ impl<T: SprlMessage> Sub<T> {
         self.inner.topic()
     }
 
-    /// The next received message, if any. A sample that does not decode as `T` is logged with
-    /// the topic, the field and the offset, and dropped.
+    /// The next received message, if any (first those [`Sub::hold`] took). A sample that does
+    /// not decode as `T` is logged with the topic, the field and the offset, and dropped.
     pub fn try_take(&self) -> Option<T> {
+        if let Some(m) = self.held.borrow_mut().pop_front() {
+            return Some(m);
+        }
+        self.take_from_reader()
+    }
+
+    fn take_from_reader(&self) -> Option<T> {
         loop {
             let received = self.inner.try_take()?;
             match sprl_msgs::decode::<T>(&received.sample.0) {
@@ -116,6 +126,24 @@ impl<T: SprlMessage> Sub<T> {
     /// All messages received so far.
     pub fn drain(&self) -> Vec<T> {
         std::iter::from_fn(|| self.try_take()).collect()
+    }
+}
+
+/// A subscription that can take what its reader received into the node's own memory, to hand
+/// it out later ([`Sub::hold`]).
+pub trait Hold {
+    /// Takes every received sample out of the DDS reader's history, so that later samples
+    /// (a foreign participant's, say) cannot push it out of a keep-last history while the node
+    /// is busy elsewhere, such as in its discovery wait; [`Sub::try_take`] hands them out
+    /// first, in order.
+    fn hold(&self);
+}
+
+impl<T: SprlMessage> Hold for Sub<T> {
+    fn hold(&self) {
+        while let Some(m) = self.take_from_reader() {
+            self.held.borrow_mut().push_back(m);
+        }
     }
 }
 
