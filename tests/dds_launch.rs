@@ -132,8 +132,16 @@ fn ctrl_c_stops_every_node() {
 fn with_record_the_script_records_every_message_of_the_run() {
     let dir = scratch("launch-record");
     let bag = dir.join("bag");
+    // The run id of `sprl train`'s run, so that the two bags can be compared byte for byte.
     small_run(
-        &["--domain", "134", "--record", bag.to_str().expect("utf-8")],
+        &[
+            "--domain",
+            "134",
+            "--record",
+            bag.to_str().expect("utf-8"),
+            "--run-id",
+            "gate-precision-sprl-seed1",
+        ],
         &dir.join("run"),
     );
     // The same run in process, recorded by `sprl train`: the recorder of the separate
