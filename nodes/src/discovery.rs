@@ -71,6 +71,9 @@ pub struct OwnWriter {
     pub topic: String,
     /// How many readers it has matched.
     pub matched: usize,
+    /// Whether `matched` is only a lower bound (its status events were dropped): then the
+    /// writer is taken to have matched what discovery reports, once that has been quiet.
+    pub matched_at_least: bool,
     /// The nodes (fully qualified names) that must have a compatible reader on the topic.
     pub wanted: Vec<String>,
 }
@@ -180,7 +183,7 @@ impl Snapshot {
                     });
                 }
             }
-            if w.matched < compatible.len() {
+            if w.matched < compatible.len() && !w.matched_at_least {
                 out.push(Blocker::Unmatched {
                     topic: w.topic.clone(),
                     matched: w.matched,
@@ -419,6 +422,7 @@ pub(crate) mod tests {
         OwnWriter {
             topic: "rt/sprl/episode_results".into(),
             matched,
+            matched_at_least: false,
             wanted: wanted.iter().map(|s| s.to_string()).collect(),
         }
     }
@@ -492,6 +496,37 @@ pub(crate) mod tests {
                 topic: RESULTS.into(),
                 matched: 1,
                 compatible: 2
+            }]
+        );
+    }
+
+    #[test]
+    fn a_writer_whose_match_events_were_dropped_waits_for_discovery_only() {
+        // rustdds dropped the fifth match event: the writer says 4 of the 5 compatible
+        // readers, as a lower bound; discovery's other conditions still hold the wait.
+        let readers: Vec<_> = (1..=5).map(|p| reader(p, 1, RESULTS, true)).collect();
+        let mut w = writer(4, &["/sprl/update"]);
+        w.matched_at_least = true;
+        let s = Snapshot {
+            readers: readers.clone(),
+            participants: vec![node(1, "/sprl/update", &[1])],
+            own: vec![w.clone()],
+            ..Snapshot::default()
+        };
+        assert_eq!(s.blockers(), []);
+        // Not a way around the wanted nodes: one that has no reader still blocks.
+        w.wanted.push("/sprl/policy".into());
+        let s = Snapshot {
+            readers,
+            participants: vec![node(1, "/sprl/update", &[1])],
+            own: vec![w],
+            ..Snapshot::default()
+        };
+        assert_eq!(
+            s.blockers(),
+            [Blocker::NodeMissing {
+                topic: RESULTS.into(),
+                node: "/sprl/policy".into()
             }]
         );
     }

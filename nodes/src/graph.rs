@@ -173,7 +173,7 @@ struct Output<'a> {
     topic: String,
     type_name: String,
     qos: ros2_client::QosProfile,
-    matched: Box<dyn Fn(&Transport) -> usize + 'a>,
+    matched: Box<dyn Fn(&Transport) -> (usize, bool) + 'a>,
 }
 
 fn output<'a, T: SprlMessage>(spec: &transport::TopicSpec<T>, publisher: &'a Pub<T>) -> Output<'a> {
@@ -181,7 +181,7 @@ fn output<'a, T: SprlMessage>(spec: &transport::TopicSpec<T>, publisher: &'a Pub
         topic: format!("rt{}", publisher.topic()),
         type_name: T::dds_type_name(),
         qos: spec.delivery.qos(),
-        matched: Box::new(move |t: &Transport| t.subscription_count(publisher)),
+        matched: Box::new(move |t: &Transport| t.matched(publisher)),
     }
 }
 
@@ -958,7 +958,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             topic: format!("rt{}", m.topic()),
             type_name: MARKER_ARRAY_DDS.to_string(),
             qos: transport::MARKERS.delivery.qos(),
-            matched: Box::new(move |_: &Transport| m.subscription_count()),
+            matched: Box::new(move |_: &Transport| m.matched()),
         });
     }
     c.settle(

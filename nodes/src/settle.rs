@@ -65,8 +65,9 @@ pub struct SettlingWriter<'a> {
     pub type_name: String,
     /// The QoS the writer offers.
     pub qos: QosProfile,
-    /// Its matched readers now.
-    pub matched: Box<dyn Fn() -> usize + 'a>,
+    /// Its matched readers now, and whether that count is only a lower bound
+    /// ([`crate::transport::RawPub::matched`]).
+    pub matched: Box<dyn Fn() -> (usize, bool) + 'a>,
     /// Fully qualified names of the nodes that must have a compatible reader.
     pub wanted: Vec<String>,
 }
@@ -218,10 +219,14 @@ impl DiscoveryWatch {
             participants: self.announced.values().cloned().collect(),
             own: writers
                 .iter()
-                .map(|w| OwnWriter {
-                    topic: w.topic.clone(),
-                    matched: (w.matched)(),
-                    wanted: w.wanted.clone(),
+                .map(|w| {
+                    let (matched, at_least) = (w.matched)();
+                    OwnWriter {
+                        topic: w.topic.clone(),
+                        matched,
+                        matched_at_least: at_least,
+                        wanted: w.wanted.clone(),
+                    }
                 })
                 .collect(),
         }

@@ -20,7 +20,7 @@ pub use node::{
     MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport, domain_id_from_env,
     parse_domain_id,
 };
-pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub};
+pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub, WRITER_STATUS_CAPACITY};
 pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawSample};
 pub use topics::{
     BATCH_BACKLOG, CONTEXT_DISTRIBUTION, CONTEXTS, DEFAULT_NAMESPACE, Delivery, EPISODE_HISTORY,

@@ -419,6 +419,11 @@ impl Transport {
         publisher.raw.subscription_count()
     }
 
+    /// [`RawPub::matched`] of a publisher.
+    pub fn matched<T: SprlMessage>(&self, publisher: &Pub<T>) -> (usize, bool) {
+        publisher.raw.matched()
+    }
+
     /// Waits until `publisher` has at least `count` matched subscriptions, `timeout` passes,
     /// or `stop()` returns true (asked every poll).
     pub fn wait_for_subscriptions<T: SprlMessage>(

@@ -20,11 +20,22 @@ pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 pub(super) const PUBLISH_ATTEMPTS: usize = 50;
 
 /// A publisher of pre-serialized samples (see [`RawSample`]) that knows its topic.
+/// The capacity of a rustdds 0.15.1 writer's status channel (`dds/pubsub.rs:483`,
+/// `sync_status_channel(4)`). A full channel drops the newest event without a word
+/// (`dds/statusevents.rs:138`), and each `PublicationMatched` event carries the count at its
+/// time: a writer that matches more readers than that before they are taken reports the
+/// fourth's count for ever (the discovery waits that ended with "matched 4 of 5 compatible
+/// readers" and "4 of 6").
+pub const WRITER_STATUS_CAPACITY: usize = 4;
+
 pub struct RawPub {
     writer: RawWriter,
     topic: String,
     order: CdrByteOrder,
     matched: std::cell::Cell<i32>,
+    /// Whether the writer's status channel was found full ([`WRITER_STATUS_CAPACITY`]), so
+    /// that match events may have been dropped and `matched` is only a lower bound.
+    missed_events: std::cell::Cell<bool>,
     /// Whether the first sample is still to be published (and acknowledged alone).
     first: std::cell::Cell<bool>,
 }
@@ -51,6 +62,7 @@ impl RawPub {
             topic,
             order,
             matched: std::cell::Cell::new(0),
+            missed_events: std::cell::Cell::new(false),
             first: std::cell::Cell::new(true),
         }
     }
@@ -60,9 +72,11 @@ impl RawPub {
         &self.topic
     }
 
-    /// Matched subscriptions (of any participant), from the writer's status events.
+    /// Matched subscriptions (of any participant), from the writer's status events: a lower
+    /// bound where [`RawPub::may_have_missed_matches`].
     pub fn subscription_count(&self) -> usize {
         use rustdds::{DataWriterStatus, StatusEvented};
+        let mut events = 0;
         loop {
             let status = match &self.writer {
                 RawWriter::Little(w) => w.try_recv_status(),
@@ -70,13 +84,31 @@ impl RawPub {
             };
             match status {
                 Some(DataWriterStatus::PublicationMatched { current, .. }) => {
+                    events += 1;
                     self.matched.set(current.count());
                 }
-                Some(_) => {}
+                Some(_) => events += 1,
                 None => break,
             }
         }
+        if events >= WRITER_STATUS_CAPACITY {
+            self.missed_events.set(true);
+        }
         self.matched.get().max(0) as usize
+    }
+
+    /// Whether the writer's status channel has been found full: rustdds then drops the newest
+    /// events, so a writer that matched five readers at once may have told of four, and
+    /// [`RawPub::subscription_count`] stays below the truth for good.
+    pub fn may_have_missed_matches(&self) -> bool {
+        self.missed_events.get()
+    }
+
+    /// [`RawPub::subscription_count`] and [`RawPub::may_have_missed_matches`], for the
+    /// discovery wait.
+    pub fn matched(&self) -> (usize, bool) {
+        let count = self.subscription_count();
+        (count, self.may_have_missed_matches())
     }
 
     /// Waits until at least `count` subscriptions are matched, or `timeout` passes; returns
