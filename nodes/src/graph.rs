@@ -168,12 +168,15 @@ fn wanted_nodes(startup: &Startup) -> Result<Vec<String>, NodeError> {
     Ok(names)
 }
 
+/// A publisher's matched readers and whether that is a lower bound ([`Transport::matched`]).
+type Matched<'a> = Box<dyn Fn(&Transport) -> (usize, bool) + 'a>;
+
 /// What [`Common::settle`] needs of one of the node's publishers.
 struct Output<'a> {
     topic: String,
     type_name: String,
     qos: ros2_client::QosProfile,
-    matched: Box<dyn Fn(&Transport) -> (usize, bool) + 'a>,
+    matched: Matched<'a>,
 }
 
 fn output<'a, T: SprlMessage>(spec: &transport::TopicSpec<T>, publisher: &'a Pub<T>) -> Output<'a> {
