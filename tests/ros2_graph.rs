@@ -354,8 +354,10 @@ fn full_run_with_subscriber(domain: u16, name: &str, hog: bool, cyclone: bool) -
         }
     }
     // Counted, not failed, under the CPU hog only.
-    let removal_full = rustdds_removal_full;
-    let tolerated = log.lines().filter(|l| hog && removal_full(l)).count();
+    let tolerated = log
+        .lines()
+        .filter(|l| hog && rustdds_removal_full(l))
+        .count();
     if tolerated > 0 {
         println!(
             "{name}: {tolerated} rustdds `Cannot remove ... Full` lines at shutdown (CPU hog)"
@@ -363,7 +365,7 @@ fn full_run_with_subscriber(domain: u16, name: &str, hog: bool, cyclone: bool) -
     }
     problems.extend(
         log.lines()
-            .filter(|l| l.contains("ERROR") && !(hog && removal_full(l)))
+            .filter(|l| l.contains("ERROR") && !(hog && rustdds_removal_full(l)))
             .map(|l| format!("logged: {l}")),
     );
     if problems.is_empty() {

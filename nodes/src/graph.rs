@@ -9,9 +9,10 @@
 //!    request) and publishes `EpisodeResult`s on `episode_results`;
 //! 4. the update node collects the `N` requests and results of `i`, keyed by episode (duplicates
 //!    ignored, malformed messages rejected), asks for missing episodes on `episode_retries`
-//!    after `episode_timeout` seconds without a new one of `i`, runs the update (from `i = 0` on) and publishes
-//!    `weights`, `policy` and `context_distribution` for `i + 1`, then evaluates the new
-//!    policy (while the next iteration's episodes run) and publishes `summary` for `i`.
+//!    after `episode_timeout` seconds without a new one of `i`, runs the update (from `i = 0`
+//!    on) and publishes `weights`, `policy` and `context_distribution` for `i + 1`, then
+//!    evaluates the new policy (while the next iteration's episodes run) and publishes
+//!    `summary` for `i`.
 //!
 //! Every node stops once `summary` reports the last iteration.
 //!
@@ -1043,11 +1044,8 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             {
                 let slot = &mut collect.entry(r.iteration).or_default().requests;
                 let iteration = r.iteration;
-                if insert_once(slot, r.episode, r.clone(), requests.topic(), iteration)
-                    && iteration == current
-                {
-                    progressed = true;
-                }
+                progressed |= insert_once(slot, r.episode, r.clone(), requests.topic(), iteration)
+                    && iteration == current;
             }
         }
         for m in results.drain() {
@@ -1061,11 +1059,8 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 }
                 let slot = &mut collect.entry(r.iteration).or_default().results;
                 let iteration = r.iteration;
-                if insert_once(slot, r.episode, r, results.topic(), iteration)
-                    && iteration == current
-                {
-                    progressed = true;
-                }
+                progressed |= insert_once(slot, r.episode, r, results.topic(), iteration)
+                    && iteration == current;
             }
         }
         if progressed {

@@ -19,7 +19,6 @@ pub const FIRST_ACK_TIMEOUT: Duration = Duration::from_secs(5);
 /// [`PUBLISH_WAIT`](super::topics::PUBLISH_WAIT)) before it counts as failed.
 pub(super) const PUBLISH_ATTEMPTS: usize = 50;
 
-/// A publisher of pre-serialized samples (see [`RawSample`]) that knows its topic.
 /// The capacity of a rustdds 0.15.1 writer's status channel (`dds/pubsub.rs:483`,
 /// `sync_status_channel(4)`). A full channel drops the newest event without a word
 /// (`dds/statusevents.rs:138`), and each `PublicationMatched` event carries the count at its
@@ -28,6 +27,7 @@ pub(super) const PUBLISH_ATTEMPTS: usize = 50;
 /// readers" and "4 of 6").
 pub const WRITER_STATUS_CAPACITY: usize = 4;
 
+/// A publisher of pre-serialized samples (see [`RawSample`]) that knows its topic.
 pub struct RawPub {
     writer: RawWriter,
     topic: String,

@@ -91,7 +91,7 @@ impl Delivery {
     /// [`PER_ITERATION_READER_DEPTH`] for the latched and backlog topics.
     pub const fn reader_qos(self) -> QosProfile {
         match self {
-            Delivery::PerEpisode => per_episode_qos(),
+            Delivery::PerEpisode => self.qos(),
             Delivery::Latched | Delivery::Backlog => self.qos().history(History::KeepLast {
                 depth: PER_ITERATION_READER_DEPTH,
             }),
