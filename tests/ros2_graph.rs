@@ -297,6 +297,15 @@ fn rustdds_removal_full(line: &str) -> bool {
     line.contains("rustdds::dds::pubsub: Cannot remove") && line.contains("TrySendError::Full")
 }
 
+/// rustdds 0.15.1 logs an ERROR when a reader asks it to repair fragments of a sample its
+/// keep-last history has already replaced (`rtps/writer.rs`, `handle_repair_frags_send_worker`):
+/// under the CPU hog a slowed reader of the latched markers (depth 1, fragmented) can ask
+/// for an array the update node has since replaced by the next. The reader gets the newer
+/// one; whether every message arrived is checked against the bag, not by this line.
+fn rustdds_repair_of_replaced_sample(line: &str) -> bool {
+    line.contains("handle_repair_frags_send_worker") && line.contains("missing from send buffer")
+}
+
 /// [`assert_no_errors`], but counting (and printing) [`rustdds_removal_full`] lines once the
 /// first node logged "run finished" (the shutdown) instead of failing on them.
 fn assert_no_errors_but_shutdown_removals(log: &str, run: &str) {
@@ -354,18 +363,17 @@ fn full_run_with_subscriber(domain: u16, name: &str, hog: bool, cyclone: bool) -
         }
     }
     // Counted, not failed, under the CPU hog only.
-    let tolerated = log
-        .lines()
-        .filter(|l| hog && rustdds_removal_full(l))
-        .count();
+    let known = |l: &str| hog && (rustdds_removal_full(l) || rustdds_repair_of_replaced_sample(l));
+    let tolerated = log.lines().filter(|l| known(l)).count();
     if tolerated > 0 {
         println!(
-            "{name}: {tolerated} rustdds `Cannot remove ... Full` lines at shutdown (CPU hog)"
+            "{name}: {tolerated} known rustdds ERROR lines (endpoint removal at shutdown, repair \
+             of a replaced sample) under the CPU hog"
         );
     }
     problems.extend(
         log.lines()
-            .filter(|l| l.contains("ERROR") && !(hog && rustdds_removal_full(l)))
+            .filter(|l| l.contains("ERROR") && !known(l))
             .map(|l| format!("logged: {l}")),
     );
     if problems.is_empty() {
