@@ -13,6 +13,7 @@ mod creps;
 #[cfg(test)]
 mod fd_check;
 mod kernels;
+mod last_point;
 mod minimize;
 mod scratch;
 mod sprl;

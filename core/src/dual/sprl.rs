@@ -4,8 +4,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::context_search::ContextSearch;
 use super::kernels::{FeatureRows, mat_vec, tr_dot};
+use super::last_point::LastPoint;
 use super::minimize::{DualMinimum, dual_failed};
-use super::term::{lse_term, terms_hessian};
+use super::term::{Term, lse_term, terms_hessian};
 use super::{
     DualSolution, ETA_MIN, check_bound, check_inputs, ridge_regression, temperature_start,
 };
@@ -28,6 +29,17 @@ pub struct SprlDual<'a> {
     alpha: f64,
     epsilon: f64,
     regularizer: f64,
+    /// The terms of the last evaluation without Hessian, for the Hessian there.
+    last: LastPoint<Evaluated>,
+}
+
+/// An evaluation of [`SprlDual::evaluate`] without its Hessian, with its two terms.
+#[derive(Debug)]
+struct Evaluated {
+    policy: Term,
+    context: Term,
+    value: f64,
+    grad: DVector<f64>,
 }
 
 impl<'a> SprlDual<'a> {
@@ -64,34 +76,63 @@ impl<'a> SprlDual<'a> {
             alpha,
             epsilon,
             regularizer,
+            last: LastPoint::default(),
         })
     }
 
-    /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`.
+    /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`. The
+    /// Hessian at the point evaluated last without it is made from that evaluation's terms
+    /// ([`LastPoint`]).
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
+        let e = self
+            .last
+            .take_at(x)
+            .unwrap_or_else(|| self.evaluate_terms(x));
+        if !hess {
+            let out = Evaluation {
+                value: e.value,
+                grad: e.grad.clone(),
+                hess: None,
+            };
+            self.last.keep(x, e);
+            return out;
+        }
+        let mut h = terms_hessian(&[&e.policy, &e.context], self.phi, &self.phi_rows);
+        for j in 2..x.len() {
+            h[(j, j)] += 2.0 * self.regularizer;
+        }
+        Evaluation {
+            value: e.value,
+            grad: e.grad,
+            hess: Some(h),
+        }
+    }
+
+    /// `G` and its gradient at `x`, with the terms they came from.
+    fn evaluate_terms(&self, x: &DVector<f64>) -> Evaluated {
         let (eta_p, eta_mu) = (x[0], x[1]);
         let f = x.len() - 2;
-        let w = x.rows(2, f).into_owned();
+        let w = x.rows(2, f);
         let values = mat_vec(self.phi, w.as_slice());
-        let tp = lse_term(self.rewards, -1.0, &values, eta_p);
-        let tm = lse_term(&self.context_terms, 1.0, &values, self.alpha + eta_mu);
-        let value =
-            (eta_p + eta_mu) * self.epsilon + tp.value + tm.value + self.regularizer * w.dot(&w);
+        let policy = lse_term(self.rewards, -1.0, &values, eta_p);
+        let context = lse_term(&self.context_terms, 1.0, &values, self.alpha + eta_mu);
+        let value = (eta_p + eta_mu) * self.epsilon
+            + policy.value
+            + context.value
+            + self.regularizer * w.dot(&w);
         let mut grad = DVector::zeros(x.len());
-        grad[0] = self.epsilon + tp.d_t;
-        grad[1] = self.epsilon + tm.d_t;
+        grad[0] = self.epsilon + policy.d_t;
+        grad[1] = self.epsilon + context.d_t;
         // d/domega: -Phi^T p + Phi^T q, as one product.
-        let d_w = tr_dot(self.phi, &(&tm.weights - &tp.weights));
+        let d_w = tr_dot(self.phi, &(&context.weights - &policy.weights));
         grad.rows_mut(2, f)
-            .copy_from(&(d_w + &w * (2.0 * self.regularizer)));
-        let hess = hess.then(|| {
-            let mut h = terms_hessian(&[&tp, &tm], self.phi, &self.phi_rows);
-            for j in 2..x.len() {
-                h[(j, j)] += 2.0 * self.regularizer;
-            }
-            h
-        });
-        Evaluation { value, grad, hess }
+            .copy_from(&(d_w + w * (2.0 * self.regularizer)));
+        Evaluated {
+            policy,
+            context,
+            value,
+            grad,
+        }
     }
 
     /// `alpha (log mu(c_i) - log mu~_i(c_i))`, the context term's offsets.
@@ -336,21 +377,35 @@ impl<'a> SprlDual<'a> {
         let moments = self.phi.tr_mul(&DVector::from_column_slice(&p));
         let zeros = vec![0.0; n];
         let ridge = 1e-12;
+        // (term, value, gradient) of the last evaluation without Hessian
+        let last = LastPoint::default();
         let projection = |nu: &DVector<f64>, h: bool| {
-            let values = mat_vec(self.phi, nu.as_slice());
-            let t = lse_term(&zeros, 1.0, &values, 1.0);
+            let (t, value, grad) = last.take_at(nu).unwrap_or_else(|| {
+                let values = mat_vec(self.phi, nu.as_slice());
+                let t = lse_term(&zeros, 1.0, &values, 1.0);
+                let value = t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu);
+                let grad = tr_dot(self.phi, &t.weights) - &moments + nu * ridge;
+                (t, value, grad)
+            });
+            if !h {
+                let out = Evaluation {
+                    value,
+                    grad: grad.clone(),
+                    hess: None,
+                };
+                last.keep(nu, (t, value, grad));
+                return out;
+            }
+            let mut hh = terms_hessian(&[&t], self.phi, &self.phi_rows)
+                .view((1, 1), (f, f))
+                .into_owned();
+            for j in 0..f {
+                hh[(j, j)] += ridge;
+            }
             Evaluation {
-                value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
-                grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
-                hess: h.then(|| {
-                    let mut hh = terms_hessian(&[&t], self.phi, &self.phi_rows)
-                        .view((1, 1), (f, f))
-                        .into_owned();
-                    for j in 0..f {
-                        hh[(j, j)] += ridge;
-                    }
-                    hh
-                }),
+                value,
+                grad,
+                hess: Some(hh),
             }
         };
         let q_fit = optim::minimize(

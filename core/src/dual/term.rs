@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, DVector};
 use super::kernels::{FeatureRows, centered_rows, gram_rows, tr_dot_many};
 
 /// One log-sum-exp term of a dual, evaluated.
+#[derive(Debug)]
 pub(super) struct Term {
     pub(super) value: f64,
     pub(super) d_t: f64,
