@@ -58,8 +58,11 @@ pub fn fit_gaussian_eta(
     }
     mean /= w_sum + eta;
     let mut cov = DMatrix::zeros(d, d);
+    // one buffer for every sample's `x - mu`
+    let mut diff = DVector::zeros(d);
     for (x, w) in samples.iter().zip(weights) {
-        let diff = x - &mean;
+        diff.copy_from(x);
+        diff -= &mean;
         cov.ger(*w, &diff, &diff, 1.0);
     }
     if let Some(r) = reference {
@@ -69,6 +72,17 @@ pub fn fit_gaussian_eta(
     }
     cov /= w_sum + eta;
     Gaussian::new(mean, cov)
+}
+
+/// Multiplies row `i` of `m` by `factors[i]`, column by column (the matrix's order in
+/// memory).
+fn scale_rows(m: &mut DMatrix<f64>, factors: &[f64]) {
+    let n = m.nrows();
+    for column in m.as_mut_slice().chunks_exact_mut(n.max(1)) {
+        for (v, f) in column.iter_mut().zip(factors) {
+            *v *= f;
+        }
+    }
 }
 
 fn check_weights(weights: &[f64], n: usize) -> Result<(), MathError> {
@@ -144,28 +158,30 @@ pub fn fit_policy_eta(
     let w_sum: f64 = weights.iter().sum();
     // Gram matrix with weights (w_i + eta / N).
     let mut scaled = samples.features.clone();
-    for (i, w) in weights.iter().enumerate() {
-        scaled.row_mut(i).scale_mut((w + per).sqrt());
-    }
+    let roots: Vec<f64> = weights.iter().map(|w| (w + per).sqrt()).collect();
+    scale_rows(&mut scaled, &roots);
     let mut gram = scaled.tr_mul(&scaled);
     for j in 0..f {
         gram[(j, j)] += ridge;
     }
     // Right-hand side: phi^T (diag(w) Theta + eta/N M~).
     let mut target = samples.old_means.clone() * per;
-    for (i, w) in weights.iter().enumerate() {
-        let row = samples.thetas.row(i) * *w;
-        let mut t = target.row_mut(i);
-        t += row;
+    for (column, thetas) in target
+        .as_mut_slice()
+        .chunks_exact_mut(n.max(1))
+        .zip(samples.thetas.as_slice().chunks_exact(n.max(1)))
+    {
+        for ((t, theta), w) in column.iter_mut().zip(thetas).zip(weights) {
+            *t += theta * w;
+        }
     }
     let rhs = samples.features.tr_mul(&target);
     let chol = cholesky(&gram, "policy regression Gram matrix")?;
     let a_t = chol.solve(&rhs); // F x D
     let new_means = &samples.features * &a_t;
     let mut resid = &samples.thetas - &new_means;
-    for (i, w) in weights.iter().enumerate() {
-        resid.row_mut(i).scale_mut(w.sqrt());
-    }
+    let roots: Vec<f64> = weights.iter().map(|w| w.sqrt()).collect();
+    scale_rows(&mut resid, &roots);
     let mut cov = resid.tr_mul(&resid);
     if eta > 0.0 {
         // sum_i (A - A~) phi_i phi_i^T (A - A~)^T = dA G dA^T with G the feature Gram matrix.
@@ -215,10 +231,8 @@ impl<'a> PolicyStats<'a> {
         let offsets = &samples.thetas - &samples.old_means;
         let mut weighted_offsets = offsets.clone();
         let mut weighted_features = samples.features.clone();
-        for (i, w) in weights.iter().enumerate() {
-            weighted_offsets.row_mut(i).scale_mut(*w);
-            weighted_features.row_mut(i).scale_mut(*w);
-        }
+        scale_rows(&mut weighted_offsets, weights);
+        scale_rows(&mut weighted_features, weights);
         Ok(Self {
             old,
             samples,
