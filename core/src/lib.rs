@@ -35,4 +35,5 @@ pub mod seed;
 pub mod sink;
 pub mod step;
 pub mod threshold;
+pub mod tr_mul;
 pub mod wasserstein;

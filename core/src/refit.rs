@@ -16,6 +16,7 @@ use crate::config::RefitMode;
 use crate::error::MathError;
 use crate::gaussian::{Gaussian, cholesky};
 use crate::policy::LinearGaussianPolicy;
+use crate::tr_mul::tr_mul;
 
 /// The largest interpolation multiplier tried; if even it violates the bound, it is used
 /// and [`RefitOutcome::capped`] says so (the authors' `max_eta`).
@@ -127,7 +128,7 @@ impl PolicySamples {
         let n = thetas.len();
         let thetas = DMatrix::from_fn(n, d, |i, j| thetas[i][j]);
         let old_means = &features * old.mean_weights().transpose();
-        let feature_gram = features.tr_mul(&features);
+        let feature_gram = tr_mul(&features, &features);
         Self {
             features,
             thetas,
@@ -160,7 +161,7 @@ pub fn fit_policy_eta(
     let mut scaled = samples.features.clone();
     let roots: Vec<f64> = weights.iter().map(|w| (w + per).sqrt()).collect();
     scale_rows(&mut scaled, &roots);
-    let mut gram = scaled.tr_mul(&scaled);
+    let mut gram = tr_mul(&scaled, &scaled);
     for j in 0..f {
         gram[(j, j)] += ridge;
     }
@@ -175,14 +176,14 @@ pub fn fit_policy_eta(
             *t += theta * w;
         }
     }
-    let rhs = samples.features.tr_mul(&target);
+    let rhs = tr_mul(&samples.features, &target);
     let chol = cholesky(&gram, "policy regression Gram matrix")?;
     let a_t = chol.solve(&rhs); // F x D
     let new_means = &samples.features * &a_t;
     let mut resid = &samples.thetas - &new_means;
     let roots: Vec<f64> = weights.iter().map(|w| w.sqrt()).collect();
     scale_rows(&mut resid, &roots);
-    let mut cov = resid.tr_mul(&resid);
+    let mut cov = tr_mul(&resid, &resid);
     if eta > 0.0 {
         // sum_i (A - A~) phi_i phi_i^T (A - A~)^T = dA G dA^T with G the feature Gram matrix.
         let d_a = a_t.transpose() - old.mean_weights();
@@ -236,9 +237,9 @@ impl<'a> PolicyStats<'a> {
         Ok(Self {
             old,
             samples,
-            s_ff: samples.features.tr_mul(&weighted_features),
-            s_fe: weighted_features.tr_mul(&offsets),
-            s_ee: offsets.tr_mul(&weighted_offsets),
+            s_ff: tr_mul(&samples.features, &weighted_features),
+            s_fe: tr_mul(&weighted_features, &offsets),
+            s_ee: tr_mul(&offsets, &weighted_offsets),
             w_sum: weights.iter().sum(),
         })
     }

@@ -1,0 +1,93 @@
+//! `A^T B` for the refits' tall matrices (a thousand samples by a few features or policy
+//! parameters), vectorised, with nalgebra's order of operations for every entry, so that
+//! results are the bits of `a.tr_mul(&b)`.
+//!
+//! nalgebra computes entry `(i, j)` as the dot product of column `i` of `A` and column `j`
+//! of `B` (`Matrix::dot`): eight partial sums `acc_k` over rows `8r + k`, then
+//! `s = 0 + (acc_0 + acc_4)`, `s += acc_1 + acc_5`, `s += acc_2 + acc_6`,
+//! `s += acc_3 + acc_7`, then `s += a_l b_l` for the rows left over. Its generic loop runs a
+//! row at a time; here the eight partial sums are two vectors of four, the same additions
+//! in the same order (no fused multiply-add), compiled for AVX2 where the machine has it.
+
+use nalgebra::DMatrix;
+use pulp::{Arch, Simd, WithSimd};
+
+/// `a^T b`, bit for bit `a.tr_mul(&b)`.
+///
+/// # Panics
+/// If `a` and `b` have different numbers of rows.
+pub fn tr_mul(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    assert_eq!(
+        a.nrows(),
+        b.nrows(),
+        "tr_mul: {} rows against {}",
+        a.nrows(),
+        b.nrows()
+    );
+    Arch::new().dispatch(TrMul { a, b })
+}
+
+struct TrMul<'a> {
+    a: &'a DMatrix<f64>,
+    b: &'a DMatrix<f64>,
+}
+
+impl WithSimd for TrMul<'_> {
+    type Output = DMatrix<f64>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) -> DMatrix<f64> {
+        let (n, p, q) = (self.a.nrows(), self.a.ncols(), self.b.ncols());
+        DMatrix::from_fn(p, q, |i, j| {
+            nalgebra_dot(
+                &self.a.as_slice()[i * n..(i + 1) * n],
+                &self.b.as_slice()[j * n..(j + 1) * n],
+            )
+        })
+    }
+}
+
+/// The dot product of `Matrix::dot` (module docs).
+#[inline(always)]
+fn nalgebra_dot(x: &[f64], y: &[f64]) -> f64 {
+    let eights = x.len() / 8 * 8;
+    let mut acc = [0.0f64; 8];
+    for (xs, ys) in x[..eights].chunks_exact(8).zip(y[..eights].chunks_exact(8)) {
+        for k in 0..8 {
+            acc[k] += xs[k] * ys[k];
+        }
+    }
+    let mut s = 0.0;
+    s += acc[0] + acc[4];
+    s += acc[1] + acc[5];
+    s += acc[2] + acc[6];
+    s += acc[3] + acc[7];
+    for (xl, yl) in x[eights..].iter().zip(&y[eights..]) {
+        s += xl * yl;
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn every_entry_has_the_bits_of_nalgebra_tr_mul() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        // row counts around the multiples of eight, and one with none left over
+        for n in [0, 1, 7, 8, 9, 15, 16, 17, 1000, 1003] {
+            for (p, q) in [(1, 1), (3, 16), (16, 16), (5, 2)] {
+                let a = DMatrix::from_fn(n, p, |_, _| rng.random_range(-1e3..1e3));
+                let b = DMatrix::from_fn(n, q, |_, _| rng.random::<f64>() * 1e-3);
+                let (fast, reference) = (tr_mul(&a, &b), a.tr_mul(&b));
+                assert_eq!(fast.shape(), reference.shape());
+                for (x, y) in fast.iter().zip(reference.iter()) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "n {n}, {p} x {q}: {x} != {y}");
+                }
+            }
+        }
+    }
+}
