@@ -184,9 +184,15 @@ impl FeatureRows {
         let stride = f.div_ceil(TILE) * TILE;
         let mut data = Scratch::zeros(n * stride);
         if n > 0 {
-            for (a, col) in phi.as_slice().chunks_exact(n).enumerate() {
-                for (i, v) in col.iter().enumerate() {
-                    data[i * stride + a] = *v;
+            // a block of rows at a time: its rows stay in the cache while the columns are
+            // read into them
+            const BLOCK: usize = 64;
+            for (block, rows) in data.chunks_mut(BLOCK * stride).enumerate() {
+                let first = block * BLOCK;
+                for (a, col) in phi.as_slice().chunks_exact(n).enumerate() {
+                    for (row, v) in rows.chunks_exact_mut(stride).zip(&col[first..]) {
+                        row[a] = *v;
+                    }
                 }
             }
         }
