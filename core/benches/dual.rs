@@ -23,12 +23,24 @@ fn bench(c: &mut Criterion) {
     let mut x = DVector::from_fn(f + 2, |i, _| 0.01 * i as f64);
     x[0] = 2.0;
     x[1] = 0.5;
+    // The dual keeps its last evaluation without Hessian for a Hessian at the same point
+    // (`LastPoint`): two points in turn, so that every call evaluates.
+    let mut y = x.clone();
+    y[2] += 1e-3;
+    let points = [x, y];
     let mut group = c.benchmark_group("sprl dual, 1000 x 51");
+    let mut k = 0;
     group.bench_function("value and gradient", |b| {
-        b.iter(|| dual.evaluate(black_box(&x), false))
+        b.iter(|| {
+            k ^= 1;
+            dual.evaluate(black_box(&points[k]), false)
+        })
     });
     group.bench_function("value, gradient and Hessian", |b| {
-        b.iter(|| dual.evaluate(black_box(&x), true))
+        b.iter(|| {
+            k ^= 1;
+            dual.evaluate(black_box(&points[k]), true)
+        })
     });
     group.finish();
 }

@@ -57,7 +57,7 @@ impl<'a> CrepsDual<'a> {
 
     /// `G`, its gradient and (optionally) Hessian at `x = [eta, omega...]`. The Hessian at
     /// the point evaluated last without it is made from that evaluation's term
-    /// ([`LastPoint`]).
+    /// (`dual::last_point`).
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
         let (t, value, grad) = self.last.take_at(x).unwrap_or_else(|| {
             let eta = x[0];

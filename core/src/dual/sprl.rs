@@ -82,7 +82,7 @@ impl<'a> SprlDual<'a> {
 
     /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`. The
     /// Hessian at the point evaluated last without it is made from that evaluation's terms
-    /// ([`LastPoint`]).
+    /// (`dual::last_point`).
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
         let e = self
             .last
