@@ -87,7 +87,7 @@ for i in $(seq 1 "$pairs"); do
   ratios_a+=("$ra"); ratios_t+=("$rt")
   printf '%-6s %-12.2f %-12.3f %-12.3f %-10.1f %-10.1f\n' "$i" "$a" "$b" "$c" "$ra" "$rt"
 done
-summary() { printf '%s\n' "$@" | sort -g | awk '{v[NR]=$1} END {m = (NR % 2) ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2; printf "median %.1f, range %.1f to %.1f", m, v[1], v[NR]}'; }
+summary() { printf '%s\n' "$@" | sort -g | awk -v m="$(median "$@")" '{v[NR]=$1} END {printf "median %.1f, range %.1f to %.1f", m, v[1], v[NR]}'; }
 echo "authors / gate-precision-authors: $(summary "${ratios_a[@]}")"
 echo "authors / gate-precision:         $(summary "${ratios_t[@]}")"
 echo "sprl --workers $workers, the median of $runs runs per setting and pair"

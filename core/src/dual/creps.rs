@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{FeatureRows, mat_vec, tr_dot};
-use super::last_point::LastPoint;
+use super::last_point::{Kept, LastPoint};
 use super::minimize::{from_log_temperatures, in_log_temperatures, minimize_dual};
 use super::term::{Term, lse_term, terms_hessian};
 use super::{DualSolution, ETA_MIN, check_bound, check_inputs, ridge_regression};
@@ -24,8 +24,8 @@ pub struct CrepsDual<'a> {
     phi_bar: DVector<f64>,
     epsilon: f64,
     regularizer: f64,
-    /// (term, value, gradient) of the last evaluation without Hessian, for the Hessian there.
-    last: LastPoint<(Term, f64, DVector<f64>)>,
+    /// The last evaluation without Hessian, for the Hessian there.
+    last: LastPoint<Term>,
 }
 
 impl<'a> CrepsDual<'a> {
@@ -59,38 +59,37 @@ impl<'a> CrepsDual<'a> {
     /// the point evaluated last without it is made from that evaluation's term
     /// (`dual::last_point`).
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
-        let (t, value, grad) = self.last.take_at(x).unwrap_or_else(|| {
-            let eta = x[0];
-            let w = x.rows(1, x.len() - 1);
-            let values = mat_vec(self.phi, w.as_slice());
-            let t = lse_term(self.rewards, -1.0, &values, eta);
-            let value =
-                eta * self.epsilon + w.dot(&self.phi_bar) + t.value + self.regularizer * w.dot(&w);
-            let mut grad = DVector::zeros(x.len());
-            grad[0] = self.epsilon + t.d_t;
-            let d_w = -tr_dot(self.phi, &t.weights);
-            grad.rows_mut(1, w.len())
-                .copy_from(&(&self.phi_bar + d_w + w * (2.0 * self.regularizer)));
-            (t, value, grad)
-        });
-        if !hess {
-            let out = Evaluation {
-                value,
-                grad: grad.clone(),
-                hess: None,
-            };
-            self.last.keep(x, (t, value, grad));
-            return out;
-        }
-        let mut h = terms_hessian(&[&t], self.phi, &self.phi_rows);
-        for j in 1..x.len() {
-            h[(j, j)] += 2.0 * self.regularizer;
-        }
-        Evaluation {
-            value,
-            grad,
-            hess: Some(h),
-        }
+        self.last.evaluation(
+            x,
+            hess,
+            || {
+                let eta = x[0];
+                let w = x.rows(1, x.len() - 1);
+                let values = mat_vec(self.phi, w.as_slice());
+                let t = lse_term(self.rewards, -1.0, &values, eta);
+                let value = eta * self.epsilon
+                    + w.dot(&self.phi_bar)
+                    + t.value
+                    + self.regularizer * w.dot(&w);
+                let mut grad = DVector::zeros(x.len());
+                grad[0] = self.epsilon + t.d_t;
+                let d_w = -tr_dot(self.phi, &t.weights);
+                grad.rows_mut(1, w.len())
+                    .copy_from(&(&self.phi_bar + d_w + w * (2.0 * self.regularizer)));
+                Kept {
+                    terms: t,
+                    value,
+                    grad,
+                }
+            },
+            |t| {
+                let mut h = terms_hessian(&[t], self.phi, &self.phi_rows);
+                for j in 1..x.len() {
+                    h[(j, j)] += 2.0 * self.regularizer;
+                }
+                h
+            },
+        )
     }
 
     /// Minimises the dual from the authors' start (`eta = 1000`, `omega` by ridge

@@ -4,7 +4,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::context_search::ContextSearch;
 use super::kernels::{FeatureRows, mat_vec, tr_dot};
-use super::last_point::LastPoint;
+use super::last_point::{Kept, LastPoint};
 use super::minimize::{DualMinimum, dual_failed};
 use super::term::{Term, lse_term, terms_hessian};
 use super::{
@@ -29,17 +29,8 @@ pub struct SprlDual<'a> {
     alpha: f64,
     epsilon: f64,
     regularizer: f64,
-    /// The terms of the last evaluation without Hessian, for the Hessian there.
-    last: LastPoint<Evaluated>,
-}
-
-/// An evaluation of [`SprlDual::evaluate`] without its Hessian, with its two terms.
-#[derive(Debug)]
-struct Evaluated {
-    policy: Term,
-    context: Term,
-    value: f64,
-    grad: DVector<f64>,
+    /// The last evaluation without Hessian (policy and context term), for the Hessian there.
+    last: LastPoint<[Term; 2]>,
 }
 
 impl<'a> SprlDual<'a> {
@@ -84,32 +75,22 @@ impl<'a> SprlDual<'a> {
     /// Hessian at the point evaluated last without it is made from that evaluation's terms
     /// (`dual::last_point`).
     pub fn evaluate(&self, x: &DVector<f64>, hess: bool) -> Evaluation {
-        let e = self
-            .last
-            .take_at(x)
-            .unwrap_or_else(|| self.evaluate_terms(x));
-        if !hess {
-            let out = Evaluation {
-                value: e.value,
-                grad: e.grad.clone(),
-                hess: None,
-            };
-            self.last.keep(x, e);
-            return out;
-        }
-        let mut h = terms_hessian(&[&e.policy, &e.context], self.phi, &self.phi_rows);
-        for j in 2..x.len() {
-            h[(j, j)] += 2.0 * self.regularizer;
-        }
-        Evaluation {
-            value: e.value,
-            grad: e.grad,
-            hess: Some(h),
-        }
+        self.last.evaluation(
+            x,
+            hess,
+            || self.evaluate_terms(x),
+            |terms| {
+                let mut h = terms_hessian(&[&terms[0], &terms[1]], self.phi, &self.phi_rows);
+                for j in 2..x.len() {
+                    h[(j, j)] += 2.0 * self.regularizer;
+                }
+                h
+            },
+        )
     }
 
     /// `G` and its gradient at `x`, with the terms they came from.
-    fn evaluate_terms(&self, x: &DVector<f64>) -> Evaluated {
+    fn evaluate_terms(&self, x: &DVector<f64>) -> Kept<[Term; 2]> {
         let (eta_p, eta_mu) = (x[0], x[1]);
         let f = x.len() - 2;
         let w = x.rows(2, f);
@@ -127,9 +108,8 @@ impl<'a> SprlDual<'a> {
         let d_w = tr_dot(self.phi, &(&context.weights - &policy.weights));
         grad.rows_mut(2, f)
             .copy_from(&(d_w + w * (2.0 * self.regularizer)));
-        Evaluated {
-            policy,
-            context,
+        Kept {
+            terms: [policy, context],
             value,
             grad,
         }
@@ -377,36 +357,30 @@ impl<'a> SprlDual<'a> {
         let moments = self.phi.tr_mul(&DVector::from_column_slice(&p));
         let zeros = vec![0.0; n];
         let ridge = 1e-12;
-        // (term, value, gradient) of the last evaluation without Hessian
         let last = LastPoint::default();
         let projection = |nu: &DVector<f64>, h: bool| {
-            let (t, value, grad) = last.take_at(nu).unwrap_or_else(|| {
-                let values = mat_vec(self.phi, nu.as_slice());
-                let t = lse_term(&zeros, 1.0, &values, 1.0);
-                let value = t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu);
-                let grad = tr_dot(self.phi, &t.weights) - &moments + nu * ridge;
-                (t, value, grad)
-            });
-            if !h {
-                let out = Evaluation {
-                    value,
-                    grad: grad.clone(),
-                    hess: None,
-                };
-                last.keep(nu, (t, value, grad));
-                return out;
-            }
-            let mut hh = terms_hessian(&[&t], self.phi, &self.phi_rows)
-                .view((1, 1), (f, f))
-                .into_owned();
-            for j in 0..f {
-                hh[(j, j)] += ridge;
-            }
-            Evaluation {
-                value,
-                grad,
-                hess: Some(hh),
-            }
+            last.evaluation(
+                nu,
+                h,
+                || {
+                    let values = mat_vec(self.phi, nu.as_slice());
+                    let t = lse_term(&zeros, 1.0, &values, 1.0);
+                    Kept {
+                        value: t.value - moments.dot(nu) + 0.5 * ridge * nu.dot(nu),
+                        grad: tr_dot(self.phi, &t.weights) - &moments + nu * ridge,
+                        terms: t,
+                    }
+                },
+                |t| {
+                    let mut hh = terms_hessian(&[t], self.phi, &self.phi_rows)
+                        .view((1, 1), (f, f))
+                        .into_owned();
+                    for j in 0..f {
+                        hh[(j, j)] += ridge;
+                    }
+                    hh
+                },
+            )
         };
         let q_fit = optim::minimize(
             projection,
