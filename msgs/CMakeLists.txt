@@ -8,8 +8,8 @@ find_package(rosidl_default_generators REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContextBatch.msg"
   "msg/ContextDistribution.msg"
-  "msg/EpisodeRequest.msg"
-  "msg/EpisodeResult.msg"
+  "msg/EpisodeRequestBatch.msg"
+  "msg/EpisodeResultBatch.msg"
   "msg/EpisodeRetry.msg"
   "msg/IterationSummary.msg"
   "msg/Policy.msg"

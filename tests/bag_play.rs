@@ -1,8 +1,9 @@
 //! `sprl bag play`: a bag recorded by `sprl train --iterations 5` is republished over DDS, and a
 //! subscriber in this process (raw subscriptions of `sprl_nodes::transport`, which hand out the
 //! received CDR bytes) receives exactly the recorded messages of the chosen topics, byte for
-//! byte (plus RTPS's zero padding to a multiple of 4) and in order, with the recorded timing scaled by `--rate`; `--loop` plays it again
-//! until SIGTERM; a bag split into several files streams in order; a bad `--rate` and unknown
+//! byte (plus, for a sample not sent in fragments, RTPS's zero padding to a multiple of 4) and
+//! in order, with the recorded timing scaled by `--rate`; `--loop` plays it again until
+//! SIGTERM; a bag split into several files streams in order; a bad `--rate` and unknown
 //! `--topics` are errors. Domains 130, 131 and 133.
 
 #[path = "bag_support/mod.rs"]
@@ -37,6 +38,19 @@ fn recorded(bag: &Path, topics: &[&str]) -> BTreeMap<String, Vec<Vec<u8>>> {
     })
     .expect("reading the recorded bag");
     by_topic
+}
+
+/// The episodes the result batches `messages` hold.
+fn episodes_in(messages: &[Vec<u8>]) -> usize {
+    messages
+        .iter()
+        .map(|m| {
+            sprl_msgs::decode::<sprl_msgs::msg::EpisodeResultBatch>(m)
+                .expect("an EpisodeResultBatch")
+                .episodes
+                .len()
+        })
+        .sum()
 }
 
 /// A node in `domain` with a raw subscription (reliable, volatile, deep history: it matches
@@ -122,12 +136,14 @@ fn finish(child: Child) -> (bool, String, String) {
 }
 
 /// `got` is the recorded message `want`, byte for byte, followed by the zero bytes RTPS pads
-/// every serialized payload with to a multiple of 4 (its sender, RustDDS, does not announce them
-/// in the encapsulation options, so a receiver cannot strip them without decoding).
+/// an unfragmented serialized payload with to a multiple of 4 (its sender, RustDDS, does not
+/// announce them in the encapsulation options, so a receiver cannot strip them without
+/// decoding). A payload too large for one DATA submessage in RustDDS's datagram budget (a
+/// request batch; already a result batch of 100 episodes, 1371 bytes) comes in DATA_FRAG
+/// submessages, which carry its exact length: then nothing follows.
 fn assert_same_message(got: &[u8], want: &[u8], what: &str) {
-    assert_eq!(
-        got.len(),
-        want.len().next_multiple_of(4),
+    assert!(
+        got.len() == want.len() || got.len() == want.len().next_multiple_of(4),
         "{what}: {} bytes received, {} recorded",
         got.len(),
         want.len()
@@ -162,18 +178,23 @@ fn the_chosen_topics_arrive_as_recorded_bytes_with_the_recorded_timing() {
     let bag = record(&dir);
     let chosen = ["/sprl/episode_results", "/sprl/summary", "/sprl/policy"];
     let want = recorded(&bag, &chosen);
-    assert_eq!(want["/sprl/episode_results"].len(), 1400);
+    // 14 iterations (9 pre-fill, 5 updates) of 100 episodes, one result batch each.
+    assert_eq!(want["/sprl/episode_results"].len(), 14);
+    assert_eq!(episodes_in(&want["/sprl/episode_results"]), 1400);
     assert_eq!(want["/sprl/summary"].len(), 5);
 
     let domain = 130;
     let (_node, subs) = subscriber(
         domain,
         &[
-            ("/sprl/episode_results", "sprl_msgs/msg/EpisodeResult"),
+            ("/sprl/episode_results", "sprl_msgs/msg/EpisodeResultBatch"),
             ("/sprl/summary", "sprl_msgs/msg/IterationSummary"),
             ("/sprl/policy", "sprl_msgs/msg/Policy"),
             // Not chosen: nothing may arrive on it.
-            ("/sprl/episode_requests", "sprl_msgs/msg/EpisodeRequest"),
+            (
+                "/sprl/episode_requests",
+                "sprl_msgs/msg/EpisodeRequestBatch",
+            ),
         ],
     );
     // The summary and policy topics keep only their last sample (as recorded); played fast
@@ -226,7 +247,10 @@ fn the_chosen_topics_arrive_as_recorded_bytes_with_the_recorded_timing() {
             for (i, g) in got.iter().enumerate() {
                 let at = want[t][next..]
                     .iter()
-                    .position(|w| g.starts_with(w) && g.len() == w.len().next_multiple_of(4))
+                    .position(|w| {
+                        g.starts_with(w)
+                            && (g.len() == w.len() || g.len() == w.len().next_multiple_of(4))
+                    })
                     .unwrap_or_else(|| panic!("{t}: message {i} is not a later recorded one"));
                 next += at + 1;
             }
@@ -371,10 +395,12 @@ fn a_bag_split_into_files_streams_in_order() {
     let topic = "/sprl/episode_results";
     let want = recorded(&bag, &[topic]);
     let want = &want[topic];
-    assert_eq!(want.len(), 1200);
+    // 12 iterations (9 pre-fill, 3 updates) of 100 episodes, one result batch each.
+    assert_eq!(want.len(), 12);
+    assert_eq!(episodes_in(want), 1200);
 
     let domain = 133;
-    let (_node, subs) = subscriber(domain, &[(topic, "sprl_msgs/msg/EpisodeResult")]);
+    let (_node, subs) = subscriber(domain, &[(topic, "sprl_msgs/msg/EpisodeResultBatch")]);
     let child = play(
         &bag,
         domain,

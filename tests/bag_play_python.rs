@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use support::{Graph, node_bin, record_in_process, scratch};
+use support::{Graph, episode_results, node_bin, read_bag, record_in_process, scratch};
 
 const TIMEOUT: Duration = Duration::from_secs(240);
 const DOMAIN: u16 = 127;
@@ -83,11 +83,13 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
     let dir = scratch("bag-play-python");
     let bag = record_in_process(&dir, ITERATIONS, &["-p", "update.prefill_buffer:=false"]);
     let recorded = counts(&bag);
+    // One result batch per iteration, each with every episode.
     assert_eq!(
-        recorded["/sprl/episode_results"],
-        ITERATIONS * EPISODES,
+        recorded["/sprl/episode_results"], ITERATIONS,
         "{recorded:?}"
     );
+    let episodes = episode_results(&read_bag(&bag).messages["/sprl/episode_results"]).len() as u64;
+    assert_eq!(episodes, ITERATIONS * EPISODES, "recorded episode results");
     assert_eq!(recorded["/sprl/summary"], ITERATIONS, "{recorded:?}");
 
     let report = dir.join("report.json");
@@ -142,8 +144,13 @@ fn a_python_subscriber_follows_the_replay_of_a_recorded_run() {
     assert!(report.contains("\"ok\": true"), "{report}");
     assert_eq!(
         number(&report, "results"),
+        episodes,
+        "distinct episode results received\n{report}"
+    );
+    assert_eq!(
+        number(&report, "result_batches"),
         recorded["/sprl/episode_results"],
-        "distinct results received\n{report}"
+        "result batches received\n{report}"
     );
     assert_eq!(number(&report, "duplicates"), 0, "{report}");
     assert_eq!(number(&report, "last_summary"), ITERATIONS - 1, "{report}");

@@ -3,7 +3,7 @@
 //! bag holds, as its recorded bytes, on every topic (the keep-last-1 ones too: play waits for
 //! the reader's acknowledgments before it would replace a sample, [`sprl_nodes::bag::ack_window`]).
 //! The bag is a short `sprl train` run with the buffer pre-fill, so the episode results come
-//! as a burst of 1200. DDS domain 140; every wait is bounded.
+//! as a burst: 12 batches of 100 episodes, 1200 in all. DDS domain 140; every wait is bounded.
 //!
 //! Needs the ROS 2 venv and the colcon-built sprl_msgs of `.ci/test` (`tests/ros2_support`).
 
@@ -15,7 +15,7 @@ mod support;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use support::{Bag, node_bin, read_bag, record_in_process, scratch};
+use support::{Bag, episode_results, node_bin, read_bag, record_in_process, scratch};
 
 const DOMAIN: u16 = 140;
 
@@ -50,10 +50,13 @@ fn hex(bytes: &[u8]) -> String {
 #[test]
 fn an_rclpy_subscriber_receives_every_replayed_message() {
     let dir = scratch("bag-play-rclpy");
-    // Gate-precision with its pre-fill: the 1200 results come as one burst.
+    // Gate-precision with its pre-fill: the 1200 results (9 pre-fill iterations and 3 updates,
+    // one batch each) come as one burst.
     let bag_dir = record_in_process(&dir, 3, &[]);
     let bag = read_bag(&bag_dir);
-    assert!(bag.messages["/sprl/episode_results"].len() >= 1200);
+    let results = &bag.messages["/sprl/episode_results"];
+    assert_eq!(results.len(), 12, "result batches");
+    assert_eq!(episode_results(results).len(), 1200, "episodes");
     let report = dir.join("report.json");
     let listener_log = dir.join("listener.log");
     let log = std::fs::File::create(&listener_log).expect("listener log");

@@ -72,29 +72,57 @@ fn the_bag_holds_every_message_and_decodes_to_the_metrics() {
     let (bag, run) = record(&cwd);
     assert!(!bag.join(".sprl-recording").exists());
     let mut summaries = Vec::new();
-    let mut requests_per_iteration: BTreeMap<i64, usize> = BTreeMap::new();
+    // Per iteration: the request batches and their episodes, the result batches and theirs.
+    let mut requests_per_iteration: BTreeMap<i64, (usize, Vec<u32>)> = BTreeMap::new();
+    let mut results_per_iteration: BTreeMap<i64, (usize, Vec<u32>)> = BTreeMap::new();
     let info = BagInfo::read_with_messages(&bag, |m| match m.topic {
         "/sprl/summary" => {
             summaries.push(sprl_msgs::decode::<msg::IterationSummary>(m.data).unwrap())
         }
         "/sprl/episode_requests" => {
-            let r: msg::EpisodeRequest = sprl_msgs::decode(m.data).unwrap();
+            let r: msg::EpisodeRequestBatch = sprl_msgs::decode(m.data).unwrap();
             assert_eq!(r.run_id, "gate-precision-sprl-seed3");
-            *requests_per_iteration.entry(r.iteration).or_default() += 1;
+            assert!(r.attempts.iter().all(|&a| a == 0), "{:?}", r.attempts);
+            assert_eq!((r.context_dim, r.theta_dim), (2, 14));
+            assert_eq!(r.contexts.len(), 2 * r.episodes.len());
+            assert_eq!(r.thetas.len(), 14 * r.episodes.len());
+            let seen = requests_per_iteration.entry(r.iteration).or_default();
+            seen.0 += 1;
+            seen.1.extend(r.episodes);
+        }
+        "/sprl/episode_results" => {
+            let r: msg::EpisodeResultBatch = sprl_msgs::decode(m.data).unwrap();
+            assert_eq!(r.run_id, "gate-precision-sprl-seed3");
+            assert_eq!(r.worker, "in-process");
+            assert_eq!(r.rewards.len(), r.episodes.len());
+            assert_eq!(r.successes.len(), r.episodes.len());
+            let seen = results_per_iteration.entry(r.iteration).or_default();
+            seen.0 += 1;
+            seen.1.extend(r.episodes);
         }
         _ => {}
     })
     .unwrap();
     assert!(info.is_sound(), "{:?}", info.problems);
-    // gate-precision: 100 episodes per iteration, 9 pre-fill batches (iterations -9..-1).
-    assert_eq!(requests_per_iteration.len(), 21);
-    assert_eq!(requests_per_iteration.keys().next(), Some(&-9));
-    assert!(requests_per_iteration.values().all(|&n| n == 100));
+    // gate-precision: 100 episodes per iteration, 9 pre-fill iterations (-9..-1), each
+    // iteration's requests in one batch and its results in another.
+    let every: Vec<u32> = (0..100).collect();
+    for per_iteration in [&requests_per_iteration, &results_per_iteration] {
+        assert_eq!(per_iteration.len(), 21);
+        assert_eq!(per_iteration.keys().next(), Some(&-9));
+        assert!(
+            per_iteration
+                .values()
+                .all(|(batches, episodes)| *batches == 1 && *episodes == every),
+            "{per_iteration:?}"
+        );
+    }
     let count = |topic: &str| info.topic(topic).map(|t| t.message_count);
     for (topic, n) in [
         ("/sprl/contexts", 21),
-        ("/sprl/episode_requests", 2100),
-        ("/sprl/episode_results", 2100),
+        // One batch per iteration; their 2100 episodes are counted above.
+        ("/sprl/episode_requests", 21),
+        ("/sprl/episode_results", 21),
         ("/sprl/weights", 12),
         ("/sprl/policy", 12),
         ("/sprl/context_distribution", 12),
@@ -113,7 +141,8 @@ fn the_bag_holds_every_message_and_decodes_to_the_metrics() {
         per_episode.contains("durability: volatile"),
         "{per_episode}"
     );
-    assert!(per_episode.contains("depth: 4096"), "{per_episode}");
+    let depth = format!("depth: {}\n", sprl_nodes::transport::EPISODE_HISTORY);
+    assert!(per_episode.contains(&depth), "{per_episode}");
     // The summaries carry the metrics.csv rows (mean reward: column 4, shortest round trip).
     let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     let rows: Vec<&str> = metrics.lines().skip(1).collect();
@@ -165,9 +194,10 @@ fn verify_names_the_first_iteration_that_differs() {
     // One recorded reward of iteration 7: its update no longer reproduces the recorded one.
     rewrite(&bag, &cwd.join("bags/reward"), |topic, data| {
         if topic == "/sprl/episode_results" {
-            let mut r: msg::EpisodeResult = sprl_msgs::decode(data).unwrap();
-            if r.iteration == 7 && r.episode == 40 {
-                r.reward += 1.0;
+            let mut r: msg::EpisodeResultBatch = sprl_msgs::decode(data).unwrap();
+            if r.iteration == 7 {
+                let k = r.episodes.iter().position(|&e| e == 40).unwrap();
+                r.rewards[k] += 1.0;
                 *data = sprl_msgs::encode(&r).unwrap();
             }
         }
@@ -179,9 +209,11 @@ fn verify_names_the_first_iteration_that_differs() {
     // A pre-fill batch (iteration -4) changed: every update from iteration 0 on uses it.
     rewrite(&bag, &cwd.join("bags/prefill"), |topic, data| {
         if topic == "/sprl/episode_requests" {
-            let mut r: msg::EpisodeRequest = sprl_msgs::decode(data).unwrap();
-            if r.iteration == -4 && r.episode == 0 {
-                r.theta[0] += 1e-3;
+            let mut r: msg::EpisodeRequestBatch = sprl_msgs::decode(data).unwrap();
+            if r.iteration == -4 {
+                // The first value of episode 0's theta.
+                let k = r.episodes.iter().position(|&e| e == 0).unwrap();
+                r.thetas[k * r.theta_dim as usize] += 1e-3;
                 *data = sprl_msgs::encode(&r).unwrap();
             }
         }

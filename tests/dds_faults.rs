@@ -105,12 +105,12 @@ fn malformed_messages_are_rejected_with_topic_and_field_and_change_nothing() {
     let results = bad.publisher(&transport::EPISODE_RESULTS).unwrap();
     let requests = bad.publisher(&transport::EPISODE_REQUESTS).unwrap();
     let policies = bad.publisher(&transport::POLICY).unwrap();
-    let result = |iteration, episode, reward, run: &str| msg::EpisodeResult {
+    let result = |iteration, episode, reward, run: &str| msg::EpisodeResultBatch {
         run_id: run.into(),
         iteration,
-        episode,
-        reward,
-        success: false,
+        episodes: vec![episode],
+        rewards: vec![reward],
+        successes: vec![false],
         worker: "/sprl/stranger".into(),
     };
 
@@ -123,14 +123,33 @@ fn malformed_messages_are_rejected_with_topic_and_field_and_change_nothing() {
             results.publish(result(i, 3, f64::NAN, run_id)).unwrap();
             results.publish(result(i, 4, 1e6, "another-run")).unwrap();
             results.publish(result(i, 100, 1.0, run_id)).unwrap();
+            // Well-formed values in a malformed batch: episodes out of order, one flag short.
+            results
+                .publish(msg::EpisodeResultBatch {
+                    episodes: vec![7, 6],
+                    rewards: vec![1.0, 2.0],
+                    successes: vec![true, true],
+                    ..result(i, 0, 0.0, run_id)
+                })
+                .unwrap();
+            results
+                .publish(msg::EpisodeResultBatch {
+                    episodes: vec![8, 9],
+                    rewards: vec![1.0, 2.0],
+                    successes: vec![true],
+                    ..result(i, 0, 0.0, run_id)
+                })
+                .unwrap();
             requests
-                .publish(msg::EpisodeRequest {
+                .publish(msg::EpisodeRequestBatch {
                     run_id: run_id.into(),
                     iteration: i,
-                    episode: 5,
-                    context: vec![-4.0, 0.2],
-                    theta: vec![0.0; 13],
-                    attempt: 1,
+                    episodes: vec![5],
+                    attempts: vec![1],
+                    context_dim: 2,
+                    theta_dim: 14,
+                    contexts: vec![-4.0, 0.2],
+                    thetas: vec![0.0; 13],
                 })
                 .unwrap();
         }
@@ -151,22 +170,32 @@ fn malformed_messages_are_rejected_with_topic_and_field_and_change_nothing() {
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).expect("metrics.csv");
     assert_eq!(metrics, expected);
 
+    // A rejection's line: `rejected: REASON topic=T field=F msg_type=...`.
+    let rejected = |log: &str, topic: &str, field: &str| {
+        log.lines().any(|l| {
+            l.contains("rejected")
+                && l.contains(&format!("topic={topic} "))
+                && l.contains(&format!("field={field} "))
+        })
+    };
     let update_log = graph.log(update);
-    for field in [
-        "field=reward",
-        "field=run_id",
-        "field=episode",
-        "field=theta",
+    for (topic, field) in [
+        ("/sprl/episode_results", "rewards[0]"),
+        ("/sprl/episode_results", "run_id"),
+        ("/sprl/episode_results", "episodes[0]"),
+        ("/sprl/episode_results", "episodes[1]"),
+        ("/sprl/episode_results", "successes"),
+        ("/sprl/episode_requests", "thetas"),
     ] {
         assert!(
-            update_log.contains("topic=/sprl/episode_") && update_log.contains(field),
-            "update log lacks a rejection with {field}:\n{update_log}"
+            rejected(&update_log, topic, field),
+            "update log lacks a rejection on {topic} with field={field}:\n{update_log}"
         );
     }
     let env_log = graph.log(1);
     assert!(
-        env_log.contains("topic=/sprl/episode_requests") && env_log.contains("field=theta"),
-        "environment log lacks the theta rejection:\n{env_log}"
+        rejected(&env_log, "/sprl/episode_requests", "thetas"),
+        "environment log lacks the thetas rejection:\n{env_log}"
     );
     let policy_log = graph.log(2);
     assert!(

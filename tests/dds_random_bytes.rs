@@ -59,12 +59,12 @@ fn random_bytes_on_every_topic_change_nothing() {
         ),
         (
             transport::EPISODE_REQUESTS.name,
-            "sprl_msgs/msg/EpisodeRequest",
+            "sprl_msgs/msg/EpisodeRequestBatch",
             transport::EPISODE_REQUESTS.delivery,
         ),
         (
             transport::EPISODE_RESULTS.name,
-            "sprl_msgs/msg/EpisodeResult",
+            "sprl_msgs/msg/EpisodeResultBatch",
             transport::EPISODE_RESULTS.delivery,
         ),
         (

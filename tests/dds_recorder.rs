@@ -164,10 +164,12 @@ fn the_recorder_records_every_topic_of_the_graph_as_sprl_train_does() {
         assert_eq!(g.definition, t.definition, "{}", t.name);
         assert_eq!(g.offered_qos_profiles, t.offered_qos_profiles, "{}", t.name);
         assert_eq!(g.serialization_format, "cdr", "{}", t.name);
-        assert_eq!(
-            g.message_count, t.message_count,
-            "{}: message count",
-            t.name
+        assert!(
+            support::same_message_count(&t.name, g.message_count, t.message_count),
+            "{}: {} messages, {} in process",
+            t.name,
+            g.message_count,
+            t.message_count
         );
     }
     for g in &got.info.topics {

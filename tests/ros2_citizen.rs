@@ -36,8 +36,8 @@ fn our_hashes() -> Vec<(&'static str, &'static str)> {
     vec![
         one::<ContextBatch>(),
         one::<ContextDistribution>(),
-        one::<EpisodeRequest>(),
-        one::<EpisodeResult>(),
+        one::<EpisodeRequestBatch>(),
+        one::<EpisodeResultBatch>(),
         one::<EpisodeRetry>(),
         one::<IterationSummary>(),
         one::<Policy>(),
@@ -58,8 +58,8 @@ fn every_type_hash_is_rosidls() {
 fn graph_topics() -> Vec<(String, String)> {
     [
         ("contexts", "ContextBatch"),
-        ("episode_requests", "EpisodeRequest"),
-        ("episode_results", "EpisodeResult"),
+        ("episode_requests", "EpisodeRequestBatch"),
+        ("episode_results", "EpisodeResultBatch"),
         ("episode_retries", "EpisodeRetry"),
         ("context_distribution", "ContextDistribution"),
         ("policy", "Policy"),

@@ -124,11 +124,14 @@ fn results_and_workers(bag: &support::Bag) -> (Vec<(i64, u32, u64, bool)>, Serve
     results.dedup();
     let mut served = Served::new();
     for m in messages {
-        let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
-        served
-            .entry((r.iteration, r.episode))
-            .or_default()
-            .insert(r.worker);
+        let r: sprl_msgs::msg::EpisodeResultBatch =
+            sprl_msgs::decode(m).expect("an EpisodeResultBatch");
+        for &episode in &r.episodes {
+            served
+                .entry((r.iteration, episode))
+                .or_default()
+                .insert(r.worker.clone());
+        }
     }
     (results, served)
 }

@@ -20,8 +20,8 @@ fn every_type_hash_is_rosidls() {
     let wrong: Vec<String> = [
         check::<ContextBatch>("ContextBatch"),
         check::<ContextDistribution>("ContextDistribution"),
-        check::<EpisodeRequest>("EpisodeRequest"),
-        check::<EpisodeResult>("EpisodeResult"),
+        check::<EpisodeRequestBatch>("EpisodeRequestBatch"),
+        check::<EpisodeResultBatch>("EpisodeResultBatch"),
         check::<EpisodeRetry>("EpisodeRetry"),
         check::<IterationSummary>("IterationSummary"),
         check::<Policy>("Policy"),

@@ -9,10 +9,10 @@ use crate::roles::{ContextBatch, EpisodeRequest, EpisodeResult, UpdateResult};
 pub enum BusMessage<'a> {
     /// `contexts`: curriculum -> policy.
     Contexts(&'a ContextBatch),
-    /// `episode_requests`: policy -> environment, update.
-    Request(&'a EpisodeRequest),
-    /// `episode_results`: environment -> update.
-    Result(&'a EpisodeResult),
+    /// `episode_requests`: policy -> environment, update; an iteration's, in episode order.
+    Requests(&'a [EpisodeRequest]),
+    /// `episode_results`: environment -> update; an iteration's, in episode order.
+    Results(&'a [EpisodeResult]),
     /// `markers`: update -> tools (RViz, Foxglove), just before the update's other messages.
     Markers {
         /// The update they show.
@@ -29,8 +29,8 @@ impl BusMessage<'_> {
     pub fn topic(&self) -> &'static str {
         match self {
             BusMessage::Contexts(_) => "contexts",
-            BusMessage::Request(_) => "episode_requests",
-            BusMessage::Result(_) => "episode_results",
+            BusMessage::Requests(_) => "episode_requests",
+            BusMessage::Results(_) => "episode_results",
             BusMessage::Markers { .. } => "markers",
             BusMessage::Update(_) => "update",
         }

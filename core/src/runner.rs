@@ -141,13 +141,9 @@ pub fn train_from(
                 last = Some(p.finish(&mut learner, sink)?);
             }
             sink.accept(BusMessage::Contexts(&batch))?;
-            for r in &requests {
-                sink.accept(BusMessage::Request(r))?;
-            }
+            sink.accept(BusMessage::Requests(&requests))?;
             let results = results.map_err(|source| TrainError::Env { iteration, source })?;
-            for r in &results {
-                sink.accept(BusMessage::Result(r))?;
-            }
+            sink.accept(BusMessage::Results(&results))?;
             let Some(out) = stepped.expect("results were executed")? else {
                 continue;
             };

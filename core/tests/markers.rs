@@ -98,7 +98,7 @@ fn run(setting: &Setting, markers: bool) -> Run {
         &mut sink::from_fn(|m| {
             match m {
                 BusMessage::Contexts(_) => contexts.clear(),
-                BusMessage::Request(r) => contexts.push(r.context.clone()),
+                BusMessage::Requests(rs) => contexts.extend(rs.iter().map(|r| r.context.clone())),
                 BusMessage::Markers { iteration, markers } => {
                     assert!(pending.is_none(), "two marker sets before an update");
                     assert!(iteration >= 0);
@@ -113,7 +113,7 @@ fn run(setting: &Setting, markers: bool) -> Run {
                         updates.push((u.clone(), contexts.clone(), m));
                     }
                 }
-                BusMessage::Result(_) => {}
+                BusMessage::Results(_) => {}
             }
             Ok(())
         }),

@@ -17,32 +17,39 @@ the README) and any RMW (tested with rmw_fastrtps_cpp).
 # The protocol (msgs/msg/*.msg say the same per field)
 
 Topics, relative to the node's namespace (`/sprl` unless `-r __ns:=` says otherwise):
-- `episode_requests` (sprl_msgs/EpisodeRequest; subscribed): one per episode from the policy
-  node: `run_id`, `iteration` (negative for the pre-fill iterations), `episode`, `context`
-  (c_j), `theta` (the controller parameters), `attempt` (0 for the first request, counting up
-  for each repetition).
-- `episode_results` (sprl_msgs/EpisodeResult; published): `run_id`, `iteration` and `episode`
-  of the request, `reward` (the return r(theta, c)), `success`, and `worker`: this node's fully
-  qualified name (`/sprl/environment_0`), for diagnostics only.
+- `episode_requests` (sprl_msgs/EpisodeRequestBatch; subscribed): one batch per iteration from
+  the policy node with every episode of it, and after a retry one with the episodes asked for
+  again: `run_id`, `iteration` (negative for the pre-fill iterations), `episodes` (the episode
+  indices j, ascending), `attempts` (per episode: 0 for its first request, counting up for each
+  repetition), `context_dim`, `theta_dim`, `contexts` (the c_j, row-major: the k-th listed
+  episode's at [k*context_dim, (k+1)*context_dim)) and `thetas` (the controller parameters,
+  row-major likewise).
+- `episode_results` (sprl_msgs/EpisodeResultBatch; published): one batch per request batch
+  this node executed episodes of, none for a batch it executed none of: `run_id` and
+  `iteration` of the request, `episodes` (those it executed, ascending), per episode `rewards`
+  (the return r(theta, c)) and `successes`, and `worker`: this node's fully qualified name
+  (`/sprl/environment_0`), for diagnostics only.
 - `summary` (sprl_msgs/IterationSummary; subscribed): the node stops once the summary of the
   run's last iteration (`iteration + 1 >= iterations`) arrives.
 QoS (nodes/src/transport/topics.rs): requests and results reliable, volatile, keep last 4096; the
 summary reliable, transient local, keep last 1. A reliable reader does not match a best-effort
 writer, nor a transient-local reader a volatile writer: keep these profiles.
 
-Sharing and retries: environment node `worker_index` of `workers` serves the first requests
-(`attempt == 0`) of the episodes with `episode % workers == worker_index`, and every repeated
-request (`attempt > 0`). The update node waits `episode_timeout` seconds for an iteration, then
-publishes the missing episodes on `episode_retries`; the policy node repeats their requests with
-a higher `attempt`, and whichever environment node is alive serves them. Results are keyed by
-(run_id, iteration, episode); the update node ignores duplicates, so serving a request twice is
-harmless. A result must therefore depend only on the request (and the run's seed), never on
-which node serves it or when: the noise of an episode comes from a stream keyed by
-(seed, iteration, episode).
+Sharing and retries: environment node `worker_index` of `workers` executes, of every request
+batch, the first requests (`attempt == 0`) of the episodes with `episode % workers ==
+worker_index`, and every repeated request (`attempt > 0`). The update node waits
+`episode_timeout` seconds for an iteration, then publishes the missing episodes on
+`episode_retries`; the policy node repeats their requests in a batch with a higher `attempt`,
+and whichever environment node is alive serves them. Results are keyed by (run_id, iteration,
+episode); the update node ignores duplicates, so serving a request twice is harmless. A result
+must therefore depend only on the request (and the run's seed), never on which node serves it
+or when: the noise of an episode comes from a stream keyed by (seed, iteration, episode).
 
-Checks: a request of another run, or with a context or theta of the wrong length or with a
-non-finite value, is rejected with a warning naming the field and served by nobody (the update
-node then asks again and, after `max_retries`, stops the run). An episode the simulation cannot
+Checks: a request batch of another run, or whose fields do not agree (`attempts` not one per
+episode, `context_dim`/`theta_dim` not the simulation's, `contexts`/`thetas` not
+episodes x dim values, episodes not ascending) or with a non-finite value, is rejected whole
+with a warning naming the topic, the field and its value, and served by nobody (the update node
+then asks again and, after `max_retries`, stops the run). An episode the simulation cannot
 finish (a NaN reward) stops the node with an error naming the iteration and episode, as the
 Rust node does.
 
@@ -178,6 +185,66 @@ def number(name: str, value) -> float:
 
 
 # ---------------------------------------------------------------------------------------------
+# Request batches (no ROS needed: any object with the message's fields will do).
+
+
+class Rejected(Exception):
+    """A malformed request batch: the field and what is wrong with it (its value)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"field `{field}` {reason}")
+        self.field = field
+        self.reason = reason
+
+
+def batch_requests(m, run_id: str, context_dim: int, theta_dim: int) -> list[tuple[int, int, list, list]]:
+    """The (episode, attempt, context, theta) of every episode of an EpisodeRequestBatch, in its
+    order; raises Rejected naming the field if the batch is another run's, its lengths do not
+    agree, its episodes are not ascending or a value is not finite."""
+    if m.run_id != run_id:
+        raise Rejected("run_id", f"is {m.run_id!r}, not this run's {run_id!r}")
+    for field, value, want in (("context_dim", m.context_dim, context_dim), ("theta_dim", m.theta_dim, theta_dim)):
+        if value != want:
+            raise Rejected(field, f"is {value}, expected {want}")
+    episodes, attempts = list(m.episodes), list(m.attempts)
+    n = len(episodes)
+    contexts, thetas = list(m.contexts), list(m.thetas)
+    for field, values, want in (
+        ("attempts", attempts, n),
+        ("contexts", contexts, n * context_dim),
+        ("thetas", thetas, n * theta_dim),
+    ):
+        if len(values) != want:
+            raise Rejected(field, f"has {len(values)} values, expected {want} ({n} episodes)")
+    for k in range(1, n):
+        if episodes[k] <= episodes[k - 1]:
+            raise Rejected(
+                f"episodes[{k}]", f"is {episodes[k]} after {episodes[k - 1]}, the episodes must be ascending"
+            )
+    for field, values, dim in (("contexts", contexts, context_dim), ("thetas", thetas, theta_dim)):
+        bad = next((i for i, x in enumerate(values) if not math.isfinite(x)), None)
+        if bad is not None:
+            raise Rejected(
+                f"{field}[{bad}]", f"is {values[bad]} (episode {episodes[bad // dim]}), not a finite number"
+            )
+    return [
+        (
+            int(episodes[k]),
+            int(attempts[k]),
+            contexts[k * context_dim : (k + 1) * context_dim],
+            thetas[k * theta_dim : (k + 1) * theta_dim],
+        )
+        for k in range(n)
+    ]
+
+
+def mine_to_serve(episode: int, attempt: int, index: int, workers: int) -> bool:
+    """Whether node `index` of `workers` executes this request: its share of the first requests
+    (`episode % workers == index`), and every repeated one."""
+    return attempt > 0 or episode % workers == index
+
+
+# ---------------------------------------------------------------------------------------------
 # The ROS node.
 
 
@@ -187,7 +254,7 @@ def main(argv: list[str]) -> int:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sprl_msgs.msg import EpisodeRequest, EpisodeResult, IterationSummary
+    from sprl_msgs.msg import EpisodeRequestBatch, EpisodeResultBatch, IterationSummary
 
     rclpy.init(args=argv)
     node = Node(DEFAULT_NAME, namespace=DEFAULT_NAMESPACE)
@@ -252,7 +319,8 @@ def main(argv: list[str]) -> int:
         rclpy.try_shutdown()
         return 2
 
-    per_episode = QoSProfile(
+    # The profile of episode_requests and episode_results (the depth is the writers').
+    episode_qos = QoSProfile(
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
         history=HistoryPolicy.KEEP_LAST,
@@ -266,52 +334,51 @@ def main(argv: list[str]) -> int:
     )
     worker = node.get_fully_qualified_name()
     state = {"finished": False, "served": 0, "error": None}
-    results = node.create_publisher(EpisodeResult, "episode_results", per_episode)
+    results = node.create_publisher(EpisodeResultBatch, "episode_results", episode_qos)
     requests_topic = node.resolve_topic_name("episode_requests")
 
-    def reject(m, field: str, reason: str) -> None:
-        log.warning(
-            f"{requests_topic}: rejected EpisodeRequest (iteration {m.iteration}, episode "
-            f"{m.episode}): field `{field}` {reason}"
-        )
-
-    def on_request(m: EpisodeRequest) -> None:
+    def on_request(m: EpisodeRequestBatch) -> None:
         if state["finished"] or state["error"] is not None:
             return
-        if m.attempt == 0 and m.episode % workers != index:
-            return
-        if m.run_id != run_id:
-            return reject(m, "run_id", f"is {m.run_id!r}, not this run's {run_id!r}")
-        context, theta = list(m.context), list(m.theta)
-        for field, v, n in (("context", context, simulation.context_dim), ("theta", theta, simulation.theta_dim)):
-            if len(v) != n:
-                return reject(m, field, f"has {len(v)} values, expected {n}")
-            bad = next((i for i, x in enumerate(v) if not math.isfinite(x)), None)
-            if bad is not None:
-                return reject(m, f"{field}[{bad}]", f"is {v[bad]}, not a finite number")
         try:
-            rng = simulation.rng(seed, m.iteration, m.episode)
-            reward, success = simulation.rollout(context, theta, rng)
-        except ValueError as e:
-            state["error"] = f"iteration {m.iteration} episode {m.episode}: {e}"
+            requests = batch_requests(m, run_id, simulation.context_dim, simulation.theta_dim)
+        except Rejected as e:
+            log.warning(
+                f"{requests_topic}: rejected EpisodeRequestBatch (iteration {m.iteration}): "
+                f"field `{e.field}` {e.reason}"
+            )
             return
+        mine = [r for r in requests if mine_to_serve(r[0], r[1], index, workers)]
+        if not mine:
+            return
+        episodes, rewards, successes = [], [], []
+        for episode, _attempt, context, theta in mine:
+            try:
+                rng = simulation.rng(seed, m.iteration, episode)
+                reward, success = simulation.rollout(context, theta, rng)
+            except ValueError as e:
+                state["error"] = f"iteration {m.iteration} episode {episode}: {e}"
+                return
+            episodes.append(episode)
+            rewards.append(float(reward))
+            successes.append(bool(success))
         results.publish(
-            EpisodeResult(
+            EpisodeResultBatch(
                 run_id=run_id,
                 iteration=m.iteration,
-                episode=m.episode,
-                reward=float(reward),
-                success=bool(success),
+                episodes=episodes,
+                rewards=rewards,
+                successes=successes,
                 worker=worker,
             )
         )
-        state["served"] += 1
+        state["served"] += len(episodes)
 
     def on_summary(s: IterationSummary) -> None:
         if s.run_id == run_id and s.iteration + 1 >= s.iterations:
             state["finished"] = True
 
-    node.create_subscription(EpisodeRequest, "episode_requests", on_request, per_episode)
+    node.create_subscription(EpisodeRequestBatch, "episode_requests", on_request, episode_qos)
     node.create_subscription(IterationSummary, "summary", on_summary, latched)
     log.info(f"{worker}: joined domain {os.environ.get('ROS_DOMAIN_ID', '0')}, run {run_id!r}, seed {seed}, worker {index} of {workers}, setting {source}")
 

@@ -13,14 +13,24 @@
 //! in CDR little-endian with the 4-byte encapsulation header `00 01 00 00` ([`encode`], [`decode`]).
 //!
 //! ```
-//! use sprl_msgs::{msg::EpisodeResult, SprlMessage};
-//! let result = EpisodeResult { run_id: "r".into(), iteration: 3, episode: 7, reward: 1.5, ..Default::default() };
-//! let bytes = sprl_msgs::encode(&result).unwrap();
+//! use sprl_msgs::{msg::EpisodeResultBatch, SprlMessage};
+//! let results = EpisodeResultBatch {
+//!     run_id: "r".into(),
+//!     iteration: 3,
+//!     episodes: vec![7],
+//!     rewards: vec![1.5],
+//!     successes: vec![true],
+//!     ..Default::default()
+//! };
+//! let bytes = sprl_msgs::encode(&results).unwrap();
 //! assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
-//! assert_eq!(sprl_msgs::decode::<EpisodeResult>(&bytes).unwrap(), result);
-//! assert!(EpisodeResult::DEFINITION.contains("float64 reward"));
-//! assert_eq!(EpisodeResult::dds_type_name(), "sprl_msgs::msg::dds_::EpisodeResult_");
-//! assert!(EpisodeResult::TYPE_HASH.starts_with("RIHS01_"));
+//! assert_eq!(sprl_msgs::decode::<EpisodeResultBatch>(&bytes).unwrap(), results);
+//! assert!(EpisodeResultBatch::DEFINITION.contains("float64[] rewards"));
+//! assert_eq!(
+//!     EpisodeResultBatch::dds_type_name(),
+//!     "sprl_msgs::msg::dds_::EpisodeResultBatch_"
+//! );
+//! assert!(EpisodeResultBatch::TYPE_HASH.starts_with("RIHS01_"));
 //! ```
 
 use rustdds::{RepresentationIdentifier, serialization};
@@ -61,7 +71,7 @@ pub struct NonFinite {
 
 /// What every message of the package offers, whatever its fields.
 pub trait SprlMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + 'static {
-    /// The message name (`EpisodeResult`).
+    /// The message name (`EpisodeResultBatch`).
     const NAME: &'static str;
     /// The text of the message's `.msg` file.
     const DEFINITION: &'static str;

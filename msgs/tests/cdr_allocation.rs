@@ -88,24 +88,29 @@ fn length_prefixes_allocate_no_more_than_the_input_holds() {
         })
         .unwrap(),
     );
-    assert_bounded::<EpisodeRequest>(
-        "EpisodeRequest",
-        encode(&EpisodeRequest {
+    assert_bounded::<EpisodeRequestBatch>(
+        "EpisodeRequestBatch",
+        encode(&EpisodeRequestBatch {
             run_id: run_id.clone(),
             iteration: 4,
-            episode: 9,
-            context: vec![-4.0, 0.2],
-            theta: vec![1.0; 14],
-            attempt: 1,
+            episodes: vec![3, 9, 17],
+            attempts: vec![0, 1, 0],
+            context_dim: 2,
+            theta_dim: 14,
+            contexts: vec![-4.0, 0.2, 1.0, 0.3, 2.5, 0.1],
+            thetas: vec![1.0; 3 * 14],
         })
         .unwrap(),
     );
-    assert_bounded::<EpisodeResult>(
-        "EpisodeResult",
-        encode(&EpisodeResult {
+    assert_bounded::<EpisodeResultBatch>(
+        "EpisodeResultBatch",
+        encode(&EpisodeResultBatch {
             run_id: run_id.clone(),
+            iteration: 4,
+            episodes: vec![3, 9, 17],
+            rewards: vec![-1.5, 0.25, 3.0],
+            successes: vec![false, true, false],
             worker: "environment-1".into(),
-            ..EpisodeResult::default()
         })
         .unwrap(),
     );

@@ -30,6 +30,7 @@ enum Value {
     Str(String),
     F64s(Vec<f64>),
     U32s(Vec<u32>),
+    Bools(Vec<bool>),
 }
 
 fn text() -> impl Strategy<Value = String> {
@@ -53,6 +54,9 @@ fn value(ros_type: &str) -> BoxedStrategy<Value> {
             .boxed(),
         "uint32[]" => proptest::collection::vec(any::<u32>(), 0..20)
             .prop_map(Value::U32s)
+            .boxed(),
+        "bool[]" => proptest::collection::vec(any::<bool>(), 0..20)
+            .prop_map(Value::Bools)
             .boxed(),
         other => panic!("no strategy for the field type {other}: add one"),
     }
@@ -124,6 +128,10 @@ impl Cdr {
                     for u in us {
                         c.u32(*u);
                     }
+                }
+                Value::Bools(bs) => {
+                    c.u32(bs.len() as u32);
+                    c.out.extend(bs.iter().map(|b| u8::from(*b)));
                 }
             }
         }
@@ -233,13 +241,13 @@ fn context_distribution() {
 }
 
 #[test]
-fn episode_request() {
-    properties::<EpisodeRequest>();
+fn episode_request_batch() {
+    properties::<EpisodeRequestBatch>();
 }
 
 #[test]
-fn episode_result() {
-    properties::<EpisodeResult>();
+fn episode_result_batch() {
+    properties::<EpisodeResultBatch>();
 }
 
 #[test]
@@ -344,6 +352,7 @@ fn a_cut_message_names_the_field_and_offset() {
                 "string" => Value::Str(String::new()),
                 "float64[]" => Value::F64s(vec![]),
                 "uint32[]" => Value::U32s(vec![]),
+                "bool[]" => Value::Bools(vec![]),
                 other => panic!("{other}"),
             })
             .collect();

@@ -69,8 +69,8 @@ fn every_msg_file_is_a_rust_type_with_the_same_fields() {
     assert_eq!(MESSAGE_NAMES, msg_files().as_slice());
     check::<ContextBatch>();
     check::<ContextDistribution>();
-    check::<EpisodeRequest>();
-    check::<EpisodeResult>();
+    check::<EpisodeRequestBatch>();
+    check::<EpisodeResultBatch>();
     check::<EpisodeRetry>();
     check::<IterationSummary>();
     check::<Policy>();

@@ -12,7 +12,7 @@ use sprl_core::features::{FeatureConfig, Features};
 use sprl_core::gaussian::Gaussian;
 use sprl_core::policy::LinearGaussianPolicy;
 use sprl_core::roles;
-use sprl_msgs::msg;
+use sprl_msgs::{SprlMessage, msg};
 
 use crate::validate::{Checker, Rejection};
 
@@ -90,66 +90,134 @@ pub fn contexts_from_msg(
     })
 }
 
-/// An episode request on the wire.
-pub fn request_to_msg(
+/// One episode of an [`msg::EpisodeRequestBatch`]: the request and which attempt it is (0
+/// for the first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Requested {
+    /// The episode to execute.
+    pub request: roles::EpisodeRequest,
+    /// 0 for the episode's first request; each repetition counts up.
+    pub attempt: u32,
+}
+
+/// Requests of iteration `iteration` on the wire as one batch, each with its attempt; the
+/// dimensions are the requests' own (0 for an empty batch).
+pub fn requests_to_msg<'r>(
     run_id: &str,
-    r: &roles::EpisodeRequest,
-    attempt: u32,
-) -> msg::EpisodeRequest {
-    msg::EpisodeRequest {
+    iteration: i64,
+    requests: impl IntoIterator<Item = (&'r roles::EpisodeRequest, u32)>,
+) -> msg::EpisodeRequestBatch {
+    let mut m = msg::EpisodeRequestBatch {
         run_id: run_id.to_string(),
-        iteration: r.iteration,
-        episode: r.episode,
-        context: r.context.clone(),
-        theta: r.theta.clone(),
-        attempt,
+        iteration,
+        ..Default::default()
+    };
+    for (r, attempt) in requests {
+        debug_assert_eq!(r.iteration, iteration, "one iteration per batch");
+        m.context_dim = r.context.len() as u32;
+        m.theta_dim = r.theta.len() as u32;
+        m.episodes.push(r.episode);
+        m.attempts.push(attempt);
+        m.contexts.extend_from_slice(&r.context);
+        m.thetas.extend_from_slice(&r.theta);
     }
+    m
 }
 
-/// An episode request from the wire.
-pub fn request_from_msg(
+/// The episode indices of a batch: each below the iteration's episode count, ascending
+/// without repeats.
+fn check_episodes<T: SprlMessage>(
     check: &Checker<'_>,
     shapes: &Shapes,
-    m: &msg::EpisodeRequest,
-) -> Result<roles::EpisodeRequest, Rejection> {
-    check.common(m, shapes.iterations.clone())?;
-    check.below(m, "episode", u64::from(m.episode), shapes.episodes as u64)?;
-    check.len(m, "context", m.context.len(), shapes.context_dim)?;
-    check.len(m, "theta", m.theta.len(), shapes.theta_dim)?;
-    Ok(roles::EpisodeRequest {
-        iteration: m.iteration,
-        episode: m.episode,
-        context: m.context.clone(),
-        theta: m.theta.clone(),
-    })
+    m: &T,
+    episodes: &[u32],
+) -> Result<(), Rejection> {
+    for (k, e) in episodes.iter().enumerate() {
+        let field = format!("episodes[{k}]");
+        check.below(m, &field, u64::from(*e), shapes.episodes as u64)?;
+        if k > 0 && *e <= episodes[k - 1] {
+            return Err(check.invalid(
+                m,
+                field,
+                format!(
+                    "is {e} after {}, the episodes must be ascending",
+                    episodes[k - 1]
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
-/// An episode result on the wire, naming the node that executed it.
-pub fn result_to_msg(run_id: &str, r: &roles::EpisodeResult, worker: &str) -> msg::EpisodeResult {
-    msg::EpisodeResult {
+/// A batch of episode requests from the wire.
+pub fn requests_from_msg(
+    check: &Checker<'_>,
+    shapes: &Shapes,
+    m: &msg::EpisodeRequestBatch,
+) -> Result<Vec<Requested>, Rejection> {
+    check.common(m, shapes.iterations.clone())?;
+    check.equals(m, "context_dim", m.context_dim as usize, shapes.context_dim)?;
+    check.equals(m, "theta_dim", m.theta_dim as usize, shapes.theta_dim)?;
+    let n = m.episodes.len();
+    check.len(m, "attempts", m.attempts.len(), n)?;
+    check.len(m, "contexts", m.contexts.len(), n * shapes.context_dim)?;
+    check.len(m, "thetas", m.thetas.len(), n * shapes.theta_dim)?;
+    check_episodes(check, shapes, m, &m.episodes)?;
+    Ok((0..n)
+        .map(|k| Requested {
+            request: roles::EpisodeRequest {
+                iteration: m.iteration,
+                episode: m.episodes[k],
+                context: m.contexts[k * shapes.context_dim..(k + 1) * shapes.context_dim].to_vec(),
+                theta: m.thetas[k * shapes.theta_dim..(k + 1) * shapes.theta_dim].to_vec(),
+            },
+            attempt: m.attempts[k],
+        })
+        .collect())
+}
+
+/// Results of iteration `iteration` on the wire as one batch, naming the node that executed
+/// them.
+pub fn results_to_msg<'r>(
+    run_id: &str,
+    iteration: i64,
+    results: impl IntoIterator<Item = &'r roles::EpisodeResult>,
+    worker: &str,
+) -> msg::EpisodeResultBatch {
+    let mut m = msg::EpisodeResultBatch {
         run_id: run_id.to_string(),
-        iteration: r.iteration,
-        episode: r.episode,
-        reward: r.reward,
-        success: r.success,
+        iteration,
         worker: worker.to_string(),
+        ..Default::default()
+    };
+    for r in results {
+        debug_assert_eq!(r.iteration, iteration, "one iteration per batch");
+        m.episodes.push(r.episode);
+        m.rewards.push(r.reward);
+        m.successes.push(r.success);
     }
+    m
 }
 
-/// An episode result from the wire.
-pub fn result_from_msg(
+/// A batch of episode results from the wire.
+pub fn results_from_msg(
     check: &Checker<'_>,
     shapes: &Shapes,
-    m: &msg::EpisodeResult,
-) -> Result<roles::EpisodeResult, Rejection> {
+    m: &msg::EpisodeResultBatch,
+) -> Result<Vec<roles::EpisodeResult>, Rejection> {
     check.common(m, shapes.iterations.clone())?;
-    check.below(m, "episode", u64::from(m.episode), shapes.episodes as u64)?;
-    Ok(roles::EpisodeResult {
-        iteration: m.iteration,
-        episode: m.episode,
-        reward: m.reward,
-        success: m.success,
-    })
+    let n = m.episodes.len();
+    check.len(m, "rewards", m.rewards.len(), n)?;
+    check.len(m, "successes", m.successes.len(), n)?;
+    check_episodes(check, shapes, m, &m.episodes)?;
+    Ok((0..n)
+        .map(|k| roles::EpisodeResult {
+            iteration: m.iteration,
+            episode: m.episodes[k],
+            reward: m.rewards[k],
+            success: m.successes[k],
+        })
+        .collect())
 }
 
 /// A retry request from the wire: the episodes must be valid indices.
@@ -337,52 +405,121 @@ mod tests {
     }
 
     #[test]
+    fn request_and_result_batches_cross_bit_for_bit() {
+        let s = setting();
+        let shapes = Shapes::of(&s);
+        let policy = roles::PolicyRole::new(&s, 7).unwrap();
+        let contexts = roles::Curriculum::new(&s, 7).sample(3);
+        let requests = policy.requests(&contexts);
+        let m = requests_to_msg("run", 3, requests.iter().map(|r| (r, r.episode % 2)));
+        assert_eq!(m.episodes.len(), shapes.episodes);
+        let back = requests_from_msg(&CHECK, &shapes, &m).unwrap();
+        for (r, b) in requests.iter().zip(&back) {
+            assert_eq!(&b.request, r);
+            assert_eq!(b.attempt, r.episode % 2);
+        }
+        let results: Vec<roles::EpisodeResult> = [4u32, 9]
+            .iter()
+            .map(|&episode| roles::EpisodeResult {
+                iteration: 3,
+                episode,
+                reward: 0.1 * f64::from(episode),
+                success: episode == 9,
+            })
+            .collect();
+        let m = results_to_msg("run", 3, &results, "/sprl/environment");
+        assert_eq!(m.worker, "/sprl/environment");
+        assert_eq!(results_from_msg(&CHECK, &shapes, &m).unwrap(), results);
+    }
+
+    #[test]
     fn malformed_messages_name_their_field() {
         let s = setting();
         let shapes = Shapes::of(&s);
-        let request = msg::EpisodeRequest {
+        let request = msg::EpisodeRequestBatch {
             run_id: "run".into(),
             iteration: 0,
-            episode: 3,
-            context: vec![-4.0, 0.2],
-            theta: vec![0.0; 13],
-            attempt: 0,
+            episodes: vec![3, 5],
+            attempts: vec![0, 0],
+            context_dim: 2,
+            theta_dim: 14,
+            contexts: vec![-4.0, 0.2, 1.0, 0.3],
+            thetas: vec![0.0; 27],
         };
-        let e = request_from_msg(&CHECK, &shapes, &request).unwrap_err();
-        assert_eq!(e.field, "theta");
-        let e = request_from_msg(
-            &CHECK,
-            &shapes,
-            &msg::EpisodeRequest {
-                episode: 100,
-                theta: vec![0.0; 14],
-                ..request.clone()
-            },
-        )
-        .unwrap_err();
-        assert_eq!(e.field, "episode");
-        let e = request_from_msg(
-            &CHECK,
-            &shapes,
-            &msg::EpisodeRequest {
-                iteration: -10,
-                theta: vec![0.0; 14],
-                ..request.clone()
-            },
-        )
-        .unwrap_err();
-        assert_eq!(e.field, "iteration");
+        let field =
+            |m: &msg::EpisodeRequestBatch| requests_from_msg(&CHECK, &shapes, m).unwrap_err().field;
+        assert_eq!(field(&request), "thetas");
+        let request = msg::EpisodeRequestBatch {
+            thetas: vec![0.0; 28],
+            ..request
+        };
+        assert_eq!(
+            requests_from_msg(&CHECK, &shapes, &request).unwrap().len(),
+            2
+        );
+        for (bad, name) in [
+            (
+                msg::EpisodeRequestBatch {
+                    episodes: vec![3, 100],
+                    ..request.clone()
+                },
+                "episodes[1]",
+            ),
+            (
+                msg::EpisodeRequestBatch {
+                    episodes: vec![5, 3],
+                    ..request.clone()
+                },
+                "episodes[1]",
+            ),
+            (
+                msg::EpisodeRequestBatch {
+                    attempts: vec![0],
+                    ..request.clone()
+                },
+                "attempts",
+            ),
+            (
+                msg::EpisodeRequestBatch {
+                    theta_dim: 13,
+                    ..request.clone()
+                },
+                "theta_dim",
+            ),
+            (
+                msg::EpisodeRequestBatch {
+                    iteration: -10,
+                    ..request.clone()
+                },
+                "iteration",
+            ),
+        ] {
+            assert_eq!(field(&bad), name);
+        }
         assert!(
-            request_from_msg(
+            requests_from_msg(
                 &CHECK,
                 &shapes,
-                &msg::EpisodeRequest {
+                &msg::EpisodeRequestBatch {
                     iteration: -9,
-                    theta: vec![0.0; 14],
                     ..request
                 }
             )
             .is_ok()
+        );
+        let results = msg::EpisodeResultBatch {
+            run_id: "run".into(),
+            iteration: 0,
+            episodes: vec![1, 2],
+            rewards: vec![0.5, 1.5],
+            successes: vec![true],
+            worker: "/sprl/env".into(),
+        };
+        assert_eq!(
+            results_from_msg(&CHECK, &shapes, &results)
+                .unwrap_err()
+                .field,
+            "successes"
         );
         let mut bad = distribution_to_msg("run", 2, &s.initial_context());
         bad.covariance = vec![1.0, 2.0, 2.0, 1.0]; // not positive definite

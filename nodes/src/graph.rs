@@ -4,9 +4,9 @@
 //! 1. the curriculum publishes the contexts of `i` on `contexts` once it has the context
 //!    distribution of `i` (the initial one for `i <= 0`, else from `context_distribution`);
 //! 2. the policy node, holding the policy of `i` (initial for `i <= 0`, else from `policy`),
-//!    publishes one `EpisodeRequest` per episode on `episode_requests`;
-//! 3. environment node `k` of `K` executes the episodes `e % K == k` (and every repeated
-//!    request) and publishes `EpisodeResult`s on `episode_results`;
+//!    publishes one `EpisodeRequestBatch` with every episode on `episode_requests`;
+//! 3. environment node `k` of `K` executes the episodes `e % K == k` of it (and every
+//!    repeated request) and publishes them as one `EpisodeResultBatch` on `episode_results`;
 //! 4. the update node collects the `N` requests and results of `i`, keyed by episode (duplicates
 //!    ignored, malformed messages rejected), asks for missing episodes on `episode_retries`
 //!    after `episode_timeout` seconds without a new one of `i`, runs the update (from `i = 0`
@@ -42,7 +42,7 @@ use sprl_msgs::foreign::definitions::MARKER_ARRAY_DDS;
 use sprl_msgs::msg;
 
 use crate::bag::resume::Continuation;
-use crate::convert::{self, Shapes, SummaryContext};
+use crate::convert::{self, Requested, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
 use crate::marker_msgs;
 use crate::node_params::{ParamValue, RoleParams, ShellParams};
@@ -539,7 +539,8 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
 pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     let mut c = Common::new(&startup)?;
     let mut role = PolicyRole::new(&startup.setting, startup.seed)?;
-    let requests: Pub<msg::EpisodeRequest> = c.transport.publisher(&transport::EPISODE_REQUESTS)?;
+    let requests: Pub<msg::EpisodeRequestBatch> =
+        c.transport.publisher(&transport::EPISODE_REQUESTS)?;
     let mut batches = c.transport.subscription(&transport::CONTEXTS)?;
     let mut policies = c.transport.subscription(&transport::POLICY)?;
     let mut retries = c.transport.subscription(&transport::EPISODE_RETRIES)?;
@@ -553,7 +554,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
     )?;
     let mut pending_batches: BTreeMap<i64, roles::ContextBatch> = BTreeMap::new();
     let mut pending_policies = BTreeMap::new();
-    let mut sent: BTreeMap<i64, Vec<msg::EpisodeRequest>> = BTreeMap::new();
+    let mut sent: BTreeMap<i64, Vec<roles::EpisodeRequest>> = BTreeMap::new();
     let mut attempts: HashMap<(i64, u32), u32> = HashMap::new();
     let mut policy_iteration = 0i64;
     let mut next = c.shapes.iterations.start;
@@ -595,14 +596,12 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
                     }
                 }
             }
-            let out: Vec<msg::EpisodeRequest> = role
-                .requests(&batch)
-                .iter()
-                .map(|r| convert::request_to_msg(&c.run_id, r, 0))
-                .collect();
-            for m in &out {
-                requests.publish(m.clone())?;
-            }
+            let out = role.requests(&batch);
+            requests.publish(convert::requests_to_msg(
+                &c.run_id,
+                next,
+                out.iter().map(|r| (r, 0)),
+            ))?;
             tracing::debug!(iteration = next, "published {} requests", out.len());
             sent.insert(next, out);
             while sent.len() > transport::BATCH_BACKLOG {
@@ -616,10 +615,13 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             busy = true;
             c.heard();
             let check = c.checker(&retries);
-            let Some(episodes) = log_rejection(convert::retry_from_msg(&check, &c.shapes, &m))
+            let Some(mut episodes) = log_rejection(convert::retry_from_msg(&check, &c.shapes, &m))
             else {
                 continue;
             };
+            // a batch lists its episodes ascending, once each
+            episodes.sort_unstable();
+            episodes.dedup();
             let Some(batch) = sent.get(&m.iteration) else {
                 tracing::warn!(
                     topic = retries.topic(),
@@ -628,13 +630,12 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
                 );
                 continue;
             };
-            for e in episodes {
+            let again = episodes.iter().map(|&e| {
                 let attempt = attempts.entry((m.iteration, e)).or_insert(0);
                 *attempt += 1;
-                let mut again = batch[e as usize].clone();
-                again.attempt = *attempt;
-                requests.publish(again)?;
-            }
+                (&batch[e as usize], *attempt)
+            });
+            requests.publish(convert::requests_to_msg(&c.run_id, m.iteration, again))?;
             tracing::info!(
                 iteration = m.iteration,
                 "repeated {} requests",
@@ -680,7 +681,8 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
     let (index, workers) = (share.worker_index, share.workers.max(1));
     let mut requests = c.transport.subscription(&transport::EPISODE_REQUESTS)?;
     c.watch(&mut requests)?;
-    let results: Pub<msg::EpisodeResult> = c.transport.publisher(&transport::EPISODE_RESULTS)?;
+    let results: Pub<msg::EpisodeResultBatch> =
+        c.transport.publisher(&transport::EPISODE_RESULTS)?;
     c.settle(
         &[output(&transport::EPISODE_RESULTS, &results)],
         &[&requests],
@@ -705,25 +707,47 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
         }
         c.heard();
         for m in batch {
-            if m.attempt == 0 && u64::from(m.episode) % workers != index {
-                continue;
-            }
             let check = c.checker(&requests);
-            let Some(r) = log_rejection(convert::request_from_msg(&check, &c.shapes, &m)) else {
+            let Some(requested) = log_rejection(convert::requests_from_msg(&check, &c.shapes, &m))
+            else {
                 continue;
             };
-            match role.execute(&r) {
-                Ok(out) => {
-                    results.publish(convert::result_to_msg(&c.run_id, &out, &worker))?;
-                    served += 1;
+            let mut out = Vec::new();
+            let mut since = Instant::now();
+            for Requested {
+                request: r,
+                attempt,
+            } in requested
+            {
+                if attempt == 0 && u64::from(r.episode) % workers != index {
+                    continue;
                 }
-                Err(source) => {
-                    return Err(NodeError::Env {
-                        iteration: r.iteration,
-                        episode: r.episode,
-                        source,
-                    });
+                out.push(role.execute(&r).map_err(|source| NodeError::Env {
+                    iteration: r.iteration,
+                    episode: r.episode,
+                    source,
+                })?);
+                // A slow environment shows progress before its share is done.
+                if since.elapsed() >= transport::RESULT_INTERVAL {
+                    results.publish(convert::results_to_msg(
+                        &c.run_id,
+                        m.iteration,
+                        &out,
+                        &worker,
+                    ))?;
+                    served += out.len() as u64;
+                    out.clear();
+                    since = Instant::now();
                 }
+            }
+            if !out.is_empty() {
+                results.publish(convert::results_to_msg(
+                    &c.run_id,
+                    m.iteration,
+                    &out,
+                    &worker,
+                ))?;
+                served += out.len() as u64;
             }
         }
     }
@@ -1039,28 +1063,35 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         for m in requests.drain() {
             busy = true;
             let check = c.checker(&requests);
-            if let Some(r) = log_rejection(convert::request_from_msg(&check, &c.shapes, &m))
-                && r.iteration >= current
-            {
-                let slot = &mut collect.entry(r.iteration).or_default().requests;
-                let iteration = r.iteration;
-                progressed |= insert_once(slot, r.episode, r.clone(), requests.topic(), iteration)
-                    && iteration == current;
+            let Some(requested) = log_rejection(convert::requests_from_msg(&check, &c.shapes, &m))
+            else {
+                continue;
+            };
+            if m.iteration < current {
+                continue;
+            }
+            let slot = &mut collect.entry(m.iteration).or_default().requests;
+            for Requested { request: r, .. } in requested {
+                progressed |= insert_once(slot, r.episode, r, requests.topic(), m.iteration)
+                    && m.iteration == current;
             }
         }
         for m in results.drain() {
             busy = true;
             let check = c.checker(&results);
-            if let Some(r) = log_rejection(convert::result_from_msg(&check, &c.shapes, &m))
-                && r.iteration >= current
-            {
+            let Some(got) = log_rejection(convert::results_from_msg(&check, &c.shapes, &m)) else {
+                continue;
+            };
+            if m.iteration < current {
+                continue;
+            }
+            let slot = &mut collect.entry(m.iteration).or_default().results;
+            for r in got {
                 if served_by.get(&r.episode) != Some(&m.worker) {
                     served_by.insert(r.episode, m.worker.clone());
                 }
-                let slot = &mut collect.entry(r.iteration).or_default().results;
-                let iteration = r.iteration;
-                progressed |= insert_once(slot, r.episode, r, results.topic(), iteration)
-                    && iteration == current;
+                progressed |= insert_once(slot, r.episode, r, results.topic(), m.iteration)
+                    && m.iteration == current;
             }
         }
         if progressed {

@@ -61,7 +61,7 @@ fn announced(p: WireParticipant) -> AnnouncedParticipant {
 pub struct SettlingWriter<'a> {
     /// DDS topic name (`rt/sprl/episode_results`).
     pub topic: String,
-    /// DDS type name (`sprl_msgs::msg::dds_::EpisodeResult_`).
+    /// DDS type name (`sprl_msgs::msg::dds_::EpisodeResultBatch_`).
     pub type_name: String,
     /// The QoS the writer offers.
     pub qos: QosProfile,

@@ -149,20 +149,20 @@ impl Checker<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sprl_msgs::msg::{EpisodeRequest, EpisodeResult};
+    use sprl_msgs::msg::{EpisodeRequestBatch, EpisodeResultBatch};
 
     const CHECK: Checker<'static> = Checker {
         topic: "/sprl/episode_results",
         run_id: "run",
     };
 
-    fn result() -> EpisodeResult {
-        EpisodeResult {
+    fn result() -> EpisodeResultBatch {
+        EpisodeResultBatch {
             run_id: "run".into(),
             iteration: 2,
-            episode: 5,
-            reward: 1.0,
-            success: false,
+            episodes: vec![5],
+            rewards: vec![1.0],
+            successes: vec![false],
             worker: "/sprl/environment".into(),
         }
     }
@@ -174,7 +174,7 @@ mod tests {
 
     #[test]
     fn each_fault_names_its_field_and_topic() {
-        let r = EpisodeResult {
+        let r = EpisodeResultBatch {
             run_id: "other".into(),
             ..result()
         };
@@ -184,27 +184,27 @@ mod tests {
             ("/sprl/episode_results", "run_id")
         );
 
-        let r = EpisodeResult {
-            reward: f64::NAN,
+        let r = EpisodeResultBatch {
+            rewards: vec![1.0, f64::NAN],
             ..result()
         };
-        assert_eq!(CHECK.common(&r, -9..10).unwrap_err().field, "reward");
+        assert_eq!(CHECK.common(&r, -9..10).unwrap_err().field, "rewards[1]");
 
-        let r = EpisodeResult {
+        let r = EpisodeResultBatch {
             iteration: 10,
             ..result()
         };
         assert_eq!(CHECK.common(&r, -9..10).unwrap_err().field, "iteration");
 
-        let q = EpisodeRequest {
+        let q = EpisodeRequestBatch {
             run_id: "run".into(),
-            theta: vec![0.0, f64::NEG_INFINITY],
+            thetas: vec![0.0, f64::NEG_INFINITY],
             ..Default::default()
         };
         let e = CHECK.common(&q, -9..10).unwrap_err();
-        assert_eq!(e.field, "theta[1]");
+        assert_eq!(e.field, "thetas[1]");
         assert!(e.to_string().contains("/sprl/episode_results"), "{e}");
-        let e = CHECK.len(&q, "theta", q.theta.len(), 14).unwrap_err();
+        let e = CHECK.len(&q, "thetas", q.thetas.len(), 14).unwrap_err();
         assert_eq!(e.reason, "has 2 values, expected 14");
         assert!(CHECK.below(&q, "episode", 100, 100).is_err());
         assert!(CHECK.below(&q, "episode", 99, 100).is_ok());

@@ -40,7 +40,7 @@ fn any_received_bytes_are_kept_as_they_came() {
             })
         );
         // The recorder decodes what it records: any body is a message or an error.
-        let decoded = sprl_msgs::decode::<sprl_msgs::msg::EpisodeResult>(&sample.0);
+        let decoded = sprl_msgs::decode::<sprl_msgs::msg::EpisodeResultBatch>(&sample.0);
         Ok(if decoded.is_ok() {
             "decodes"
         } else {

@@ -1,6 +1,7 @@
-//! Cost of recording a gate-precision-sized run: 350 iterations of 100 episode requests
-//! (context 2 + theta 14 doubles), 100 results, a context batch, and an update (policy 3x14
-//! mean + 14x14 covariance, context distribution, summary, 1000+1000 buffer weights), with
+//! Cost of recording a gate-precision-sized run: 350 iterations of a request batch of 100
+//! episodes (context 2 + theta 14 doubles, episode index and attempt each), a result batch of
+//! 100 (reward, episode index and success flag each), a context batch, and an update (policy
+//! 3x14 mean + 14x14 covariance, context distribution, summary, 1000+1000 buffer weights), with
 //! pseudo-random values (so zstd sees realistic, poorly compressible doubles).
 //!
 //! `cargo run --release -p sprl-rosbag --example write_throughput -- <new bag dir>`
@@ -40,8 +41,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .ok_or("usage: write_throughput <new bag dir>")?;
     let topics = [
         ("/sprl/contexts", "ContextBatch"),
-        ("/sprl/episode_requests", "EpisodeRequest"),
-        ("/sprl/episode_results", "EpisodeResult"),
+        ("/sprl/episode_requests", "EpisodeRequestBatch"),
+        ("/sprl/episode_results", "EpisodeResultBatch"),
         ("/sprl/policy", "Policy"),
         ("/sprl/context_distribution", "ContextDistribution"),
         ("/sprl/iteration_summary", "IterationSummary"),
@@ -85,12 +86,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
     for _ in 0..iterations {
         write(&mut bag, ids[0], payload(&mut rng, 200))?;
-        for _ in 0..100 {
-            write(&mut bag, ids[1], payload(&mut rng, 16))?;
-        }
-        for _ in 0..100 {
-            write(&mut bag, ids[2], payload(&mut rng, 2))?;
-        }
+        // 100 x (16 doubles + two u32): 1700 doubles' worth.
+        write(&mut bag, ids[1], payload(&mut rng, 100 * 16 + 100))?;
+        // 100 x (a double, a u32 and a bool): 13 bytes each, about 163 doubles.
+        write(&mut bag, ids[2], payload(&mut rng, 163))?;
         write(&mut bag, ids[3], payload(&mut rng, 42 + 196))?;
         write(&mut bag, ids[4], payload(&mut rng, 6))?;
         write(&mut bag, ids[5], payload(&mut rng, 24))?;

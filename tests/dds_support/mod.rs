@@ -337,18 +337,41 @@ pub fn read_bag(bag: &Path) -> Bag {
     Bag { info, messages }
 }
 
-/// (iteration, episode, reward bits, success) of every episode result, sorted: all but the
-/// `worker` field, which names the node that served it.
+/// (iteration, episode, reward bits, success) of every episode of the result batches
+/// `messages`, sorted: all but the batches' `worker` field, which names the node that served
+/// them. One tuple per episode, whichever batch carried it (the in-process run records one
+/// batch per iteration, each environment node of a graph publishes its own).
 pub fn episode_results(messages: &[Vec<u8>]) -> Vec<(i64, u32, u64, bool)> {
-    let mut v: Vec<_> = messages
-        .iter()
-        .map(|m| {
-            let r: sprl_msgs::msg::EpisodeResult = sprl_msgs::decode(m).expect("an EpisodeResult");
-            (r.iteration, r.episode, r.reward.to_bits(), r.success)
-        })
-        .collect();
+    let mut v = Vec::new();
+    for m in messages {
+        let r: sprl_msgs::msg::EpisodeResultBatch =
+            sprl_msgs::decode(m).expect("an EpisodeResultBatch");
+        assert_eq!(r.rewards.len(), r.episodes.len(), "rewards of {r:?}");
+        assert_eq!(r.successes.len(), r.episodes.len(), "successes of {r:?}");
+        v.extend((0..r.episodes.len()).map(|k| {
+            (
+                r.iteration,
+                r.episodes[k],
+                r.rewards[k].to_bits(),
+                r.successes[k],
+            )
+        }));
+    }
     v.sort_unstable();
     v
+}
+
+/// Whether a topic of a DDS run's bag holds as many messages as the in-process run's: one
+/// request batch and, with one environment node, one result batch per iteration, as in
+/// process. An environment node that takes longer than `RESULT_INTERVAL` (0.2 s) over its
+/// share of a batch publishes what it has before it is done, so the results may come in more
+/// batches (their episodes are compared by [`episode_results`]).
+pub fn same_message_count(topic: &str, dds: u64, in_process: u64) -> bool {
+    if topic == "/sprl/episode_results" {
+        dds >= in_process
+    } else {
+        dds == in_process
+    }
 }
 
 /// Each distinct message once, in the order of first appearance: what a topic held before a
@@ -360,10 +383,10 @@ pub fn first_of_each(messages: &[Vec<u8>]) -> Vec<&Vec<u8>> {
 
 /// Checks the recorder's bag `bag` of a DDS run against `want`, the in-process bag of the
 /// same run: it verifies, is sound, holds the in-process contexts, weights, policies, context
-/// distributions, summaries and first requests (attempt 0) byte for byte, and its episode
-/// results, duplicates from retries set aside, are the in-process ones. With `repeats`,
-/// identical repeats of a message (from restarted nodes) are set aside first. Prints the
-/// retried requests and duplicate results it saw.
+/// distributions, summaries and first request batches (every episode of an iteration at
+/// attempt 0) byte for byte, and its episode results, duplicates from retries set aside, are
+/// the in-process ones. With `repeats`, identical repeats of a message (from restarted nodes)
+/// are set aside first. Prints the retried requests and duplicate results it saw.
 pub fn assert_bag_matches(bag: &Path, want: &Path, repeats: bool) {
     let (ok, out) = sprl(&["bag", "verify", bag.to_str().expect("utf-8 path")]);
     assert!(ok, "sprl bag verify {}:\n{out}", bag.display());
@@ -392,14 +415,33 @@ pub fn assert_bag_matches(bag: &Path, want: &Path, repeats: bool) {
         );
     }
     let topic = "/sprl/episode_requests";
+    // A batch holds an iteration's first requests (all at attempt 0) or repetitions (all
+    // above 0, after an EpisodeRetry), never both.
+    let mut repeated = 0;
     let (first, again): (Vec<Vec<u8>>, Vec<Vec<u8>>) =
         view(&got.messages[topic]).into_iter().partition(|m| {
-            let r: sprl_msgs::msg::EpisodeRequest = sprl_msgs::decode(m).expect("a request");
-            r.attempt == 0
+            let r: sprl_msgs::msg::EpisodeRequestBatch =
+                sprl_msgs::decode(m).expect("an EpisodeRequestBatch");
+            let firsts = r.attempts.iter().filter(|&&a| a == 0).count();
+            assert!(
+                firsts == 0 || firsts == r.attempts.len(),
+                "{topic}: a batch of iteration {} mixes first requests and repetitions: {:?}",
+                r.iteration,
+                r.attempts
+            );
+            repeated += r.attempts.len() - firsts;
+            firsts > 0
         });
     let want_requests = &want.messages[topic];
-    assert_eq!(first.len(), want_requests.len(), "{topic}: first requests");
-    assert!(&first == want_requests, "{topic}: first requests differ");
+    assert_eq!(
+        first.len(),
+        want_requests.len(),
+        "{topic}: first request batches"
+    );
+    assert!(
+        &first == want_requests,
+        "{topic}: first request batches differ"
+    );
     let topic = "/sprl/episode_results";
     let mut results = episode_results(&got.messages[topic]);
     let recorded = results.len();
@@ -416,10 +458,11 @@ pub fn assert_bag_matches(bag: &Path, want: &Path, repeats: bool) {
         "{topic}: the episodes differ from the in-process run's"
     );
     eprintln!(
-        "bag {}: {} retried requests, {} results recorded for {} episodes",
+        "bag {}: {repeated} retried requests in {} batches, {recorded} results recorded in {} \
+         batches for {} episodes",
         bag.display(),
         again.len(),
-        recorded,
+        got.messages[topic].len(),
         results.len()
     );
 }

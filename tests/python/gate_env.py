@@ -4,8 +4,12 @@ requests in place of the Rust environment node, over the PyPI `cyclonedds` packa
     python gate_env.py --params-file launch_scripts/params/gate-precision.yaml \
         --run-id RUN --seed 1 [--namespace /sprl] [--max-seconds 600]
 
-Subscribes to <namespace>/episode_requests, publishes <namespace>/episode_results (and stops
-when <namespace>/summary reports the run's last iteration), reading the
+Subscribes to <namespace>/episode_requests (EpisodeRequestBatch) and executes every episode of
+every batch (it is the run's only environment node, so it serves first requests and retries
+alike), publishes one EpisodeResultBatch per request batch on <namespace>/episode_results (and
+stops when <namespace>/summary reports the run's last iteration). A batch of another run, one
+whose lengths do not agree and one with a non-finite value are rejected whole, with a line on
+stderr naming the field and its value. It reads the
 `environment` section of the parameter file (reward thesis|authors, noise_std, steps, dt). Its
 perturbations come from numpy's PCG64 seeded by (seed, iteration mod 2^64, episode), so its results do
 not depend on how many nodes serve the run, but they are not the Rust node's bits.
@@ -65,6 +69,32 @@ def rollout(context, theta, noise, steps, dt, reward_kind):
     return reward, distance < SUCCESS_DISTANCE
 
 
+def batch_problem(req, run_id: str) -> tuple[str, str] | None:
+    """(field, what is wrong with it) of a malformed EpisodeRequestBatch for the gate, or None."""
+    if req.run_id != run_id:
+        return "run_id", f"is {req.run_id!r}, not this run's {run_id!r}"
+    if req.context_dim != 2:
+        return "context_dim", f"is {req.context_dim}, expected 2"
+    if req.theta_dim < 14:
+        return "theta_dim", f"is {req.theta_dim}, expected at least 14"
+    n = len(req.episodes)
+    for field, values, want in (
+        ("attempts", req.attempts, n),
+        ("contexts", req.contexts, n * req.context_dim),
+        ("thetas", req.thetas, n * req.theta_dim),
+    ):
+        if len(values) != want:
+            return field, f"has {len(values)} values, expected {want} ({n} episodes)"
+    for k in range(1, n):
+        if req.episodes[k] <= req.episodes[k - 1]:
+            return f"episodes[{k}]", f"is {req.episodes[k]} after {req.episodes[k - 1]}, the episodes must be ascending"
+    for field, values in (("contexts", req.contexts), ("thetas", req.thetas)):
+        bad = next((i for i, x in enumerate(values) if not math.isfinite(x)), None)
+        if bad is not None:
+            return f"{field}[{bad}]", f"is {values[bad]}, not a finite number"
+    return None
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params-file", required=True)
@@ -92,14 +122,15 @@ def main() -> int:
     types = sprl_dds.load_types()
     dp = DomainParticipant(sprl_dds.domain_id())
     qos = sprl_dds.per_episode_qos()
+    requests_topic = sprl_dds.dds_topic("episode_requests", args.namespace)
     requests = DataReader(
         dp,
-        Topic(dp, sprl_dds.dds_topic("episode_requests", args.namespace), types["EpisodeRequest"], qos=qos),
+        Topic(dp, requests_topic, types["EpisodeRequestBatch"], qos=qos),
         qos=qos,
     )
     results = DataWriter(
         dp,
-        Topic(dp, sprl_dds.dds_topic("episode_results", args.namespace), types["EpisodeResult"], qos=qos),
+        Topic(dp, sprl_dds.dds_topic("episode_results", args.namespace), types["EpisodeResultBatch"], qos=qos),
         qos=qos,
     )
     summaries = DataReader(
@@ -108,7 +139,7 @@ def main() -> int:
         qos=sprl_dds.latched_qos(),
     )
     worker = f"{args.namespace.rstrip('/')}/{args.name}"
-    print(f"{worker}: serving {sprl_dds.dds_topic('episode_requests', args.namespace)}", flush=True)
+    print(f"{worker}: serving {requests_topic}", flush=True)
     served = 0
     deadline = time.monotonic() + args.max_seconds
     finished = False
@@ -116,35 +147,43 @@ def main() -> int:
         for summary in sprl_dds.take_valid(summaries, 16):
             if summary.run_id == args.run_id and summary.iteration + 1 >= summary.iterations:
                 finished = True
-        batch = sprl_dds.take_valid(requests, 256)
-        if not batch:
+        batches = sprl_dds.take_valid(requests, 64)
+        if not batches:
             time.sleep(0.0005)
             continue
-        for req in batch:
-            if req.run_id != args.run_id:
-                print(f"episode_requests: run_id {req.run_id!r} is not this run's", file=sys.stderr)
-                continue
-            if len(req.theta) < 14 or len(req.context) != 2:
+        for req in batches:
+            problem = batch_problem(req, args.run_id)
+            if problem is not None:
+                field, reason = problem
                 print(
-                    f"episode_requests: iteration {req.iteration} episode {req.episode}: "
-                    f"theta has {len(req.theta)} values, context {len(req.context)}",
+                    f"{requests_topic}: rejected EpisodeRequestBatch (iteration {req.iteration}): "
+                    f"field `{field}` {reason}",
                     file=sys.stderr,
                 )
                 continue
-            rng = np.random.Generator(np.random.PCG64([args.seed, req.iteration % 2**64, req.episode]))
-            noise = std * rng.standard_normal((steps, 2)) if std > 0 else np.zeros((steps, 2))
-            reward, success = rollout(list(req.context), list(req.theta), noise, steps, dt, reward_kind)
+            cd, td = req.context_dim, req.theta_dim
+            rewards, successes = [], []
+            for k, episode in enumerate(req.episodes):
+                rng = np.random.Generator(np.random.PCG64([args.seed, req.iteration % 2**64, episode]))
+                noise = std * rng.standard_normal((steps, 2)) if std > 0 else np.zeros((steps, 2))
+                context = list(req.contexts[k * cd : (k + 1) * cd])
+                theta = list(req.thetas[k * td : (k + 1) * td])
+                reward, success = rollout(context, theta, noise, steps, dt, reward_kind)
+                rewards.append(float(reward))
+                successes.append(bool(success))
+            if not rewards:
+                continue
             results.write(
-                types["EpisodeResult"](
+                types["EpisodeResultBatch"](
                     run_id=req.run_id,
                     iteration=req.iteration,
-                    episode=req.episode,
-                    reward=float(reward),
-                    success=bool(success),
+                    episodes=list(req.episodes),
+                    rewards=rewards,
+                    successes=successes,
                     worker=worker,
                 )
             )
-            served += 1
+            served += len(rewards)
     print(f"{worker}: served {served} episodes", flush=True)
     return 0
 

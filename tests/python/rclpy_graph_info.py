@@ -8,7 +8,7 @@ Used by tests/ros2_citizen.rs. Usage (the domain from ROS_DOMAIN_ID):
       TOPICS (comma-separated) as a publisher or subscription, every endpoint of those topics
       belongs to a node, and /rosout has a record of every node of NODE's namespace; then
       prints one JSON line with what it saw and exits. With FOREIGN_TOPIC it publishes an
-      EpisodeResult of a foreign run there twice a second (the update node rejects it with a
+      EpisodeResultBatch of a foreign run there twice a second (the update node rejects it with a
       warning). After TIMEOUT seconds it prints what it has.
   rclpy_graph_info.py bag DIR
       Prints the type hashes of a bag: metadata.yaml's per topic and the MCAP channels'
@@ -44,9 +44,9 @@ def graph(node_fqn, topics, timeout, foreign_topic):
         rosout_qos)
     foreign = None
     if foreign_topic:
-        from sprl_msgs.msg import EpisodeResult
+        from sprl_msgs.msg import EpisodeResultBatch
         foreign = probe.create_publisher(
-            EpisodeResult, foreign_topic,
+            EpisodeResultBatch, foreign_topic,
             QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE,
                        history=HistoryPolicy.KEEP_LAST, depth=10))
@@ -107,10 +107,12 @@ def graph(node_fqn, topics, timeout, foreign_topic):
         now = time.monotonic()
         if foreign is not None and now - last_foreign > 0.5:
             last_foreign = now
-            m = EpisodeResult()
+            m = EpisodeResultBatch()
             m.run_id = "foreign-run"
             m.iteration = 0
-            m.episode = 0
+            m.episodes = [0]
+            m.rewards = [0.0]
+            m.successes = [False]
             m.worker = "/citizen_probe"
             foreign.publish(m)
         if now - last_poll > 1.0:

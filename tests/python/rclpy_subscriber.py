@@ -6,12 +6,13 @@ messages (another run id) into every topic of the graph.
     python rclpy_subscriber.py --out DIR [--namespace /sprl] [--node rclpy_subscriber]
         [--run-id RUN --iterations N] [--publish FOREIGN_RUN_ID] [--linger 2] [--timeout 600]
 
-The QoS is nodes/src/transport/topics.rs's table: reliable everywhere; volatile for the per-episode
-topics (episode_requests, episode_results, episode_retries), transient-local for contexts (the
-writer keeps 64) and the latched topics (policy, context_distribution, summary, weights, and
+The QoS is nodes/src/transport/topics.rs's table: reliable everywhere; volatile for the episode
+topics (episode_requests and episode_results, an EpisodeRequestBatch / EpisodeResultBatch sample
+per batch, and episode_retries), transient-local for contexts (the writer keeps 64) and the
+latched topics (policy, context_distribution, summary, weights, and
 markers, a visualization_msgs/MarkerArray without a run id, which every sample is decoded as; the
 writer keeps 1). Reliability and durability are what decide matching; the reader keeps the last
-4096 (as the per-episode writers do) so that it never replaces a sample it has not handed on.
+4096 (as the episode topics' writers do) so that it never replaces a sample it has not handed on.
 
 Prints `rclpy_subscriber: ready` once every subscription (and publisher) exists. With --run-id
 and --iterations it stops `--linger` seconds after the summary of the run's last iteration, else
@@ -53,8 +54,8 @@ from visualization_msgs.msg import MarkerArray
 # (relative name, type, transient-local, the writer's depth): nodes/src/transport/topics.rs's table.
 TOPICS = [
     ("contexts", m.ContextBatch, True, 64),
-    ("episode_requests", m.EpisodeRequest, False, 4096),
-    ("episode_results", m.EpisodeResult, False, 4096),
+    ("episode_requests", m.EpisodeRequestBatch, False, 4096),
+    ("episode_results", m.EpisodeResultBatch, False, 4096),
     ("episode_retries", m.EpisodeRetry, False, 4096),
     ("context_distribution", m.ContextDistribution, True, 1),
     ("policy", m.Policy, True, 1),
@@ -91,11 +92,17 @@ def foreign_message(ty, run_id: str, n: int):
     if ty is m.ContextBatch:
         msg.dim = 2
         msg.contexts = [0.0, 0.25]
-    elif ty is m.EpisodeRequest:
-        msg.context = [0.0, 0.25]
-        msg.theta = [0.0] * 14
-    elif ty is m.EpisodeResult:
-        msg.reward = -1.0
+    elif ty is m.EpisodeRequestBatch:
+        msg.episodes = [0, 1]
+        msg.attempts = [0, 0]
+        msg.context_dim = 2
+        msg.theta_dim = 14
+        msg.contexts = [0.0, 0.25] * 2
+        msg.thetas = [0.0] * 28
+    elif ty is m.EpisodeResultBatch:
+        msg.episodes = [0, 1]
+        msg.rewards = [-1.0, -1.0]
+        msg.successes = [False, False]
         msg.worker = "/foreign/rclpy"
     elif ty is m.EpisodeRetry:
         msg.episodes = [0]

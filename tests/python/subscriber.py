@@ -1,11 +1,13 @@
 """Follows a running sprl graph as a ROS 2 tool would, over the PyPI `cyclonedds` package, and
-checks what it sees: every episode result and every iteration summary.
+checks what it sees: every episode result (each episode of every EpisodeResultBatch) and every
+iteration summary.
 
     python subscriber.py --run-id RUN --episodes 100 --iterations 5 [--namespace /sprl] \
         [--timeout 300] [--settle 10] [--report report.json]
 
 Checks, failing (exit 1) on the first violation:
-- results: the run id is the run's, the episode index is below --episodes, the reward is finite;
+- result batches: the run id is the run's, `rewards` and `successes` hold one value per episode,
+  the episodes are ascending, each episode index is below --episodes, each reward is finite;
 - summaries: the run id, iterations ascending, every float finite, rates in [0, 1], the run's
   iteration count as given;
 - for every summarised iteration whose results it saw from the start (all but the first it
@@ -58,7 +60,7 @@ def main() -> int:
     episode_qos = sprl_dds.per_episode_qos()
     results = DataReader(
         dp,
-        Topic(dp, sprl_dds.dds_topic("episode_results", args.namespace), types["EpisodeResult"], qos=episode_qos),
+        Topic(dp, sprl_dds.dds_topic("episode_results", args.namespace), types["EpisodeResultBatch"], qos=episode_qos),
         qos=episode_qos,
     )
     # Transient-local like the writer, with a deep reader history so that no summary is
@@ -82,6 +84,9 @@ def main() -> int:
 
     seen: dict[tuple[int, int], tuple[float, bool]] = {}
     duplicates = 0
+    # EpisodeResultBatch samples taken (each environment node publishes one or more per request
+    # batch it served).
+    batches = 0
     first_result_iteration = None
     checked = []
     # Summaries whose results are not all in yet, with the time they arrived.
@@ -98,21 +103,37 @@ def main() -> int:
             got = False
             if matched_at is None and results.get_subscription_matched_status().current_count > 0:
                 matched_at = time.monotonic() - started
-            for r in sprl_dds.take_valid(results, 512):
+            for b in sprl_dds.take_valid(results, 512):
                 got = True
+                batches += 1
                 if first_result_at is None:
                     first_result_at = time.monotonic() - started
-                check(r.run_id == args.run_id, f"episode_results: run_id {r.run_id!r}")
-                check(0 <= r.episode < args.episodes, f"episode_results: episode {r.episode}")
-                check(math.isfinite(r.reward), f"episode_results: reward {r.reward} (iteration {r.iteration})")
-                key = (r.iteration, r.episode)
-                if key in seen:
-                    duplicates += 1
-                    check(seen[key] == (r.reward, r.success), f"episode_results: duplicate {key} differs")
-                    continue
-                seen[key] = (r.reward, r.success)
-                if first_result_iteration is None:
-                    first_result_iteration = r.iteration
+                where = f"episode_results: batch of iteration {b.iteration}"
+                check(b.run_id == args.run_id, f"{where}: field `run_id` is {b.run_id!r}")
+                n = len(b.episodes)
+                for field in ("rewards", "successes"):
+                    got_n = len(getattr(b, field))
+                    check(got_n == n, f"{where}: field `{field}` has {got_n} values, expected {n}")
+                for k, episode in enumerate(b.episodes):
+                    if k > 0:
+                        check(
+                            episode > b.episodes[k - 1],
+                            f"{where}: field `episodes[{k}]` is {episode} after {b.episodes[k - 1]}, not ascending",
+                        )
+                    check(0 <= episode < args.episodes, f"{where}: field `episodes[{k}]` is {episode}")
+                    reward, success = b.rewards[k], bool(b.successes[k])
+                    check(
+                        math.isfinite(reward),
+                        f"{where}: field `rewards[{k}]` is {reward} (episode {episode})",
+                    )
+                    key = (b.iteration, episode)
+                    if key in seen:
+                        duplicates += 1
+                        check(seen[key] == (reward, success), f"episode_results: duplicate {key} differs")
+                        continue
+                    seen[key] = (reward, success)
+                    if first_result_iteration is None:
+                        first_result_iteration = b.iteration
             for s in sprl_dds.take_valid(summaries, 64):
                 got = True
                 check(s.run_id == args.run_id, f"summary: run_id {s.run_id!r}")
@@ -164,6 +185,7 @@ def main() -> int:
     report.update(
         results=len(seen),
         duplicates=duplicates,
+        result_batches=batches,
         last_summary=last_summary,
         checked_iterations=checked,
         # The results not seen of every iteration up to the last summary, as

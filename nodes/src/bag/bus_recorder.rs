@@ -104,8 +104,8 @@ fn known_types() -> [KnownType; 9] {
     }
     [
         one::<msg::ContextBatch>(),
-        one::<msg::EpisodeRequest>(),
-        one::<msg::EpisodeResult>(),
+        one::<msg::EpisodeRequestBatch>(),
+        one::<msg::EpisodeResultBatch>(),
         one::<msg::EpisodeRetry>(),
         one::<msg::Weights>(),
         one::<msg::Policy>(),
@@ -299,14 +299,26 @@ impl Recorder {
                 let m = convert::contexts_to_msg(&run_id, b, self.context_dim);
                 self.put(topics.contexts, transport::CONTEXTS.name, &m, t)
             }
-            BusMessage::Request(r) => {
-                let m = convert::request_to_msg(&run_id, r, 0);
-                self.put(topics.requests, transport::EPISODE_REQUESTS.name, &m, t)
-            }
-            BusMessage::Result(r) => {
-                let m = convert::result_to_msg(&run_id, r, "in-process");
-                self.put(topics.results, transport::EPISODE_RESULTS.name, &m, t)
-            }
+            // The policy node publishes an iteration's requests as one batch, an environment
+            // node its results; an empty batch is never published.
+            BusMessage::Requests(rs) => match rs.first() {
+                None => Ok(()),
+                Some(first) => {
+                    let m = convert::requests_to_msg(
+                        &run_id,
+                        first.iteration,
+                        rs.iter().map(|r| (r, 0)),
+                    );
+                    self.put(topics.requests, transport::EPISODE_REQUESTS.name, &m, t)
+                }
+            },
+            BusMessage::Results(rs) => match rs.first() {
+                None => Ok(()),
+                Some(first) => {
+                    let m = convert::results_to_msg(&run_id, first.iteration, rs, "in-process");
+                    self.put(topics.results, transport::EPISODE_RESULTS.name, &m, t)
+                }
+            },
             BusMessage::Markers { markers, .. } => {
                 let Some(id) = topics.markers else {
                     return Ok(());
@@ -386,9 +398,13 @@ mod tests {
     fn topics_are_the_graphs_with_their_qos() {
         let requests = bag_topic(&transport::EPISODE_REQUESTS);
         assert_eq!(requests.name, "/sprl/episode_requests");
-        assert_eq!(requests.type_name, "sprl_msgs/msg/EpisodeRequest");
+        assert_eq!(requests.type_name, "sprl_msgs/msg/EpisodeRequestBatch");
         assert!(requests.definition.contains("float64[] theta"));
-        assert!(requests.offered_qos_profiles.contains("depth: 4096\n"));
+        assert!(
+            requests
+                .offered_qos_profiles
+                .contains(&format!("depth: {}\n", transport::EPISODE_HISTORY))
+        );
         assert!(
             requests
                 .offered_qos_profiles

@@ -93,20 +93,19 @@ const PER_EPISODE_DEPTH: usize = transport::EPISODE_HISTORY;
 /// History depth of the recorder's subscriptions to every other topic: those of one sample per
 /// iteration (policy, context distribution, summary, weights, markers, context batches).
 ///
-/// With [`PER_EPISODE_DEPTH`] for these too the recorder held the last 4,096 of each, about
-/// 47 KB per iteration (markers 25 KB, weights 16 KB, policy 2 KB, context batch 1.7 KB for
+/// With a depth of 4,096 for these too the recorder held the last 4,096 of each, about 47 KB
+/// per iteration (markers 25 KB, weights 16 KB, policy 2 KB, context batch 1.7 KB for
 /// gate-precision), so it grew by about 45 MiB per 1,000 iterations until iteration 4,096 and
-/// only then stayed flat (README, "Soak"). 128 samples hold more iterations than the
-/// per-episode depth does (4,096 / 100 episodes = 41 iterations for the gate, 82 for the
-/// reacher's 50), so the recorder may fall as far behind as before without losing any of
-/// them, and they are at least [`transport::BATCH_BACKLOG`], so that the latched context
-/// batches a late recorder receives at once all fit.
+/// only then stayed flat (README, "Soak"). 128 samples hold as many iterations as the
+/// episode topics' depth does at four batches per iteration ([`transport::EPISODE_HISTORY`]),
+/// and they are at least [`transport::BATCH_BACKLOG`], so that the latched context batches a
+/// late recorder receives at once all fit.
 const PER_ITERATION_DEPTH: usize = 128;
 
-// The two promises of PER_ITERATION_DEPTH: the latched backlog fits, and its iterations cover
-// the per-episode depth's at 50 episodes per iteration (the reacher's; the gate's 100 need less).
+// The two promises of PER_ITERATION_DEPTH: the latched backlog fits, and its iterations are
+// those the episode topics' depth holds at four batches per iteration.
 const _: () = assert!(PER_ITERATION_DEPTH >= transport::BATCH_BACKLOG);
-const _: () = assert!(PER_ITERATION_DEPTH * 50 >= PER_EPISODE_DEPTH);
+const _: () = assert!(PER_ITERATION_DEPTH * 4 == PER_EPISODE_DEPTH);
 
 /// Why the recorder could not start or stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -403,8 +402,8 @@ pub fn without_padding(type_name: &str, data: &[u8]) -> Vec<u8> {
     }
     let n = match type_name.strip_prefix("sprl_msgs/msg/") {
         Some("ContextBatch") => exact::<msg::ContextBatch>(data),
-        Some("EpisodeRequest") => exact::<msg::EpisodeRequest>(data),
-        Some("EpisodeResult") => exact::<msg::EpisodeResult>(data),
+        Some("EpisodeRequestBatch") => exact::<msg::EpisodeRequestBatch>(data),
+        Some("EpisodeResultBatch") => exact::<msg::EpisodeResultBatch>(data),
         Some("EpisodeRetry") => exact::<msg::EpisodeRetry>(data),
         Some("Weights") => exact::<msg::Weights>(data),
         Some("Policy") => exact::<msg::Policy>(data),
@@ -1021,18 +1020,18 @@ mod tests {
 
     #[test]
     fn padding_is_removed_only_where_the_message_ends() {
-        let m = msg::EpisodeResult {
+        let m = msg::EpisodeResultBatch {
             run_id: "r".into(),
             iteration: 2,
-            episode: 3,
-            reward: 1.5,
-            success: true,
+            episodes: vec![3],
+            rewards: vec![1.5],
+            successes: vec![true],
             worker: "w".into(),
         };
         let exact = sprl_msgs::encode(&m).unwrap();
         let mut padded = exact.clone();
         padded.resize(exact.len().next_multiple_of(4), 0);
-        let t = msg::EpisodeResult::ros_type_name();
+        let t = msg::EpisodeResultBatch::ros_type_name();
         assert_eq!(without_padding(&t, &padded), exact);
         assert_eq!(without_padding(&t, &exact), exact);
         // Not a message of that type: kept as received.
@@ -1045,8 +1044,8 @@ mod tests {
     #[test]
     fn only_the_per_episode_topics_get_the_deep_history() {
         for ty in [
-            msg::EpisodeRequest::ros_type_name(),
-            msg::EpisodeResult::ros_type_name(),
+            msg::EpisodeRequestBatch::ros_type_name(),
+            msg::EpisodeResultBatch::ros_type_name(),
             msg::EpisodeRetry::ros_type_name(),
         ] {
             assert_eq!(subscription_depth(&ty), PER_EPISODE_DEPTH, "{ty}");
@@ -1185,7 +1184,7 @@ mod tests {
             graph_delivery(
                 "/sprl",
                 "/sprl/episode_requests",
-                &msg::EpisodeRequest::ros_type_name()
+                &msg::EpisodeRequestBatch::ros_type_name()
             ),
             Some(Delivery::PerEpisode)
         );

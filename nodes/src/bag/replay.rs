@@ -240,19 +240,17 @@ impl RecordedRun {
                 run_id: &run_id,
             };
             if t == requests {
-                let r = convert::request_from_msg(&check, &shapes, &decode(t, index, &m.data)?)?;
-                iterations
-                    .entry(r.iteration)
-                    .or_default()
-                    .requests
-                    .insert(r.episode, r);
+                let batch: msg::EpisodeRequestBatch = decode(t, index, &m.data)?;
+                let slot = &mut iterations.entry(batch.iteration).or_default().requests;
+                for r in convert::requests_from_msg(&check, &shapes, &batch)? {
+                    slot.insert(r.request.episode, r.request);
+                }
             } else if t == results {
-                let r = convert::result_from_msg(&check, &shapes, &decode(t, index, &m.data)?)?;
-                iterations
-                    .entry(r.iteration)
-                    .or_default()
-                    .results
-                    .insert(r.episode, r);
+                let batch: msg::EpisodeResultBatch = decode(t, index, &m.data)?;
+                let slot = &mut iterations.entry(batch.iteration).or_default().results;
+                for r in convert::results_from_msg(&check, &shapes, &batch)? {
+                    slot.insert(r.episode, r);
+                }
             } else if t == weights {
                 let w: msg::Weights = decode(t, index, &m.data)?;
                 let it = iterations.entry(w.iteration).or_default();

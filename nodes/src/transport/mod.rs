@@ -25,6 +25,7 @@ pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEn
 pub use topics::{
     BATCH_BACKLOG, CONTEXT_DISTRIBUTION, CONTEXTS, DEFAULT_NAMESPACE, Delivery, EPISODE_HISTORY,
     EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, MARKERS, PER_ITERATION_READER_DEPTH,
-    POLICY, SUMMARY, TopicSpec, WEIGHTS, backlog_qos, latched_qos, per_episode_qos,
+    POLICY, RESULT_INTERVAL, SUMMARY, TopicSpec, WEIGHTS, backlog_qos, latched_qos,
+    per_episode_qos,
 };
 pub use typed::{Acknowledged, Hold, Pub, Sub, WAKEUP_CAP, Wakeup, idle};

@@ -12,11 +12,22 @@ use sprl_msgs::msg::*;
 /// The namespace of the graph unless `-r __ns:=` says otherwise.
 pub const DEFAULT_NAMESPACE: &str = "/sprl";
 
-/// History depth of the per-episode topics: a whole iteration of requests or results (100 for
-/// the gate, 50 for the reacher) several times over, for the readers, which keep what they have
-/// not yet taken. The graph's writers keep every unacknowledged sample up to their send window
-/// (`SEND_WINDOW`) whatever their depth (rustdds's reliable writers retain until acknowledged).
-pub const EPISODE_HISTORY: usize = 4096;
+/// History depth of the episode topics (request and result batches, retries), for the readers,
+/// which keep what they have not yet taken: a batch per iteration and node (more after
+/// retries, or from a slow environment node, [`RESULT_INTERVAL`]), so at four per iteration
+/// still 128 iterations, as many as [`PER_ITERATION_READER_DEPTH`]. rustdds keeps a topic's
+/// last `depth` samples for the whole run (`bag::recorder_node`), so the depth is also memory:
+/// 512 gate request batches (100 episodes of 16 floats, 13 KB) are 6.5 MB. The graph's writers
+/// keep every unacknowledged sample up to their send window (`SEND_WINDOW`) whatever their
+/// depth (rustdds's reliable writers retain until acknowledged).
+pub const EPISODE_HISTORY: usize = 512;
+
+const _: () = assert!(EPISODE_HISTORY >= 4 * PER_ITERATION_READER_DEPTH);
+
+/// The longest an environment node holds results back while it executes its share of a
+/// request batch: after this long it publishes what it has, so that the update node, whose
+/// `episode_timeout` restarts with each new result, sees progress.
+pub const RESULT_INTERVAL: Duration = Duration::from_millis(200);
 
 /// How long a reliable `publish` waits for room in the send window before it is retried.
 pub(super) const PUBLISH_WAIT: Duration = Duration::from_millis(200);
@@ -122,10 +133,10 @@ impl<T> TopicSpec<T> {
 /// The contexts of an iteration, curriculum to policy.
 pub const CONTEXTS: TopicSpec<ContextBatch> = TopicSpec::new("contexts", Delivery::Backlog);
 /// Episodes to execute, policy to environments (and to update, which keeps them with the results).
-pub const EPISODE_REQUESTS: TopicSpec<EpisodeRequest> =
+pub const EPISODE_REQUESTS: TopicSpec<EpisodeRequestBatch> =
     TopicSpec::new("episode_requests", Delivery::PerEpisode);
 /// Episode outcomes, environments to update.
-pub const EPISODE_RESULTS: TopicSpec<EpisodeResult> =
+pub const EPISODE_RESULTS: TopicSpec<EpisodeResultBatch> =
     TopicSpec::new("episode_results", Delivery::PerEpisode);
 /// Episodes the update node still misses, update to policy.
 pub const EPISODE_RETRIES: TopicSpec<EpisodeRetry> =
