@@ -78,6 +78,17 @@ fn in_process(args: &[&str], out: &Path) -> String {
 /// Runs `sprl train --transport dds ARGS --seed 1 --quiet --out DIR` in `domain`, at most
 /// [`TIMEOUT`]; returns its log (stdout and stderr).
 fn over_dds(domain: u16, dir: &Path, args: &[&str], out: &Path) -> String {
+    over_dds_with(domain, dir, args, out, &[])
+}
+
+/// [`over_dds`] with environment variables `env` for the graph.
+fn over_dds_with(
+    domain: u16,
+    dir: &Path,
+    args: &[&str],
+    out: &Path,
+    env: &[(&str, &str)],
+) -> String {
     let mut all: Vec<String> = ["train", "--transport", "dds"]
         .iter()
         .chain(args)
@@ -86,6 +97,10 @@ fn over_dds(domain: u16, dir: &Path, args: &[&str], out: &Path) -> String {
     all.extend(["--seed", "1", "--quiet", "--out"].map(String::from));
     all.push(out.display().to_string());
     let mut graph = Graph::new(domain, dir);
+    graph.env = env
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
     graph.spawn("sprl", &node_bin("sprl"), &all);
     graph.wait_all_ok(TIMEOUT);
     graph.log(0)
@@ -102,12 +117,23 @@ fn served(log: &str) -> Vec<u64> {
 
 /// Both runs of a comparison: the in-process reference and the DDS run, same options.
 fn compare(domain: u16, name: &str, options: &[&str], dds_only: &[&str]) -> String {
+    compare_with(domain, name, options, dds_only, &[])
+}
+
+/// [`compare`] with environment variables `env` for the DDS run.
+fn compare_with(
+    domain: u16,
+    name: &str,
+    options: &[&str],
+    dds_only: &[&str],
+    env: &[(&str, &str)],
+) -> String {
     let dir = scratch(name);
     let reference = dir.join("inprocess");
     let expected_line = in_process(options, &reference);
     let out = dir.join("dds");
     let dds_args: Vec<&str> = options.iter().chain(dds_only).copied().collect();
-    let log = over_dds(domain, &dir, &dds_args, &out);
+    let log = over_dds_with(domain, &dir, &dds_args, &out, env);
 
     let metrics = read(&out, "metrics.csv");
     assert_eq!(metrics.lines().count(), 13, "header and 12 iterations");
@@ -165,6 +191,53 @@ fn three_environment_nodes_in_process_over_dds_match_sprl_train() {
         "the episodes were not shared: {served:?}"
     );
     assert!(served.iter().sum::<u64>() >= 2100, "{served:?}");
+}
+
+#[test]
+fn with_localhost_discovery_three_environment_nodes_match_sprl_train() {
+    // Every participant announces 127.0.0.1 only and joins multicast there: the graph finds
+    // itself over loopback alone (and sends a request batch in one datagram).
+    let log = compare_with(
+        128,
+        "transport-localhost",
+        &["--iterations", "12"],
+        &["--envs", "3", "--no-record"],
+        &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")],
+    );
+    assert_eq!(
+        served(&log).len(),
+        3,
+        "three environment nodes:
+{log}"
+    );
+}
+
+#[test]
+fn a_discovery_range_these_nodes_cannot_keep_is_refused() {
+    let dir = scratch("transport-range-off");
+    let out = dir.join("dds");
+    let output = Command::new(node_bin("sprl"))
+        .args([
+            "train",
+            "--transport",
+            "dds",
+            "--iterations",
+            "2",
+            "--no-record",
+        ])
+        .args(["--seed", "1", "--quiet", "--out"])
+        .arg(&out)
+        .env("ROS_DOMAIN_ID", "129")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("sprl train");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "OFF was accepted:\n{stderr}");
+    assert!(
+        stderr.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=\"OFF\" is not supported"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! Wall time per iteration of one training run in process (`sprl_core::runner`) and over DDS
 //! inside one process (`sprl_nodes::local_graph`) with 1 and 3 environment nodes, and the
-//! episode-message throughput over DDS. A benchmark that prints figures, not a timed test.
+//! episode throughput over DDS. A benchmark that prints figures, not a timed test.
 //!
 //! ```text
 //! cargo run --release -p sprl-nodes --example graph_bench -- [--setting NAME]
@@ -15,10 +15,13 @@
 //! - the run time per iteration: the update node's own run time (`summary.json`, from its
 //!   start to its last update, so without the 1 s linger at the end) for DDS, the runner's
 //!   for in-process, divided by the number of updates;
+//! - over DDS, the ratio of that run time to the in-process run's of the same repetition
+//!   (the machine's speed drifts between repetitions more than within one);
 //! - the whole wall time of the run, start-up and shut-down included;
-//! - over DDS, episode messages per second: the requests and results of every episode (the
-//!   pre-fill iterations' too; repeated requests, rare, not counted) over the update node's
-//!   run time.
+//! - over DDS, episodes per second: the requests and results of every episode (the pre-fill
+//!   iterations' too; repeated requests, rare, not counted), which travel in one request batch
+//!   per iteration and one result batch per iteration and environment node, over the update
+//!   node's run time.
 //!
 //! With them go the machine's cores, CPU model and load average (`/proc/loadavg`) before and
 //! after. `--threads` adds, per DDS run, the CPU time, run-queue wait and context switches of
@@ -388,10 +391,22 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     println!("every DDS run's metrics.csv was bit-identical to the in-process run's");
     println!(
-        "{:<22} {:>28} {:>26} {:>30}",
-        "mode", "ms per iteration", "wall s per run", "episode messages per s"
+        "{:<22} {:>24} {:>24} {:>24} {:>30}",
+        "mode", "ms per iteration", "ratio to in process", "wall s per run", "episodes per s"
     );
     for (mode, ts) in modes.iter().zip(&timings) {
+        let ratio = match mode {
+            Mode::InProcess => "-".to_string(),
+            Mode::Dds { .. } => {
+                let r: Vec<f64> = ts
+                    .iter()
+                    .zip(&timings[0])
+                    .map(|(t, reference)| t.run / reference.run)
+                    .collect();
+                let (rm, rlo, rhi) = spread(&r);
+                format!("{rm:.2} ({rlo:.2} to {rhi:.2})")
+            }
+        };
         let per_iteration: Vec<f64> = ts.iter().map(|t| 1e3 * t.run / updates as f64).collect();
         let wall: Vec<f64> = ts.iter().map(|t| t.wall).collect();
         let (pm, plo, phi) = spread(&per_iteration);
@@ -405,15 +420,16 @@ fn main() -> Result<(), Box<dyn Error>> {
             }
         };
         println!(
-            "{:<22} {:>28} {:>26} {:>30}",
+            "{:<22} {:>24} {:>24} {:>24} {:>30}",
             mode.to_string(),
             format!("{pm:.1} ({plo:.1} to {phi:.1})"),
+            ratio,
             format!("{wm:.2} ({wlo:.2} to {whi:.2})"),
             throughput
         );
     }
     println!(
-        "load average after {}; {messages} episode messages per DDS run (requests and results)",
+        "load average after {}; {messages} episodes per DDS run (requests and results)",
         load_average()
     );
     Ok(())

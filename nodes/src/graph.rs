@@ -41,6 +41,7 @@ use sprl_msgs::SprlMessage;
 use sprl_msgs::foreign::definitions::MARKER_ARRAY_DDS;
 use sprl_msgs::msg;
 
+use crate::background::{BackgroundEvaluator, Priority};
 use crate::bag::resume::Continuation;
 use crate::convert::{self, Requested, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
@@ -93,6 +94,9 @@ pub enum NodeError {
     /// A sink of the update node (its run directory) failed.
     #[error(transparent)]
     Sink(#[from] sprl_core::sink::SinkError),
+    /// The update node's evaluation thread could not be started.
+    #[error("starting the evaluation thread: {0}")]
+    EvaluationThread(std::io::Error),
     /// An iteration stayed incomplete after every retry.
     #[error(
         "iteration {iteration}: {missing} episodes still missing after {retries} retries of \
@@ -944,6 +948,13 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         startup.seed,
         eval_workers,
     )?)?;
+    let background = BackgroundEvaluator::start(|p| match p {
+        Priority::Lowered => tracing::debug!("the evaluation thread runs at nice 19"),
+        Priority::Unchanged(e) => tracing::warn!(
+            "the evaluation thread runs at the node's priority (lowering it failed: {e})"
+        ),
+    })
+    .map_err(NodeError::EvaluationThread)?;
     let resume = p.resume.clone();
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
@@ -1116,7 +1127,10 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 weights_pub.publish(m.weights)?;
                 policy_pub.publish(m.policy)?;
                 distribution_pub.publish(m.distribution)?;
-                learner.evaluate(&mut u)?;
+                if let Some(evaluation) = learner.evaluation(&u, eval_workers) {
+                    let evaluated = background.run(evaluation)?;
+                    learner.take_evaluation(&mut u, evaluated);
+                }
                 if let (Some(shapes), Some(publisher)) = (learner.markers(&u, &reqs), &markers_pub)
                 {
                     let bytes =

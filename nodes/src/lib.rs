@@ -25,6 +25,7 @@
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
 pub mod args;
+pub mod background;
 pub mod bag;
 pub mod convert;
 pub mod discovery;

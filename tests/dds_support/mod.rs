@@ -128,6 +128,8 @@ pub struct Graph {
     pub domain: u16,
     pub dir: PathBuf,
     pub procs: Vec<Proc>,
+    /// Environment variables for every process started from here on.
+    pub env: Vec<(String, String)>,
 }
 
 impl Graph {
@@ -136,6 +138,7 @@ impl Graph {
             domain,
             dir: dir.to_path_buf(),
             procs: Vec::new(),
+            env: Vec::new(),
         }
     }
 
@@ -155,6 +158,7 @@ impl Graph {
                 std::env::var("SPRL_TEST_RUST_LOG").unwrap_or("warn,sprl_nodes=info".into()),
             )
             .env("NO_COLOR", "1")
+            .envs(self.env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())
             .stdout(file.try_clone().expect("log file"))
             .stderr(file)

@@ -9,6 +9,12 @@ pub enum TransportError {
     /// `ROS_DOMAIN_ID` is not a domain id.
     #[error("ROS_DOMAIN_ID={0:?} is not an integer from 0 to 232")]
     DomainId(String),
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE` is not a range these nodes support.
+    #[error(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE={0:?} is not supported: use SUBNET (the default), \
+         SYSTEM_DEFAULT (the same) or LOCALHOST"
+    )]
+    DiscoveryRange(String),
     /// A node or topic name breaks the naming rules.
     #[error(transparent)]
     Name(#[from] NameError),

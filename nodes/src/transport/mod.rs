@@ -17,8 +17,8 @@ mod typed;
 pub use discovered::{DiscoveredWriter, message_type_name, ros_topic_from_dds, ros_type_from_dds};
 pub use error::TransportError;
 pub use node::{
-    MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport, domain_id_from_env,
-    parse_domain_id,
+    DiscoveryRange, MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport,
+    discovery_range_from_env, domain_id_from_env, parse_discovery_range, parse_domain_id,
 };
 pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub, WRITER_STATUS_CAPACITY};
 pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawSample};

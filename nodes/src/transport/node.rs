@@ -53,6 +53,36 @@ pub fn parse_domain_id(text: &str) -> Result<u16, TransportError> {
     }
 }
 
+/// Which peers a participant reaches, from `ROS_AUTOMATIC_DISCOVERY_RANGE` as ROS 2 reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// Every interface (unset, empty, `SUBNET` or `SYSTEM_DEFAULT`): rustdds's default.
+    Subnet,
+    /// `LOCALHOST`: the participant announces and joins multicast on the loopback interface
+    /// only, so it reaches the participants of this host only. Its peers then send to it over
+    /// loopback, whose MTU (64 KiB) holds a gate request batch (13 KB) in one datagram where an
+    /// Ethernet address (1,500) takes ten fragments.
+    Localhost,
+}
+
+/// The discovery range from `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+pub fn discovery_range_from_env() -> Result<DiscoveryRange, TransportError> {
+    match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE") {
+        Err(_) => Ok(DiscoveryRange::Subnet),
+        Ok(text) => parse_discovery_range(&text),
+    }
+}
+
+/// Parses a `ROS_AUTOMATIC_DISCOVERY_RANGE` value; `OFF` (no discovery at all) is refused, as
+/// the graph's nodes find each other by discovery.
+pub fn parse_discovery_range(text: &str) -> Result<DiscoveryRange, TransportError> {
+    match text.trim() {
+        "" | "SUBNET" | "SYSTEM_DEFAULT" => Ok(DiscoveryRange::Subnet),
+        "LOCALHOST" => Ok(DiscoveryRange::Localhost),
+        _ => Err(TransportError::DiscoveryRange(text.to_string())),
+    }
+}
+
 /// The function behind a [`ParameterCheck`].
 pub type ParameterCheckFn = dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync;
 
@@ -178,12 +208,14 @@ impl Transport {
         names::check_node_name(&spec.name)?;
         names::check_namespace(&spec.namespace)?;
         let joined = Instant::now();
-        let participant = rustdds::DomainParticipantBuilder::new(spec.domain_id)
-            .build()
-            .map_err(|e| TransportError::Create {
-                what: format!("a DDS participant in domain {}", spec.domain_id),
-                reason: e.to_string(),
-            })?;
+        let mut builder = rustdds::DomainParticipantBuilder::new(spec.domain_id);
+        if discovery_range_from_env()? == DiscoveryRange::Localhost {
+            builder = builder.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+        }
+        let participant = builder.build().map_err(|e| TransportError::Create {
+            what: format!("a DDS participant in domain {}", spec.domain_id),
+            reason: e.to_string(),
+        })?;
         // The participants already there learn of ours before any endpoint is announced
         // (discovery::JoinWait says why).
         let waited = crate::settle::wait_to_join(&participant, joined);
@@ -630,6 +662,23 @@ impl Transport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn discovery_ranges_follow_ros2_and_refuse_off() {
+        assert_eq!(parse_discovery_range("").unwrap(), DiscoveryRange::Subnet);
+        assert_eq!(
+            parse_discovery_range("SYSTEM_DEFAULT").unwrap(),
+            DiscoveryRange::Subnet
+        );
+        assert_eq!(
+            parse_discovery_range(" LOCALHOST").unwrap(),
+            DiscoveryRange::Localhost
+        );
+        for bad in ["OFF", "localhost", "LAN"] {
+            let e = parse_discovery_range(bad).unwrap_err().to_string();
+            assert!(e.contains(bad) && e.contains("LOCALHOST"), "{e}");
+        }
+    }
 
     #[test]
     fn domain_ids_follow_ros2() {
