@@ -151,7 +151,11 @@ fn cyclone_subscriber(others: &mut Others, domain: u16, dir: &Path, iterations: 
     ))
     .args(["--run-id", RUN_ID, "--episodes", "100"])
     .args(["--iterations", &iterations.to_string()])
-    .args(["--timeout", "580", "--report"])
+    // It leaves after the graph, whose update node lingers 1 s: a participant that leaves
+    // while the graph shuts down makes rustdds log ERROR lines of its own races
+    // ("Participant was updated, but DB does not have it", `Cannot remove Reader ... Full`),
+    // which this file's plain runs fail on.
+    .args(["--timeout", "580", "--linger", "3", "--report"])
     .arg(dir.join("cyclone.json"))
     .env("ROS_DOMAIN_ID", domain.to_string())
     .env("PYTHONUNBUFFERED", "1");

@@ -3,7 +3,7 @@ checks what it sees: every episode result (each episode of every EpisodeResultBa
 iteration summary.
 
     python subscriber.py --run-id RUN --episodes 100 --iterations 5 [--namespace /sprl] \
-        [--timeout 300] [--settle 10] [--report report.json]
+        [--timeout 300] [--settle 10] [--linger 0] [--report report.json]
 
 Checks, failing (exit 1) on the first violation:
 - result batches: the run id is the run's, `rewards` and `successes` hold one value per episode,
@@ -14,7 +14,9 @@ Checks, failing (exit 1) on the first violation:
   heard of), all --episodes results arrive (within --settle seconds of the summary: the two
   topics are not ordered against each other), and the summary's mean reward and success rate
   are those of the distinct results (duplicates, from re-requests, are counted once).
-Exits 0 once the summary of the last iteration arrived and everything held; writes a JSON report.
+Exits 0 once the summary of the last iteration arrived and everything held (after --linger
+seconds more with its participant still up, so that it leaves after a graph that lingers less);
+writes a JSON report.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ def main() -> int:
     parser.add_argument("--namespace", default="/sprl")
     parser.add_argument("--timeout", type=float, default=300.0)
     parser.add_argument("--settle", type=float, default=10.0, help="seconds a summary waits for its results")
+    parser.add_argument("--linger", type=float, default=0.0)
     parser.add_argument("--report")
     args = parser.parse_args()
 
@@ -206,6 +209,7 @@ def main() -> int:
         with open(args.report, "w") as f:
             json.dump(report, f, indent=1)
     print("subscriber:", json.dumps(report), flush=True)
+    time.sleep(args.linger)
     return 0 if report["ok"] else 1
 
 
