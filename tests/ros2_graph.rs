@@ -366,18 +366,32 @@ fn full_run_with_subscriber(domain: u16, name: &str, hog: bool, cyclone: bool) -
             problems.push(format!("the Cyclone DDS subscriber: {report}"));
         }
     }
-    // Counted, not failed, under the CPU hog only.
-    let known = |l: &str| hog && (rustdds_removal_full(l) || rustdds_repair_of_replaced_sample(l));
-    let tolerated = log.lines().filter(|l| known(l)).count();
+    // Counted, not failed: the endpoint removals once the first node has finished (the rclpy
+    // subscriber, slower than the graph, still acknowledges the last samples then: 2 of 4
+    // plain runs here logged one since the episodes travel in batches and the run ends
+    // sooner), and under the CPU hog the repair of a replaced sample too.
+    let finished = log.find("run finished").unwrap_or(log.len());
+    let (during, after) = log.split_at(finished);
+    let known_during =
+        |l: &str| hog && (rustdds_removal_full(l) || rustdds_repair_of_replaced_sample(l));
+    let known_after = |l: &str| known_during(l) || rustdds_removal_full(l);
+    let tolerated = during.lines().filter(|l| known_during(l)).count()
+        + after.lines().filter(|l| known_after(l)).count();
     if tolerated > 0 {
         println!(
             "{name}: {tolerated} known rustdds ERROR lines (endpoint removal at shutdown, repair \
-             of a replaced sample) under the CPU hog"
+             of a replaced sample under the CPU hog)"
         );
     }
     problems.extend(
-        log.lines()
-            .filter(|l| l.contains("ERROR") && !known(l))
+        during
+            .lines()
+            .filter(|l| l.contains("ERROR") && !known_during(l))
+            .chain(
+                after
+                    .lines()
+                    .filter(|l| l.contains("ERROR") && !known_after(l)),
+            )
             .map(|l| format!("logged: {l}")),
     );
     if problems.is_empty() {

@@ -28,7 +28,7 @@ pub struct BackgroundEvaluator {
 /// What became of lowering the thread's priority.
 #[derive(Debug)]
 pub enum Priority {
-    /// The thread runs at [`NICE`].
+    /// The thread runs at nice 19.
     Lowered,
     /// The kernel refused; the thread runs at the node's priority.
     Unchanged(std::io::Error),
