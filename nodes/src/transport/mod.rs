@@ -17,14 +17,15 @@ mod typed;
 pub use discovered::{DiscoveredWriter, message_type_name, ros_topic_from_dds, ros_type_from_dds};
 pub use error::TransportError;
 pub use node::{
-    MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport, domain_id_from_env,
-    parse_domain_id,
+    DiscoveryRange, MatchWait, NodeSpec, ParameterCheck, ParameterCheckFn, Transport,
+    discovery_range_from_env, domain_id_from_env, parse_discovery_range, parse_domain_id,
 };
 pub use raw::{FIRST_ACK_TIMEOUT, RawPub, RawReceived, RawSub, WRITER_STATUS_CAPACITY};
 pub use sample::{CdrByteOrder, RawAdapter, RawBigEndian, RawDecoder, RawLittleEndian, RawSample};
 pub use topics::{
     BATCH_BACKLOG, CONTEXT_DISTRIBUTION, CONTEXTS, DEFAULT_NAMESPACE, Delivery, EPISODE_HISTORY,
     EPISODE_REQUESTS, EPISODE_RESULTS, EPISODE_RETRIES, MARKERS, PER_ITERATION_READER_DEPTH,
-    POLICY, SUMMARY, TopicSpec, WEIGHTS, backlog_qos, latched_qos, per_episode_qos,
+    POLICY, RESULT_INTERVAL, SUMMARY, TopicSpec, WEIGHTS, backlog_qos, latched_qos,
+    per_episode_qos,
 };
 pub use typed::{Acknowledged, Hold, Pub, Sub, WAKEUP_CAP, Wakeup, idle};
