@@ -25,7 +25,17 @@ fn record(cwd: &Path) -> (PathBuf, PathBuf) {
 
 /// Copies the bag at `from` to `to` message by message, letting `edit` change a message
 /// (topic, CDR bytes).
-fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &mut Vec<u8>)) {
+fn rewrite(from: &Path, to: &Path, edit: impl FnMut(&str, &mut Vec<u8>)) {
+    rewrite_with_types(from, to, |_, type_name| type_name.to_string(), edit);
+}
+
+/// [`rewrite`], with `retype` giving each topic's type name from (topic, recorded type name).
+fn rewrite_with_types(
+    from: &Path,
+    to: &Path,
+    retype: impl Fn(&str, &str) -> String,
+    mut edit: impl FnMut(&str, &mut Vec<u8>),
+) {
     let mut messages = Vec::new();
     let info = BagInfo::read_with_messages(from, |m| {
         messages.push((m.topic.to_string(), m.log_time, m.data.to_vec()));
@@ -47,7 +57,7 @@ fn rewrite(from: &Path, to: &Path, mut edit: impl FnMut(&str, &mut Vec<u8>)) {
         let id = bag
             .add_topic(TopicSpec {
                 name: t.name.clone(),
-                type_name: t.type_name.clone(),
+                type_name: retype(&t.name, &t.type_name),
                 definition: t.definition.clone(),
                 offered_qos_profiles: t.offered_qos_profiles.clone(),
                 type_description_hash: String::new(),
@@ -240,6 +250,29 @@ fn verify_refuses_a_bag_of_another_run_kind() {
     assert!(!ok, "{out}");
     assert!(
         err.contains("custom_data") && err.contains("recover"),
+        "{err}"
+    );
+}
+
+#[test]
+fn verify_refuses_a_bag_of_the_per_episode_messages() {
+    // Bags recorded before 2026-12-25 carry EpisodeRequest and EpisodeResult, one per
+    // episode, on the episode topics.
+    let cwd = scratch("per-episode");
+    let (bag, _) = record(&cwd);
+    let old = |topic: &str, type_name: &str| match topic {
+        "/sprl/episode_requests" => "sprl_msgs/msg/EpisodeRequest".to_string(),
+        "/sprl/episode_results" => "sprl_msgs/msg/EpisodeResult".to_string(),
+        _ => type_name.to_string(),
+    };
+    rewrite_with_types(&bag, &cwd.join("bags/old"), old, |_, _| {});
+    let (ok, out, err) = sprl(&cwd, &["bag", "verify", "bags/old"]);
+    assert!(!ok, "{out}");
+    assert!(
+        err.contains(
+            "/sprl/episode_requests holds sprl_msgs/msg/EpisodeRequest, where this version of \
+             sprl reads sprl_msgs/msg/EpisodeRequestBatch"
+        ),
         "{err}"
     );
 }

@@ -15,7 +15,7 @@ use sprl_core::config::{ConfigError, Setting};
 use sprl_core::roles::{self, EvalStats, IterationSummary, UpdateError, UpdateRole};
 use sprl_core::runner::ResumeState;
 use sprl_msgs::foreign::visualization_msgs::MarkerArray;
-use sprl_msgs::{CdrError, msg};
+use sprl_msgs::{CdrError, SprlMessage, msg};
 use sprl_rosbag::{BagError, BagInfo, MessageTimes, MetadataState};
 
 use crate::bag::bus_recorder::{
@@ -78,6 +78,37 @@ pub enum ReplayError {
     /// The update role could not be built.
     #[error("the update role: {0}")]
     Math(#[from] sprl_core::error::MathError),
+    /// A topic of the run holds another message type than this version reads there (bags of
+    /// the per-episode `EpisodeRequest` and `EpisodeResult`, recorded before 2026-12-25).
+    #[error("{path}: {topic} holds {recorded}, where this version of sprl reads {expected}")]
+    WrongType {
+        /// The bag.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// The recorded type name.
+        recorded: String,
+        /// The type name this version reads on the topic.
+        expected: String,
+    },
+}
+
+/// The topic of `spec` in `info` must have `T`'s type, if the bag has it.
+fn check_type<T: SprlMessage>(
+    info: &BagInfo,
+    path: &Path,
+    spec: &transport::TopicSpec<T>,
+) -> Result<(), ReplayError> {
+    let topic = topic_name(spec);
+    match info.topic(&topic) {
+        Some(t) if t.type_name != T::ros_type_name() => Err(ReplayError::WrongType {
+            path: path.to_path_buf(),
+            topic,
+            recorded: t.type_name.clone(),
+            expected: T::ros_type_name(),
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// A recorded message as stored, for copying into another bag.
@@ -198,6 +229,14 @@ impl RecordedRun {
             .map(|(a, b)| (a.as_str(), b.as_str()))
             .collect();
         info.check_definitions(&known)?;
+        check_type(&info, path, &transport::CONTEXTS)?;
+        check_type(&info, path, &transport::EPISODE_REQUESTS)?;
+        check_type(&info, path, &transport::EPISODE_RESULTS)?;
+        check_type(&info, path, &transport::EPISODE_RETRIES)?;
+        check_type(&info, path, &transport::WEIGHTS)?;
+        check_type(&info, path, &transport::POLICY)?;
+        check_type(&info, path, &transport::CONTEXT_DISTRIBUTION)?;
+        check_type(&info, path, &transport::SUMMARY)?;
         let data = match &info.metadata {
             MetadataState::Present(m) => m.custom_data.clone().unwrap_or_default(),
             _ => BTreeMap::new(),
