@@ -35,9 +35,9 @@ pub enum Priority {
 }
 
 impl BackgroundEvaluator {
-    /// Starts the thread; `started` is told whether its priority could be lowered (on Linux
-    /// the nice value is per thread, and the threads an evaluation spawns inherit it).
-    pub fn start(started: impl FnOnce(&Priority)) -> std::io::Result<BackgroundEvaluator> {
+    /// Starts the thread, and says whether its priority could be lowered (on Linux the nice
+    /// value is per thread, and the threads an evaluation spawns inherit it).
+    pub fn start() -> std::io::Result<(BackgroundEvaluator, Priority)> {
         let (jobs, inbox) = mpsc::channel::<Evaluation>();
         let (outbox, done) = mpsc::channel();
         let (told, priority) = mpsc::channel();
@@ -61,12 +61,12 @@ impl BackgroundEvaluator {
         let p = priority
             .recv()
             .map_err(|_| std::io::Error::other("the evaluation thread ended at its start"))?;
-        started(&p);
-        Ok(BackgroundEvaluator {
+        let evaluator = BackgroundEvaluator {
             jobs: Some(jobs),
             done,
             thread: Some(thread),
-        })
+        };
+        Ok((evaluator, p))
     }
 
     /// Runs `evaluation` on the thread and waits for its outcome.
@@ -97,9 +97,8 @@ mod tests {
 
     #[test]
     fn the_thread_runs_at_the_lowest_priority() {
-        let mut seen = None;
-        let b = BackgroundEvaluator::start(|p| seen = Some(format!("{p:?}"))).unwrap();
-        assert_eq!(seen.as_deref(), Some("Lowered"));
+        let (b, p) = BackgroundEvaluator::start().unwrap();
+        assert!(matches!(p, Priority::Lowered), "{p:?}");
         drop(b);
     }
 }

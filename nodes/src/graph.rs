@@ -716,23 +716,22 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
             else {
                 continue;
             };
+            // This node's share of the batch: its first requests, and every repeated one.
+            let mut mine = requested
+                .into_iter()
+                .filter(|q| q.attempt > 0 || u64::from(q.request.episode) % workers == index)
+                .peekable();
             let mut out = Vec::new();
             let mut since = Instant::now();
-            for Requested {
-                request: r,
-                attempt,
-            } in requested
-            {
-                if attempt == 0 && u64::from(r.episode) % workers != index {
-                    continue;
-                }
+            while let Some(Requested { request: r, .. }) = mine.next() {
                 out.push(role.execute(&r).map_err(|source| NodeError::Env {
                     iteration: r.iteration,
                     episode: r.episode,
                     source,
                 })?);
-                // A slow environment shows progress before its share is done.
-                if since.elapsed() >= transport::RESULT_INTERVAL {
+                // The results go out when the share is done, and before, every
+                // RESULT_INTERVAL, so that a slow environment shows progress.
+                if mine.peek().is_none() || since.elapsed() >= transport::RESULT_INTERVAL {
                     results.publish(convert::results_to_msg(
                         &c.run_id,
                         m.iteration,
@@ -743,15 +742,6 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
                     out.clear();
                     since = Instant::now();
                 }
-            }
-            if !out.is_empty() {
-                results.publish(convert::results_to_msg(
-                    &c.run_id,
-                    m.iteration,
-                    &out,
-                    &worker,
-                ))?;
-                served += out.len() as u64;
             }
         }
     }
@@ -948,13 +938,14 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
         startup.seed,
         eval_workers,
     )?)?;
-    let background = BackgroundEvaluator::start(|p| match p {
+    let (background, priority) =
+        BackgroundEvaluator::start().map_err(NodeError::EvaluationThread)?;
+    match priority {
         Priority::Lowered => tracing::debug!("the evaluation thread runs at nice 19"),
         Priority::Unchanged(e) => tracing::warn!(
             "the evaluation thread runs at the node's priority (lowering it failed: {e})"
         ),
-    })
-    .map_err(NodeError::EvaluationThread)?;
+    }
     let resume = p.resume.clone();
     let timeout = Duration::from_secs_f64(p.episode_timeout);
     let max_retries = p.max_retries;
