@@ -485,6 +485,8 @@ struct Batch {
     thetas: Vec<Vec<f64>>,
     rewards: Vec<f64>,
     value_features: DMatrix<f64>,
+    /// `Phi^T Phi` of `value_features` ([`crate::dual::gram`]).
+    gram: DMatrix<f64>,
 }
 
 /// What one algorithm's update produced, before the summary is made of it.
@@ -678,6 +680,7 @@ impl UpdateRole {
             thetas: requests.iter().map(|q| q.theta.clone()).collect(),
             rewards: results.iter().map(|r| r.reward).collect(),
             contexts,
+            gram: crate::dual::gram(&value_features),
             value_features,
         });
         while self.buffer.len() > self.buffer_len {
@@ -791,6 +794,14 @@ impl UpdateRole {
         }
     }
 
+    /// `Phi^T Phi` of the buffer's value features: the sum of its batches'.
+    fn buffer_gram(&self) -> DMatrix<f64> {
+        let f = self.value_features.dim();
+        self.buffer
+            .iter()
+            .fold(DMatrix::zeros(f, f), |sum, b| sum + &b.gram)
+    }
+
     /// C-REPS: the dual on the buffer, then the policy refit; the context distribution stays.
     fn fit_creps(
         &self,
@@ -878,7 +889,8 @@ impl UpdateRole {
                     alpha,
                     self.epsilon,
                     self.value_ridge,
-                )?;
+                )?
+                .with_gram(self.buffer_gram());
                 (alpha, dual.solve_from(self.last_dual.as_ref())?, None)
             }
         };

@@ -23,6 +23,7 @@ const MAX_STEPS: usize = 150;
 /// A buffer of the dual: rewards, value features, log density ratios, epsilon.
 struct Buffer {
     name: &'static str,
+    contexts: Vec<Vec<f64>>,
     rewards: Vec<f64>,
     phi: DMatrix<f64>,
     log_ratio: Vec<f64>,
@@ -74,6 +75,7 @@ fn buffer(
         .collect();
     Buffer {
         name,
+        contexts: contexts.to_vec(),
         rewards,
         phi,
         log_ratio,
@@ -100,15 +102,19 @@ fn gate_like(seed: u64) -> Buffer {
             }
         })
         .collect();
-    let features = FeatureConfig::Rbf {
+    buffer("gate", &gate_features(), &cs, &current, &target, rewards, 0.4)
+}
+
+/// The gate settings' 51 value features.
+fn gate_features() -> FeatureConfig {
+    FeatureConfig::Rbf {
         grid: vec![10, 5],
         lower: vec![-5.0, 0.1],
         upper: vec![5.0, 0.5],
         bandwidth: Some(vec![0.6, 150.0]),
         normalize: true,
         bias: true,
-    };
-    buffer("gate", &features, &cs, &current, &target, rewards, 0.4)
+    }
 }
 
 /// Reacher-obstacle-like (reacher-obstacle-authors): 500 samples of the initial context
@@ -264,4 +270,70 @@ fn every_start_converges_on_a_gate_like_buffer() {
 #[test]
 fn every_start_converges_on_a_reacher_obstacle_like_buffer() {
     every_start_converges(reacher_obstacle_like);
+}
+
+/// The buffer of the next iteration: `b` with its oldest tenth replaced by samples of the
+/// moved context distribution `next`, and the log density ratios against `next`.
+fn next_buffer(b: &Buffer, next: &Gaussian, target: &Gaussian, seed: u64) -> Buffer {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = b.rewards.len();
+    let fresh = n / 10;
+    let (lower, upper) = ([-5.0, 0.1], [5.0, 0.5]);
+    let mut cs: Vec<Vec<f64>> = b.contexts[fresh..].to_vec();
+    cs.extend(contexts(next, lower, upper, fresh, &mut rng));
+    let mut rewards = b.rewards[fresh..].to_vec();
+    rewards.extend((0..fresh).map(|_| 100.0 - 20.0 * rng.random::<f64>()));
+    let features = Features::new(&gate_features(), 2).expect("features");
+    Buffer {
+        name: "gate, moved",
+        phi: features.matrix(cs.iter().map(|c| c.as_slice())),
+        log_ratio: cs
+            .iter()
+            .map(|c| target.log_pdf(c) - next.log_pdf(c))
+            .collect(),
+        rewards,
+        contexts: cs,
+        epsilon: b.epsilon,
+    }
+}
+
+/// The steps of the warm chains across what changes between two updates of a gate run:
+/// alpha leaving 0 (the start from the limit), then staying small while the context
+/// distribution moves and new samples arrive where the old buffer had few, then stepping
+/// from 0.1 to 2.5 (`gate-precision`'s schedule). Each warm solve converges by Newton on
+/// the whole dual (fewer steps than its budget of 30 before the nested search) at the cold
+/// solve's optimum.
+#[test]
+fn warm_starts_across_a_moving_context_distribution_converge_by_newton() {
+    let target = gaussian([-4.0, 0.2], [0.1, 0.001]);
+    let a = gate_like(3);
+    let mut previous = sprl(&a, 0.0).solve().expect("limit");
+    let mut b = a;
+    let moves = [
+        (1e-6, [0.0, 0.25], [7.0, 0.003]),
+        (1e-6, [-0.5, 0.24], [5.0, 0.002]),
+        (1e-6, [-1.0, 0.235], [3.5, 0.0015]),
+        (0.1, [-1.5, 0.23], [2.5, 0.0012]),
+        (2.5, [-2.0, 0.225], [1.8, 0.001]),
+        (2.5, [-2.2, 0.22], [1.5, 0.001]),
+    ];
+    for (k, (alpha, mean, var)) in moves.into_iter().enumerate() {
+        if k > 0 {
+            b = next_buffer(&b, &gaussian(mean, var), &target, 10 + k as u64);
+        }
+        let dual = sprl(&b, alpha);
+        let warm = dual
+            .solve_from(Some(&previous))
+            .unwrap_or_else(|e| panic!("move {k} alpha {alpha} warm: {e}"));
+        check(&b, alpha, "chain", &warm);
+        let cold = dual.solve().expect("cold");
+        let rel = (warm.value - cold.value).abs() / (1.0 + cold.value.abs());
+        assert!(rel < 1e-9, "move {k}: values {} and {}", cold.value, warm.value);
+        assert!(
+            warm.iterations < 30,
+            "move {k} alpha {alpha}: {} steps, the warm Newton did not converge",
+            warm.iterations
+        );
+        previous = warm;
+    }
 }

@@ -79,24 +79,58 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
 
     /// Newton on the whole dual from `y0`; where it does not converge within
     /// [`WARM_NEWTON`]'s steps, the steps and evaluations it spent.
+    ///
+    /// Newton works in `z = (ln eta_p, ln t, nu)` with the context temperature
+    /// `t = alpha + eta_mu` in place of `eta_mu` (bound `t >= alpha + ETA_MIN`), and maps
+    /// `y0` and its result to and from `y`. Why: the context term depends on `eta_mu`
+    /// through `t` only, so where `eta_mu` falls below alpha, `ln eta_mu` loses its
+    /// curvature and Newton walks it to its bound about one e-fold per step (twenty steps
+    /// from `0.2` to `1e-10`), while in `ln t` the bound is near and one step reaches it.
     pub(super) fn joint(&self, y0: &DVector<f64>) -> Result<DualMinimum, (usize, usize)> {
-        let lower: Vec<f64> = [ETA_MIN.ln(), ETA_MIN.ln()]
+        let alpha = self.dual.alpha();
+        let t_min = self.dual.context_temperature(ETA_MIN);
+        let lower: Vec<f64> = [ETA_MIN.ln(), t_min.ln()]
             .into_iter()
             .chain(std::iter::repeat_n(f64::NEG_INFINITY, self.f))
             .collect();
+        // (eta_p, eta_mu, nu) at z: eta_mu = t - alpha, exactly its bound where t is on its
+        // own (the difference loses the digits of eta_mu below alpha's rounding)
+        let at = |z: &DVector<f64>| {
+            let mut x = z.clone();
+            x[0] = z[0].exp();
+            x[1] = if z[1] <= lower[1] {
+                ETA_MIN
+            } else {
+                (z[1].exp() - alpha).max(ETA_MIN)
+            };
+            x
+        };
+        let mut z0 = y0.clone();
+        z0[1] = self.dual.context_temperature(y0[1].exp()).ln();
         optim::minimize_natural(
-            |y, h| self.evaluate(y, h),
-            y0.clone(),
+            |z, h| {
+                let x = at(z);
+                let t = z[1].exp();
+                in_log_temperatures(self.dual.evaluate_scaled(&x, h), &[x[0], t])
+            },
+            z0,
             &lower,
             WARM_NEWTON,
-            |y, g| self.natural(y, g),
+            |z, g| {
+                self.dual
+                    .natural_gradient(&at(z), &from_log_temperatures(z, g, 2))
+            },
         )
-        .map(|r| DualMinimum {
-            x: r.x,
-            value: r.value,
-            iterations: r.iterations,
-            evaluations: r.evaluations,
-            lbfgs_iterations: 0,
+        .map(|r| {
+            let mut x = r.x;
+            x[1] = at(&x)[1].ln();
+            DualMinimum {
+                x,
+                value: r.value,
+                iterations: r.iterations,
+                evaluations: r.evaluations,
+                lbfgs_iterations: 0,
+            }
         })
         .map_err(|f| (f.last.iterations, f.last.evaluations))
     }

@@ -3,7 +3,7 @@
 //!
 //! The blocked kernels (several columns or a tile of outputs per pass) keep, for every
 //! output, exactly the sequence of additions of the one-column kernel (`dot4` per column,
-//! nalgebra's column-by-column `gemv`, the row-quad recurrence of `gram_rows`): they only
+//! nalgebra's column-by-column `gemv`, the row-by-row sums of `gram_rows`): they only
 //! interleave independent outputs, so their results are bit-identical to the simple forms
 //! (tested in `tests` below).
 
@@ -204,6 +204,11 @@ impl FeatureRows {
         self.stride
     }
 
+    /// The Gram matrix `Phi^T Phi` of the `f` features ([`gram_rows`]).
+    pub(super) fn gram(&self, f: usize) -> DMatrix<f64> {
+        gram_rows(&self.data, f, self.stride)
+    }
+
     /// Row `i`, with its padding.
     pub(super) fn row(&self, i: usize) -> &[f64] {
         &self.data[i * self.stride..(i + 1) * self.stride]
@@ -249,15 +254,34 @@ fn centered_rows_body(phi_rows: &FeatureRows, rows: &[usize], d: &[f64], c: &[f6
 /// Width of the output tiles of [`gram_rows`] (rows and columns of `g` per tile).
 pub(super) const TILE: usize = 4;
 
+/// Width of the wide output tiles of [`gram_rows`] (columns of `g` per tile).
+const WIDE: usize = 2 * TILE;
+
 /// The Gram matrix `U^T U` of an `n x m` matrix `U` given row-major with row stride
 /// `stride` (`stride >= m`, a multiple of [`TILE`]; the padding columns are ignored), as
-/// a sum of outer products of its rows: every entry is the recurrence
-/// `g += ((u_0j u_0k + u_1j u_1k) + u_2j u_2k) + u_3j u_3k` over the rows taken four at a
-/// time, then `g += u_ij u_ik` over the remaining rows, in that fixed order. The upper
-/// triangle is computed in `TILE x TILE` tiles held in registers over all the rows (one load
-/// of the rows per tile instead of one load and store of `g` per row quad), then mirrored.
+/// a sum of outer products of its rows: every entry is the plain sum
+/// `g = (((u_0j u_0k) + u_1j u_1k) + ..)` over the rows in order. The upper triangle is
+/// computed in tiles of `TILE` rows by [`WIDE`] columns of `g` (`TILE` where fewer columns
+/// are left) held in registers over all the rows, then mirrored: per row of `U`, `TILE`
+/// broadcasts and two vector loads feed `2 TILE` vector products.
 pub(super) fn gram_rows(u: &[f64], m: usize, stride: usize) -> DMatrix<f64> {
     Arch::new().dispatch(Gram { u, m, stride })
+}
+
+/// One `TILE x W` tile of [`gram_rows`]: rows `j0..` against columns `k0..` of `g`.
+#[inline(always)]
+fn gram_tile<const W: usize>(u: &[f64], stride: usize, j0: usize, k0: usize) -> [[f64; W]; TILE] {
+    let mut acc = [[0.0f64; W]; TILE];
+    for row in u.chunks_exact(stride) {
+        let a: &[f64; TILE] = row[j0..j0 + TILE].try_into().expect("tile within the row");
+        let b: &[f64; W] = row[k0..k0 + W].try_into().expect("tile within the row");
+        for jj in 0..TILE {
+            for kk in 0..W {
+                acc[jj][kk] += a[jj] * b[kk];
+            }
+        }
+    }
+    acc
 }
 
 #[inline(always)]
@@ -273,38 +297,23 @@ fn gram_rows_body(u: &[f64], m: usize, stride: usize) -> DMatrix<f64> {
         u.len()
     );
     let mut g = vec![0.0; stride * stride];
-    let quads = u.chunks_exact(4 * stride);
-    let rest = quads.remainder();
+    let mut store = |j0: usize, k0: usize, rows: &[&[f64]]| {
+        for (jj, acc_row) in rows.iter().enumerate() {
+            let at = (j0 + jj) * stride + k0;
+            g[at..at + acc_row.len()].copy_from_slice(acc_row);
+        }
+    };
     for j0 in (0..m).step_by(TILE) {
-        for k0 in (j0..m).step_by(TILE) {
-            let mut acc = [[0.0f64; TILE]; TILE];
-            for quad in quads.clone() {
-                let r = |q: usize, at: usize| -> &[f64; TILE] {
-                    quad[q * stride + at..q * stride + at + TILE]
-                        .try_into()
-                        .expect("tile within the row")
-                };
-                let (a0, a1, a2, a3) = (r(0, j0), r(1, j0), r(2, j0), r(3, j0));
-                let (b0, b1, b2, b3) = (r(0, k0), r(1, k0), r(2, k0), r(3, k0));
-                for jj in 0..TILE {
-                    for kk in 0..TILE {
-                        acc[jj][kk] +=
-                            a0[jj] * b0[kk] + a1[jj] * b1[kk] + a2[jj] * b2[kk] + a3[jj] * b3[kk];
-                    }
-                }
-            }
-            for row in rest.chunks_exact(stride) {
-                let a: &[f64; TILE] = row[j0..j0 + TILE].try_into().expect("tile");
-                let b: &[f64; TILE] = row[k0..k0 + TILE].try_into().expect("tile");
-                for jj in 0..TILE {
-                    for kk in 0..TILE {
-                        acc[jj][kk] += a[jj] * b[kk];
-                    }
-                }
-            }
-            for (jj, acc_row) in acc.iter().enumerate() {
-                let at = (j0 + jj) * stride + k0;
-                g[at..at + TILE].copy_from_slice(acc_row);
+        let mut k0 = j0;
+        while k0 < m {
+            if k0 + WIDE <= stride {
+                let acc = gram_tile::<WIDE>(u, stride, j0, k0);
+                store(j0, k0, &acc.each_ref().map(|r| r.as_slice()));
+                k0 += WIDE;
+            } else {
+                let acc = gram_tile::<TILE>(u, stride, j0, k0);
+                store(j0, k0, &acc.each_ref().map(|r| r.as_slice()));
+                k0 += TILE;
             }
         }
     }
@@ -332,19 +341,7 @@ mod tests {
     /// The one-column forms the blocked kernels must reproduce bit for bit.
     fn gram_reference(u: &[f64], m: usize) -> DMatrix<f64> {
         let mut g = vec![0.0; m * m];
-        let quads = u.chunks_exact(4 * m);
-        let rest = quads.remainder();
-        for q in quads {
-            for j in 0..m {
-                for k in j..m {
-                    g[j * m + k] += q[j] * q[k]
-                        + q[m + j] * q[m + k]
-                        + q[2 * m + j] * q[2 * m + k]
-                        + q[3 * m + j] * q[3 * m + k];
-                }
-            }
-        }
-        for row in rest.chunks_exact(m) {
+        for row in u.chunks_exact(m) {
             for j in 0..m {
                 for k in j..m {
                     g[j * m + k] += row[j] * row[k];

@@ -83,10 +83,19 @@ pub struct DualSolution {
     pub policy_weights: Vec<f64>,
     /// Normalised context weights `w^mu` (SPRL; empty for C-REPS).
     pub context_weights: Vec<f64>,
-    /// For the `alpha = 0` limit of SPRL: the potential `nu*` with `w^mu = softmax(Phi nu*)`
-    /// (see [`SprlDual::solve`]); the next solve with `alpha > 0` starts from
-    /// `omega = alpha nu*`, the first-order value function of that limit.
+    /// SPRL: the context potential, `nu` with the context exponents `≈ Phi nu` (up to the
+    /// part of the context terms the features cannot represent), for the next solve's start
+    /// (`SprlDual::start`). For the `alpha = 0` limit the potential `nu*` with
+    /// `w^mu = softmax(Phi nu*)` exactly (see [`SprlDual::solve`]); for `alpha > 0` a ridge
+    /// fit of the exponents (`SprlDual::potential`).
     pub context_potential: Option<DVector<f64>>,
+}
+
+/// The Gram matrix `Phi^T Phi` of a feature matrix, by the Hessians' kernel (a fixed
+/// summation order, the same bits on every machine): for [`SprlDual::with_gram`], where a
+/// caller that holds the samples in parts sums the parts' Gram matrices.
+pub fn gram(phi: &DMatrix<f64>) -> DMatrix<f64> {
+    kernels::FeatureRows::new(phi).gram(phi.ncols())
 }
 
 /// Ridge regression `omega = (Phi^T Phi + ridge I)^-1 Phi^T R`: the authors' start for the

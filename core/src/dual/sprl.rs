@@ -1,9 +1,11 @@
 //! The stable SPRL dual (thesis (4.15)).
 
-use nalgebra::{DMatrix, DVector};
+use std::cell::OnceCell;
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use super::context_search::ContextSearch;
-use super::kernels::{FeatureRows, mat_vec, tr_dot};
+use super::kernels::{FeatureRows, mat_vec, tr_dot, tr_dot_slice};
 use super::last_point::{Kept, LastPoint};
 use super::minimize::{DualMinimum, dual_failed};
 use super::term::{Term, lse_term, terms_hessian};
@@ -11,8 +13,13 @@ use super::{
     DualSolution, ETA_MIN, check_bound, check_inputs, ridge_regression, temperature_start,
 };
 use crate::error::MathError;
-use crate::lse::softmax;
+use crate::lse::{log_mean_exp, softmax};
 use crate::optim::{self, Evaluation, NewtonOptions};
+
+/// The ridge of the warm start's regressions ([`SprlDual::fit`]): against Gram matrices
+/// of order 100 to 1000 on the diagonal, it keeps directions the buffer hardly spans out of
+/// the fits.
+const START_RIDGE: f64 = 1e-3;
 
 /// The sample-based stable SPRL dual (4.15)
 /// `G(eta_p, eta_mu, omega) = eta_p epsilon + eta_p log((1/N) sum exp((R_i - omega^T phi_i)/eta_p))
@@ -31,6 +38,10 @@ pub struct SprlDual<'a> {
     regularizer: f64,
     /// The last evaluation without Hessian (policy and context term), for the Hessian there.
     last: LastPoint<[Term; 2]>,
+    /// `Phi^T Phi`, for the regressions of the warm start, made when first needed.
+    gram: OnceCell<DMatrix<f64>>,
+    /// The Cholesky factor of `Phi^T Phi + START_RIDGE I`, made when first needed.
+    gram_factor: OnceCell<Option<Cholesky<f64, Dyn>>>,
 }
 
 impl<'a> SprlDual<'a> {
@@ -68,7 +79,20 @@ impl<'a> SprlDual<'a> {
             epsilon,
             regularizer,
             last: LastPoint::default(),
+            gram: OnceCell::new(),
+            gram_factor: OnceCell::new(),
         })
+    }
+
+    /// The dual with `Phi^T Phi` given (the sum of the buffer's batches' [`super::gram`]),
+    /// for the regressions of the warm start instead of one more pass over the samples.
+    /// A Gram matrix of the wrong size is ignored (made from `Phi` when needed).
+    pub fn with_gram(self, gram: DMatrix<f64>) -> Self {
+        let f = self.phi.ncols();
+        if gram.shape() == (f, f) {
+            let _ = self.gram.set(gram);
+        }
+        self
     }
 
     /// `G`, gradient and optionally Hessian at `x = [eta_p, eta_mu, omega...]`. The
@@ -238,43 +262,14 @@ impl<'a> SprlDual<'a> {
 
     /// [`SprlDual::solve`], for `alpha > 0` started from a previous solution when given
     /// (the previous iteration's: the buffer changes by one batch per iteration, so it is
-    /// close; after the `alpha = 0` limit, from `omega = alpha nu*`), else from the
-    /// authors' start.
+    /// close; see [`SprlDual::start`]), else from the authors' start.
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         if self.alpha == 0.0 {
             return self.solve_alpha_zero(warm);
         }
-        // Start: the previous solution; after the alpha = 0 limit, its first-order value
-        // function alpha nu* with eta_mu on its bound; else the authors' start (both
-        // temperatures 1000, omega by ridge regression). In the solver's coordinates
-        // (ln eta_p, ln eta_mu, omega / t).
         let f = self.phi.ncols();
-        let mut x0 = DVector::zeros(f + 2);
         let warm = warm.filter(|w| w.omega.len() == f);
-        let limit = warm
-            .filter(|w| w.eta_mu == Some(0.0))
-            .and_then(|w| w.context_potential.as_ref().map(|nu| (w.eta_p, nu)))
-            .filter(|(_, nu)| nu.len() == f);
-        let omega0 = match warm.filter(|w| w.eta_mu.is_some_and(|e| e > 0.0)) {
-            None if limit.is_some() => {
-                let (eta_p, nu) = limit.expect("checked");
-                x0[0] = eta_p.ln();
-                x0[1] = ETA_MIN.ln();
-                nu * self.alpha
-            }
-            Some(w) => {
-                x0[0] = w.eta_p.ln();
-                x0[1] = w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln();
-                w.omega.clone()
-            }
-            None => {
-                x0[0] = 1000f64.ln();
-                x0[1] = 1000f64.ln();
-                ridge_regression(self.phi, self.rewards, 0.1)?
-            }
-        };
-        let t0 = self.context_temperature(x0[1].exp());
-        x0.rows_mut(2, f).copy_from(&(omega0 / t0));
+        let x0 = self.start(warm)?;
         // Warm: Newton on the whole dual, which from the previous iteration's solution
         // converges in a handful of steps; where it does not, and from the authors' start,
         // the nested search over the context temperature.
@@ -308,6 +303,7 @@ impl<'a> SprlDual<'a> {
         let (wp, wm) = self.weights(&sol);
         sol.policy_weights = wp;
         sol.context_weights = wm;
+        sol.context_potential = self.potential(&sol.omega, t);
         check_bound(
             &sol.policy_weights,
             self.epsilon,
@@ -323,6 +319,121 @@ impl<'a> SprlDual<'a> {
             sol.iterations,
         )?;
         Ok(sol)
+    }
+
+    /// The start of [`SprlDual::solve_from`] in the solver's coordinates `(ln eta_p,
+    /// ln eta_mu, nu)`: from `warm` when given, else the authors' start (both temperatures
+    /// 1000, omega by ridge regression).
+    ///
+    /// From a warm solution the temperatures are its own (`eta_mu` on its bound after the
+    /// `alpha = 0` limit), and of two candidates for the value weights the one with the
+    /// lower dual value: `omega'` itself (after the limit its first-order value function
+    /// `alpha nu*`), and the context potential carried over,
+    /// `omega_0 = -a + t_0 nu'` with `Phi a ≈ beta` (this dual's context terms) and `nu'`
+    /// the warm solution's potential ([`SprlDual::potential`]), whose context exponents
+    /// `(beta_i + omega_0^T phi_i) / t_0 = (beta_i - a^T phi_i) / t_0 + nu'^T phi_i` are
+    /// the warm solution's up to the part of `beta` the features cannot represent.
+    ///
+    /// Why the second: between two updates alpha and the context distribution change, so
+    /// every `beta_i` moves, and new samples arrive where the previous buffer had few. At a
+    /// small context temperature (small alpha, `eta_mu` on its bound) the previous
+    /// `omega'` turns both into exponent errors of order `1 / t`: the context weights
+    /// collapse onto a sample and Newton's model does not fit. Which start is closer is
+    /// decided by the dual value, one evaluation each (the dual is convex).
+    fn start(&self, warm: Option<&DualSolution>) -> Result<DVector<f64>, MathError> {
+        let f = self.phi.ncols();
+        let mut x0 = DVector::zeros(f + 2);
+        let Some(w) = warm else {
+            x0[0] = 1000f64.ln();
+            x0[1] = 1000f64.ln();
+            let t0 = self.context_temperature(1000.0);
+            x0.rows_mut(2, f)
+                .copy_from(&(ridge_regression(self.phi, self.rewards, 0.1)? / t0));
+            return Ok(x0);
+        };
+        let limit = w.eta_mu == Some(0.0);
+        x0[0] = w.eta_p.ln();
+        x0[1] = if limit {
+            ETA_MIN.ln()
+        } else {
+            w.eta_mu.unwrap_or(1000.0).max(ETA_MIN).ln()
+        };
+        let t0 = self.context_temperature(x0[1].exp());
+        let potential = w.context_potential.as_ref().filter(|nu| nu.len() == f);
+        let own = match potential {
+            Some(nu) if limit => nu * self.alpha,
+            _ => w.omega.clone(),
+        };
+        x0.rows_mut(2, f).copy_from(&(own / t0));
+        let Some(nu) = potential else {
+            return Ok(x0);
+        };
+        let Some(a) = self.fit(&self.context_terms) else {
+            return Ok(x0);
+        };
+        let mut carried = x0.clone();
+        carried.rows_mut(2, f).copy_from(&(nu - a / t0));
+        let value = |y: &DVector<f64>| self.value(y[0].exp(), y[1].exp(), &(y.rows(2, f) * t0));
+        Ok(if value(&carried) < value(&x0) {
+            carried
+        } else {
+            x0
+        })
+    }
+
+    /// The context potential of a solution with value weights `omega` at context
+    /// temperature `t`: `nu'` with `Phi nu' ≈ z`, `z_i = (beta_i + omega^T phi_i) / t` the
+    /// context exponents (ridge regression, ridge [`START_RIDGE`]). The ridge keeps
+    /// `nu'` small along feature directions the buffer hardly spans, so that on the next
+    /// buffer's new samples its exponents stay of the size they have here. `None` where
+    /// the regression's Gram matrix is singular.
+    fn potential(&self, omega: &DVector<f64>, t: f64) -> Option<DVector<f64>> {
+        let v = mat_vec(self.phi, omega.as_slice());
+        let z: Vec<f64> = self
+            .context_terms
+            .iter()
+            .zip(v.iter())
+            .map(|(b, v)| (b + v) / t)
+            .collect();
+        self.fit(&z)
+    }
+
+    /// The ridge regression `(Phi^T Phi + ridge I)^-1 Phi^T y` with ridge
+    /// [`START_RIDGE`] ([`ridge_regression`] with the Gram matrix given or made once per
+    /// dual by the Hessians' kernel, and its factor kept); `None` where the regularised Gram
+    /// matrix is not positive definite.
+    fn fit(&self, y: &[f64]) -> Option<DVector<f64>> {
+        let f = self.phi.ncols();
+        let factor = self.gram_factor.get_or_init(|| {
+            let mut gram = self.gram.get_or_init(|| self.phi_rows.gram(f)).clone();
+            for j in 0..f {
+                gram[(j, j)] += START_RIDGE;
+            }
+            gram.cholesky()
+        });
+        factor.as_ref().map(|c| c.solve(&tr_dot_slice(self.phi, y)))
+    }
+
+    /// `G` of (4.15) alone (no gradient) at `(eta_p, eta_mu, omega)`.
+    fn value(&self, eta_p: f64, eta_mu: f64, omega: &DVector<f64>) -> f64 {
+        let v = mat_vec(self.phi, omega.as_slice());
+        let t = self.context_temperature(eta_mu);
+        let zp: Vec<f64> = self
+            .rewards
+            .iter()
+            .zip(v.iter())
+            .map(|(r, v)| (r - v) / eta_p)
+            .collect();
+        let zm: Vec<f64> = self
+            .context_terms
+            .iter()
+            .zip(v.iter())
+            .map(|(b, v)| (b + v) / t)
+            .collect();
+        (eta_p + eta_mu) * self.epsilon
+            + eta_p * log_mean_exp(&zp)
+            + t * log_mean_exp(&zm)
+            + self.regularizer * omega.dot(omega)
     }
 
     /// The `alpha = 0` limit of [`SprlDual::solve`], started from a previous limit's
