@@ -102,7 +102,15 @@ fn gate_like(seed: u64) -> Buffer {
             }
         })
         .collect();
-    buffer("gate", &gate_features(), &cs, &current, &target, rewards, 0.4)
+    buffer(
+        "gate",
+        &gate_features(),
+        &cs,
+        &current,
+        &target,
+        rewards,
+        0.4,
+    )
 }
 
 /// The gate settings' 51 value features.
@@ -328,7 +336,12 @@ fn warm_starts_across_a_moving_context_distribution_converge_by_newton() {
         check(&b, alpha, "chain", &warm);
         let cold = dual.solve().expect("cold");
         let rel = (warm.value - cold.value).abs() / (1.0 + cold.value.abs());
-        assert!(rel < 1e-9, "move {k}: values {} and {}", cold.value, warm.value);
+        assert!(
+            rel < 1e-9,
+            "move {k}: values {} and {}",
+            cold.value,
+            warm.value
+        );
         assert!(
             warm.iterations < 30,
             "move {k} alpha {alpha}: {} steps, the warm Newton did not converge",

@@ -40,6 +40,15 @@ const MAX_ROOT_STEPS: usize = 100;
 /// `|epsilon - KL|` of the context weights at which the search stops.
 const SLOPE_TOLERANCE: f64 = 1e-9;
 
+/// The coordinate of [`ContextSearch::joint`]'s Newton for the context temperature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Axis {
+    /// `ln eta_mu`.
+    EtaMu,
+    /// `ln (alpha + eta_mu)`.
+    Temperature,
+}
+
 /// An SPRL dual in the solver's coordinates.
 pub(super) struct ContextSearch<'s, 'a> {
     dual: &'s SprlDual<'a>,
@@ -80,25 +89,35 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
     /// Newton on the whole dual from `y0`; where it does not converge within
     /// [`WARM_NEWTON`]'s steps, the steps and evaluations it spent.
     ///
-    /// Newton works in `z = (ln eta_p, ln t, nu)` with the context temperature
-    /// `t = alpha + eta_mu` in place of `eta_mu` (bound `t >= alpha + ETA_MIN`), and maps
-    /// `y0` and its result to and from `y`. Why: the context term depends on `eta_mu`
-    /// through `t` only, so where `eta_mu` falls below alpha, `ln eta_mu` loses its
-    /// curvature and Newton walks it to its bound about one e-fold per step (twenty steps
-    /// from `0.2` to `1e-10`), while in `ln t` the bound is near and one step reaches it.
-    pub(super) fn joint(&self, y0: &DVector<f64>) -> Result<DualMinimum, (usize, usize)> {
-        let alpha = self.dual.alpha();
-        let t_min = self.dual.context_temperature(ETA_MIN);
-        let lower: Vec<f64> = [ETA_MIN.ln(), t_min.ln()]
+    /// With [`Axis::Temperature`] Newton works in `z = (ln eta_p, ln t, nu)`, the context
+    /// temperature `t = alpha + eta_mu` in place of `eta_mu` (bound `t >= alpha + ETA_MIN`),
+    /// and maps `y0` and its result to and from `y`. The context term depends on `eta_mu`
+    /// through `t` only, so where `eta_mu` falls below alpha, `ln eta_mu` loses its curvature
+    /// and Newton walks it to its bound about one e-fold per step (twenty steps from `0.2` to
+    /// `1e-10`), while in `ln t` the bound is near and one step reaches it. Where `eta_mu` is
+    /// far above its bound the other way round: a step in `ln t` rescales all of
+    /// `omega = t nu`, and the model can fit worse than in `ln eta_mu`
+    /// ([`SprlDual::solve_from`] tries both).
+    pub(super) fn joint(
+        &self,
+        y0: &DVector<f64>,
+        axis: Axis,
+    ) -> Result<DualMinimum, (usize, usize)> {
+        let alpha = match axis {
+            Axis::Temperature => self.dual.alpha(),
+            Axis::EtaMu => 0.0,
+        };
+        let floor = (alpha + ETA_MIN).ln();
+        let lower: Vec<f64> = [ETA_MIN.ln(), floor]
             .into_iter()
             .chain(std::iter::repeat_n(f64::NEG_INFINITY, self.f))
             .collect();
-        // (eta_p, eta_mu, nu) at z: eta_mu = t - alpha, exactly its bound where t is on its
-        // own (the difference loses the digits of eta_mu below alpha's rounding)
+        // (eta_p, eta_mu, nu) at z: eta_mu = exp(z_1) - alpha, exactly its bound where z_1
+        // is on its own (the difference loses the digits of eta_mu below alpha's rounding)
         let at = |z: &DVector<f64>| {
             let mut x = z.clone();
             x[0] = z[0].exp();
-            x[1] = if z[1] <= lower[1] {
+            x[1] = if z[1] <= floor {
                 ETA_MIN
             } else {
                 (z[1].exp() - alpha).max(ETA_MIN)
@@ -106,12 +125,11 @@ impl<'s, 'a> ContextSearch<'s, 'a> {
             x
         };
         let mut z0 = y0.clone();
-        z0[1] = self.dual.context_temperature(y0[1].exp()).ln();
+        z0[1] = (alpha + y0[1].exp()).ln();
         optim::minimize_natural(
             |z, h| {
                 let x = at(z);
-                let t = z[1].exp();
-                in_log_temperatures(self.dual.evaluate_scaled(&x, h), &[x[0], t])
+                in_log_temperatures(self.dual.evaluate_scaled(&x, h), &[x[0], z[1].exp()])
             },
             z0,
             &lower,

@@ -4,7 +4,7 @@ use std::cell::OnceCell;
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
-use super::context_search::ContextSearch;
+use super::context_search::{Axis, ContextSearch};
 use super::kernels::{FeatureRows, mat_vec, tr_dot, tr_dot_slice};
 use super::last_point::{Kept, LastPoint};
 use super::minimize::{DualMinimum, dual_failed};
@@ -271,20 +271,34 @@ impl<'a> SprlDual<'a> {
         let warm = warm.filter(|w| w.omega.len() == f);
         let x0 = self.start(warm)?;
         // Warm: Newton on the whole dual, which from the previous iteration's solution
-        // converges in a handful of steps; where it does not, and from the authors' start,
-        // the nested search over the context temperature.
+        // converges in a handful of steps, first over ln (alpha + eta_mu), then over
+        // ln eta_mu (`ContextSearch::joint`); where neither does, and from the authors'
+        // start, the nested search over the context temperature.
         let search = ContextSearch::new(self, f);
-        let m = match warm.map(|_| search.joint(&x0)) {
-            Some(Ok(m)) => m,
-            Some(Err((steps, evaluations))) => {
-                let m = search.nested(&x0)?;
-                DualMinimum {
-                    iterations: steps + m.iterations,
-                    evaluations: evaluations + m.evaluations,
-                    ..m
+        let mut spent = (0, 0);
+        let mut joint = None;
+        if warm.is_some() {
+            for axis in [Axis::Temperature, Axis::EtaMu] {
+                match search.joint(&x0, axis) {
+                    Ok(m) => {
+                        joint = Some(m);
+                        break;
+                    }
+                    Err((steps, evaluations)) => {
+                        spent.0 += steps;
+                        spent.1 += evaluations;
+                    }
                 }
             }
+        }
+        let m = match joint {
+            Some(m) => m,
             None => search.nested(&x0)?,
+        };
+        let m = DualMinimum {
+            iterations: spent.0 + m.iterations,
+            evaluations: spent.1 + m.evaluations,
+            ..m
         };
         let (eta_p, eta_mu) = (m.x[0].exp(), m.x[1].exp());
         let t = self.context_temperature(eta_mu);
