@@ -262,7 +262,7 @@ impl<'a> SprlDual<'a> {
 
     /// [`SprlDual::solve`], for `alpha > 0` started from a previous solution when given
     /// (the previous iteration's: the buffer changes by one batch per iteration, so it is
-    /// close; see [`SprlDual::start`]), else from the authors' start.
+    /// close; see the private `SprlDual::start`), else from the authors' start.
     pub fn solve_from(&self, warm: Option<&DualSolution>) -> Result<DualSolution, MathError> {
         if self.alpha == 0.0 {
             return self.solve_alpha_zero(warm);
