@@ -10,6 +10,8 @@
 use super::scratch::Scratch;
 use nalgebra::{DMatrix, DVector};
 use pulp::{Arch, Simd, WithSimd};
+#[cfg(target_arch = "x86_64")]
+use pulp::{f64x4, x86::V3};
 
 /// Kernels run under pulp's runtime dispatch: on a machine with AVX2 the body is compiled
 /// a second time with those instructions enabled (`with_simd` is inlined into pulp's
@@ -31,8 +33,6 @@ macro_rules! dispatched {
     };
 }
 
-dispatched!(TrDot { phi: &'a DMatrix<f64>, v: &'a [f64] } -> DVector<f64> = tr_dot_body);
-dispatched!(TrDotMany { phi: &'a DMatrix<f64>, vs: &'a [&'a [f64]] } -> Vec<DVector<f64>> = tr_dot_many_body);
 dispatched!(CenteredRows { phi_rows: &'a FeatureRows, rows: &'a [usize], d: &'a [f64], c: &'a [f64] } -> Scratch = centered_rows_body);
 dispatched!(MatVec { phi: &'a DMatrix<f64>, w: &'a [f64] } -> DVector<f64> = mat_vec_body);
 dispatched!(Gram { u: &'a [f64], m: usize, stride: usize } -> DMatrix<f64> = gram_rows_body);
@@ -62,22 +62,91 @@ fn tail_dot(a: &[f64], b: &[f64]) -> f64 {
 /// `dot4`'s order.
 #[inline(always)]
 fn dot4_x4(c: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
-    let chunks = b.len() / 4 * 4;
+    let (y, b_tail) = b.as_chunks::<4>();
+    let chunks = b.len() - b_tail.len();
+    // Each column as whole chunks of four, of `b`'s length: the loop below then has no
+    // bounds checks and keeps the sixteen sums in registers.
+    let x = c.map(|col| col[..chunks].as_chunks::<4>().0);
     let mut acc = [[0.0f64; 4]; 4];
-    for i in (0..chunks).step_by(4) {
-        let y: &[f64; 4] = b[i..i + 4].try_into().expect("chunk of 4");
-        for (a, col) in acc.iter_mut().zip(c) {
-            let x: &[f64; 4] = col[i..i + 4].try_into().expect("chunk of 4");
-            for k in 0..4 {
-                a[k] += x[k] * y[k];
-            }
+    for ((((y, x0), x1), x2), x3) in y.iter().zip(x[0]).zip(x[1]).zip(x[2]).zip(x[3]) {
+        for k in 0..4 {
+            acc[0][k] += x0[k] * y[k];
+            acc[1][k] += x1[k] * y[k];
+            acc[2][k] += x2[k] * y[k];
+            acc[3][k] += x3[k] * y[k];
         }
     }
     let mut out = [0.0; 4];
     for (o, (a, col)) in out.iter_mut().zip(acc.iter().zip(c)) {
-        *o = a[0] + a[1] + a[2] + a[3] + tail_dot(&col[chunks..], &b[chunks..]);
+        *o = a[0] + a[1] + a[2] + a[3] + tail_dot(&col[chunks..], b_tail);
     }
     out
+}
+
+/// [`dot4_x4`] with its sixteen partial sums in four AVX registers, one per column (lane
+/// `k` of column `j` is `acc[j][k]`): the same multiplications and additions in the same
+/// order, so the same bits. Left to itself the compiler vectorises [`dot4_x4`] across the
+/// columns, in half-width registers with shuffles, at a third of this speed.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn dot4_x4_avx(simd: V3, c: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    let (y, b_tail) = b.as_chunks::<4>();
+    let chunks = b.len() - b_tail.len();
+    let x = c.map(|col| col[..chunks].as_chunks::<4>().0);
+    let mut acc = [simd.splat_f64x4(0.0); 4];
+    for ((((y, x0), x1), x2), x3) in y.iter().zip(x[0]).zip(x[1]).zip(x[2]).zip(x[3]) {
+        let y: f64x4 = pulp::cast(*y);
+        for (a, x) in acc.iter_mut().zip([x0, x1, x2, x3]) {
+            *a = simd.add_f64x4(*a, simd.mul_f64x4(pulp::cast(*x), y));
+        }
+    }
+    let mut out = [0.0; 4];
+    for (o, (a, col)) in out.iter_mut().zip(acc.into_iter().zip(c)) {
+        let a: [f64; 4] = pulp::cast(a);
+        *o = a[0] + a[1] + a[2] + a[3] + tail_dot(&col[chunks..], b_tail);
+    }
+    out
+}
+
+/// How [`tr_dot_many`] computes four columns' dot products with one vector: [`dot4_x4`]
+/// (`Portable`) or [`dot4_x4_avx`] (`V3`), bit for bit the same.
+trait QuadDot: Copy {
+    fn quad(self, c: [&[f64]; 4], b: &[f64]) -> [f64; 4];
+}
+
+/// [`dot4_x4`] as written, for the compiler to vectorise as it can.
+#[derive(Clone, Copy)]
+struct Portable;
+
+impl QuadDot for Portable {
+    #[inline(always)]
+    fn quad(self, c: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+        dot4_x4(c, b)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl QuadDot for V3 {
+    #[inline(always)]
+    fn quad(self, c: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+        dot4_x4_avx(self, c, b)
+    }
+}
+
+/// [`tr_dot_many_body`] under pulp's dispatch (see [`dispatched`]) with a given [`QuadDot`].
+struct TrDotMany<'a, Q> {
+    quad: Q,
+    phi: &'a DMatrix<f64>,
+    vs: &'a [&'a [f64]],
+}
+
+impl<Q: QuadDot> WithSimd for TrDotMany<'_, Q> {
+    type Output = Vec<DVector<f64>>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) -> Vec<DVector<f64>> {
+        tr_dot_many_body(self.quad, self.phi, self.vs)
+    }
 }
 
 /// `Phi^T v` for a column-major `N x F` matrix: [`dot4`] per column, four columns per pass.
@@ -87,37 +156,48 @@ pub(super) fn tr_dot(phi: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
 
 /// [`tr_dot`] for a vector given as a slice.
 pub(super) fn tr_dot_slice(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
-    Arch::new().dispatch(TrDot { phi, v })
-}
-
-#[inline(always)]
-fn tr_dot_body(phi: &DMatrix<f64>, v: &[f64]) -> DVector<f64> {
-    tr_dot_many_body(phi, &[v])
+    tr_dot_many(phi, &[v])
         .pop()
         .expect("one product per vector")
 }
 
 /// [`tr_dot`] of several vectors in one pass over `Phi`: each quad of columns is read once
 /// for all of them (it stays in the L1 cache), with every vector's result bit-identical to
-/// its own [`tr_dot`].
+/// its own [`tr_dot`]. With AVX2 the quads run in [`dot4_x4_avx`].
 pub(super) fn tr_dot_many(phi: &DMatrix<f64>, vs: &[&[f64]]) -> Vec<DVector<f64>> {
-    Arch::new().dispatch(TrDotMany { phi, vs })
+    #[cfg(target_arch = "x86_64")]
+    if let Some(simd) = V3::try_new() {
+        // the trait's `vectorize` (a `WithSimd` op), not V3's own (a closure)
+        return Simd::vectorize(
+            simd,
+            TrDotMany {
+                quad: simd,
+                phi,
+                vs,
+            },
+        );
+    }
+    Arch::new().dispatch(TrDotMany {
+        quad: Portable,
+        phi,
+        vs,
+    })
 }
 
 #[inline(always)]
-fn tr_dot_many_body(phi: &DMatrix<f64>, vs: &[&[f64]]) -> Vec<DVector<f64>> {
+fn tr_dot_many_body(quad: impl QuadDot, phi: &DMatrix<f64>, vs: &[&[f64]]) -> Vec<DVector<f64>> {
     let (n, f) = phi.shape();
     if n == 0 {
         return vec![DVector::zeros(f); vs.len()];
     }
     let mut out: Vec<Vec<f64>> = vs.iter().map(|_| Vec::with_capacity(f)).collect();
     let mut quads = phi.as_slice().chunks_exact(4 * n);
-    for quad in quads.by_ref() {
-        let (c0, rest) = quad.split_at(n);
+    for quad_columns in quads.by_ref() {
+        let (c0, rest) = quad_columns.split_at(n);
         let (c1, rest) = rest.split_at(n);
         let (c2, c3) = rest.split_at(n);
         for (o, v) in out.iter_mut().zip(vs) {
-            o.extend(dot4_x4([c0, c1, c2, c3], v));
+            o.extend(quad.quad([c0, c1, c2, c3], v));
         }
     }
     for col in quads.remainder().chunks_exact(n) {
@@ -389,8 +469,8 @@ mod tests {
             // through the dispatch, on a machine with AVX2, for that: the same bits.
             assert_eq!(gram, gram_rows_body(&padded, f, stride), "gram, baseline");
             assert_eq!(
-                tr_dot_slice(&phi, &v),
-                tr_dot_body(&phi, &v),
+                tr_dot_slice(&phi, &v).as_slice(),
+                tr_dot_many_body(Portable, &phi, &[&v])[0].as_slice(),
                 "tr_dot, baseline"
             );
             assert_eq!(

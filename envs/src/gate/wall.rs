@@ -1,6 +1,7 @@
 //! The wall at `y = 2.5` with its gate: Rapier colliders ray-cast along each step
 //! ([`GateWall`]), and the same rule in closed form ([`analytic_crossing`]).
 
+use rapier3d::math::Pose;
 use rapier3d::prelude::{ColliderBuilder, ColliderSet, Ray, RayIntersection, SharedShape};
 
 /// Height of the wall, and the fixed goal height `y~_1` of controller 1 (thesis 2.3).
@@ -109,7 +110,8 @@ pub struct GateWall {
     gate_x: f64,
     half_width: f64,
     half_thickness: f64,
-    colliders: ColliderSet,
+    /// The boxes: each tile's shape at its pose (gate frame), left side then right side.
+    boxes: [(Pose, SharedShape); 8],
 }
 
 impl GateWall {
@@ -120,33 +122,37 @@ impl GateWall {
     }
 
     pub(super) fn with_shapes(gate_x: f64, half_width: f64, shapes: &TileShapes) -> Self {
-        let mut colliders = ColliderSet::with_capacity(2 * shapes.shapes.len());
-        for side in [-1.0_f64, 1.0] {
-            for (k, shape) in shapes.shapes.iter().enumerate() {
-                let centre = half_width + 0.5 * (TILE_INNER_EDGES[k] + TILE_OUTER_EDGES[k]);
-                let translation = rapier3d::math::Vector::new(
-                    (side * centre) as f32,
-                    -shapes.half_thickness as f32,
-                    0.0,
-                );
-                colliders.insert(
-                    ColliderBuilder::new(shape.clone())
-                        .translation(translation)
-                        .build(),
-                );
-            }
-        }
+        let boxes = std::array::from_fn(|i| {
+            let (side, k) = if i < 4 { (-1.0_f64, i) } else { (1.0, i - 4) };
+            let centre = half_width + 0.5 * (TILE_INNER_EDGES[k] + TILE_OUTER_EDGES[k]);
+            let translation = rapier3d::math::Vector::new(
+                (side * centre) as f32,
+                -shapes.half_thickness as f32,
+                0.0,
+            );
+            // The pose a collider built with this translation has (`ColliderBuilder` starts
+            // from the identity).
+            let mut pose = Pose::IDENTITY;
+            pose.translation = translation;
+            (pose, shapes.shapes[k].clone())
+        });
         GateWall {
             gate_x,
             half_width,
             half_thickness: shapes.half_thickness,
-            colliders,
+            boxes,
         }
     }
 
-    /// The wall's colliders (gate frame, see the type's documentation).
-    pub fn colliders(&self) -> &ColliderSet {
-        &self.colliders
+    /// The wall's boxes as Rapier colliders (gate frame, see the type's documentation): the
+    /// shapes at the poses [`GateWall::check`] casts against, made on request (a rollout needs
+    /// only the shapes and poses, not a collider set).
+    pub fn colliders(&self) -> ColliderSet {
+        let mut colliders = ColliderSet::with_capacity(self.boxes.len());
+        for (pose, shape) in &self.boxes {
+            colliders.insert(ColliderBuilder::new(shape.clone()).position(*pose).build());
+        }
+        colliders
     }
 
     /// The half-thickness of this wall's boxes.
@@ -170,18 +176,15 @@ impl GateWall {
         BASE_HALF_THICKNESS * 10f64.powi(scale.log10().ceil() as i32)
     }
 
-    /// The first hit of `ray` (gate frame, up to [`MAX_TOI`]) on any of the wall's colliders.
+    /// The first hit of `ray` (gate frame, up to [`MAX_TOI`]) on any of the wall's boxes.
     ///
-    /// Each collider's shape is ray-cast at its pose, as Rapier's `QueryPipeline` does for the
+    /// Each box's shape is ray-cast at its pose, as Rapier's `QueryPipeline` does for the
     /// leaves its BVH selects; with eight boxes, building that BVH per wall (2.4 us measured) costs
     /// more than casting against all of them (~0.15 us).
     fn first_hit(&self, ray: &Ray) -> Option<RayIntersection> {
-        self.colliders
+        self.boxes
             .iter()
-            .filter_map(|(_, co)| {
-                co.shape()
-                    .cast_ray_and_get_normal(co.position(), ray, MAX_TOI, true)
-            })
+            .filter_map(|(pose, shape)| shape.cast_ray_and_get_normal(pose, ray, MAX_TOI, true))
             .min_by(|a, b| a.time_of_impact.total_cmp(&b.time_of_impact))
     }
 
