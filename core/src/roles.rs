@@ -342,7 +342,9 @@ impl EnvironmentRole {
     }
 }
 
-/// Maps `f` over `items` on up to `workers` threads, keeping the order of `items`.
+/// Maps `f` over `items` on up to `workers` threads, keeping the order of `items`: the first
+/// share on the calling thread, each other share on a thread of its own. The first error
+/// in item order is returned.
 pub fn parallel_map<T: Sync, R: Send, E: Send>(
     items: &[T],
     workers: usize,
@@ -354,11 +356,15 @@ pub fn parallel_map<T: Sync, R: Send, E: Send>(
     }
     let chunk = items.len().div_ceil(workers);
     std::thread::scope(|s| {
-        let handles: Vec<_> = items
-            .chunks(chunk)
+        let mut shares = items.chunks(chunk);
+        let first = shares.next().unwrap_or_default();
+        let handles: Vec<_> = shares
             .map(|part| s.spawn(|| part.iter().map(&f).collect::<Result<Vec<R>, E>>()))
             .collect();
         let mut out = Vec::with_capacity(items.len());
+        for item in first {
+            out.push(f(item)?);
+        }
         for h in handles {
             out.extend(h.join().expect("episode worker panicked")?);
         }
