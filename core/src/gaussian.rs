@@ -7,6 +7,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::error::MathError;
+use crate::tr_mul::nalgebra_dot;
 
 /// `N(mean, covariance)` with its Cholesky factor kept for sampling and densities.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -169,19 +170,23 @@ impl Gaussian {
     }
 
     /// [`Gaussian::log_pdf`] of each of `xs`, with two buffers for all of them instead of two
-    /// allocations per point (the same operations in the same order, so the same bits).
+    /// allocations per point, and the triangular solves written out on slices
+    /// ([`solve_in_place`]): the same operations in the same order, so the same bits.
     pub fn log_pdf_many<'a>(&self, xs: impl IntoIterator<Item = &'a [f64]>) -> Vec<f64> {
         let d = self.dim();
         let log_2pi = d as f64 * (2.0 * std::f64::consts::PI).ln();
-        let mut diff = DVector::zeros(d);
-        let mut solved = DVector::zeros(d);
+        let l = self.chol.l_dirty();
+        let mean = self.mean.as_slice();
+        let mut diff = vec![0.0; d];
+        let mut solved = vec![0.0; d];
         xs.into_iter()
             .map(|x| {
-                diff.copy_from_slice(x);
-                diff -= &self.mean;
-                solved.copy_from(&diff);
-                self.chol.solve_mut(&mut solved);
-                -0.5 * (diff.dot(&solved) + self.log_det + log_2pi)
+                for ((di, xi), mi) in diff.iter_mut().zip(x).zip(mean) {
+                    *di = xi - mi;
+                }
+                solved.copy_from_slice(&diff);
+                solve_in_place(l, &mut solved);
+                -0.5 * (nalgebra_dot(&diff, &solved) + self.log_det + log_2pi)
             })
             .collect()
     }
@@ -202,6 +207,27 @@ impl Gaussian {
             &other.chol,
             other.log_det,
         )
+    }
+}
+
+/// `Cholesky::solve_mut` of one vector `b` with the factor `l` (lower triangle, column-major;
+/// the upper triangle is not read): nalgebra's forward substitution (each solved entry
+/// subtracted from the entries below it, `y = (-c) l + y`), then its back substitution with
+/// `L^T` (each entry less the dot product of the column below the diagonal with the entries
+/// solved already, by nalgebra's [`nalgebra_dot`]), in nalgebra's order.
+fn solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
+    let d = b.len();
+    let l = l.as_slice();
+    for i in 0..d {
+        let coeff = b[i] / l[i * d + i];
+        b[i] = coeff;
+        for (br, lr) in b[i + 1..].iter_mut().zip(&l[i * d + i + 1..(i + 1) * d]) {
+            *br += -coeff * lr;
+        }
+    }
+    for i in (0..d).rev() {
+        let dot = nalgebra_dot(&l[i * d + i + 1..(i + 1) * d], &b[i + 1..]);
+        b[i] = (b[i] - dot) / l[i * d + i];
     }
 }
 
@@ -285,6 +311,25 @@ mod tests {
         let many = a.log_pdf_many(xs.iter().map(Vec::as_slice));
         for (x, m) in xs.iter().zip(&many) {
             assert_eq!(a.log_pdf(x).to_bits(), m.to_bits(), "at {x:?}");
+        }
+        // one, two (the gate's contexts) and eleven dimensions (nalgebra's dot product
+        // has eight partial sums from eight entries on)
+        for d in [1, 2, 11] {
+            let b = DMatrix::from_fn(d, d, |i, j| ((i * 7 + j * 3) as f64 * 0.41).sin());
+            let cov = &b * b.transpose() + DMatrix::identity(d, d) * 0.3;
+            let mean = DVector::from_fn(d, |i, _| i as f64 * 0.1 - 0.4);
+            let gauss = Gaussian::new(mean, cov).expect("positive definite");
+            let xs: Vec<Vec<f64>> = (0..40)
+                .map(|k| {
+                    (0..d)
+                        .map(|i| ((k * d + i) as f64 * 0.77).cos() * 2.0)
+                        .collect()
+                })
+                .collect();
+            let many = gauss.log_pdf_many(xs.iter().map(Vec::as_slice));
+            for (x, m) in xs.iter().zip(&many) {
+                assert_eq!(gauss.log_pdf(x).to_bits(), m.to_bits(), "{d}-D at {x:?}");
+            }
         }
     }
 

@@ -85,9 +85,9 @@ impl<D: Dot> WithSimd for TrMul<'_, D> {
     }
 }
 
-/// The dot product of `Matrix::dot` (module docs).
+/// The dot product of `Matrix::dot` for vectors of dynamic size (module docs).
 #[inline(always)]
-fn nalgebra_dot(x: &[f64], y: &[f64]) -> f64 {
+pub(crate) fn nalgebra_dot(x: &[f64], y: &[f64]) -> f64 {
     let eights = x.len() / 8 * 8;
     let mut acc = [0.0f64; 8];
     for (xs, ys) in x[..eights].chunks_exact(8).zip(y[..eights].chunks_exact(8)) {
