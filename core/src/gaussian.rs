@@ -186,7 +186,7 @@ impl Gaussian {
                 }
                 solved.copy_from_slice(&diff);
                 solve_in_place(l, &mut solved);
-                -0.5 * (nalgebra_dot(&diff, &solved) + self.log_det + log_2pi)
+                -0.5 * (dot(&diff, &solved) + self.log_det + log_2pi)
             })
             .collect()
     }
@@ -214,7 +214,7 @@ impl Gaussian {
 /// the upper triangle is not read): nalgebra's forward substitution (each solved entry
 /// subtracted from the entries below it, `y = (-c) l + y`), then its back substitution with
 /// `L^T` (each entry less the dot product of the column below the diagonal with the entries
-/// solved already, by nalgebra's [`nalgebra_dot`]), in nalgebra's order.
+/// solved already, by nalgebra's dot product, [`dot`]), in nalgebra's order.
 fn solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
     let d = b.len();
     let l = l.as_slice();
@@ -226,8 +226,20 @@ fn solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
         }
     }
     for i in (0..d).rev() {
-        let dot = nalgebra_dot(&l[i * d + i + 1..(i + 1) * d], &b[i + 1..]);
+        let dot = dot(&l[i * d + i + 1..(i + 1) * d], &b[i + 1..]);
         b[i] = (b[i] - dot) / l[i * d + i];
+    }
+}
+
+/// nalgebra's dot product of two slices ([`nalgebra_dot`]); below eight entries its eight
+/// partial sums are all zero, so it is the plain sum `((0 + x_0 y_0) + x_1 y_1) + ..`,
+/// computed so here without the chunking.
+#[inline(always)]
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    if x.len() < 8 {
+        x.iter().zip(y).fold(0.0, |s, (a, b)| s + a * b)
+    } else {
+        nalgebra_dot(x, y)
     }
 }
 

@@ -262,13 +262,19 @@ impl FeatureRows {
     pub(super) fn new(phi: &DMatrix<f64>) -> Self {
         let (n, f) = phi.shape();
         let stride = f.div_ceil(TILE) * TILE;
-        // Row by row, each entry written once (no zeroing first): a row reads one value from
-        // each column, and the 64 rows that share those columns' cache lines follow it.
-        let mut data = Scratch::with_capacity(n * stride);
-        let columns: Vec<&[f64]> = phi.as_slice().chunks_exact(n.max(1)).collect();
-        for i in 0..n {
-            data.extend(columns.iter().map(|col| col[i]));
-            data.extend(std::iter::repeat_n(0.0, stride - f));
+        let mut data = Scratch::zeros(n * stride);
+        if n > 0 {
+            // a block of rows at a time: its rows stay in the cache while the columns are
+            // read into them
+            const BLOCK: usize = 64;
+            for (block, rows) in data.chunks_mut(BLOCK * stride).enumerate() {
+                let first = block * BLOCK;
+                for (a, col) in phi.as_slice().chunks_exact(n).enumerate() {
+                    for (row, v) in rows.chunks_exact_mut(stride).zip(&col[first..]) {
+                        row[a] = *v;
+                    }
+                }
+            }
         }
         Self { data, stride }
     }

@@ -44,6 +44,13 @@ impl Scratch {
         v.reserve(capacity);
         Scratch(v)
     }
+
+    /// A buffer of `len` zeros.
+    pub(super) fn zeros(len: usize) -> Self {
+        let mut s = Self::with_capacity(len);
+        s.0.resize(len, 0.0);
+        s
+    }
 }
 
 impl Clone for Scratch {
@@ -104,6 +111,8 @@ mod tests {
         let b = Scratch::with_capacity(500);
         assert_eq!(b.as_ptr(), ptr, "the kept allocation");
         assert!(b.is_empty());
+        let z = Scratch::zeros(3);
+        assert_eq!(*z, vec![0.0; 3]);
     }
 
     #[test]
