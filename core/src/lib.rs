@@ -22,6 +22,7 @@ pub mod error;
 mod extension_step;
 pub mod features;
 pub mod gaussian;
+pub mod helper;
 pub mod lse;
 pub mod markers;
 pub mod optim;

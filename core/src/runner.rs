@@ -4,11 +4,11 @@
 //! transport replaces only the bus.
 
 use std::sync::Arc;
-use std::thread::ScopedJoinHandle;
 
 use crate::bus::BusMessage;
 use crate::config::Setting;
 use crate::env::{EnvError, Environment};
+use crate::helper::{Helpers, Slot};
 use crate::markers::MarkerBuilder;
 use crate::roles::{
     Curriculum, EnvironmentRole, EpisodeRequest, PolicyRole, UpdateResult, UpdateRole,
@@ -22,9 +22,11 @@ use crate::step::{Evaluated, Learner, StepError};
 pub struct RunOptions {
     /// The run's seed.
     pub seed: u64,
-    /// Threads for episodes and evaluation (results do not depend on it). From 2 on, each
-    /// update's evaluation runs on its own thread (with half of them) beside the next
-    /// iteration's episodes and update.
+    /// Threads for episodes and evaluation (results do not depend on it). From 2 on, the run
+    /// keeps `workers - 1` helper threads ([`crate::helper`]) that share each iteration's
+    /// episodes with the calling thread and run each update's evaluation (with half of the
+    /// workers) beside the next iteration's episodes and update; between jobs they spin for
+    /// a few milliseconds instead of sleeping, so a run keeps its cores busy.
     pub workers: usize,
     /// The geometry of the environment's tasks, for the markers of each update (sent to the
     /// sink as [`BusMessage::Markers`] when the setting's `update.markers` is on); `None`:
@@ -123,14 +125,25 @@ pub fn train_from(
     }
     let environment = EnvironmentRole::new(env, seed);
     let overlap = workers >= 2;
+    // With the overlap, `workers - 1` helper threads for the whole run (`crate::helper`): they
+    // share each iteration's episodes with this thread and run the evaluations.
+    let helpers = Helpers::new(if overlap { workers - 1 } else { 0 });
     std::thread::scope(|s| -> Result<(), TrainError> {
-        // The last update, its episodes' requests and its evaluation: running on its own
-        // thread beside the next iteration's episodes and update when `overlap`, else done.
-        let mut pending: Option<Pending<'_>> = None;
+        helpers.start(s);
+        // however the loop ends, the helpers end with it (the scope joins them)
+        let _stop = StopHelpers(&helpers);
+        // The last update, its episodes' requests and its evaluation: running on a helper
+        // beside the next iteration's episodes and update when `overlap`, else done.
+        let mut pending: Option<Pending> = None;
         for iteration in first..learner.iterations().end {
             let batch = curriculum.sample(iteration);
             let requests = policy.requests(&batch);
-            let results = environment.execute_all(&requests, workers);
+            let results = if overlap {
+                let environment = &environment;
+                helpers.map(Arc::new(requests.clone()), move |r| environment.execute(r))
+            } else {
+                environment.execute_all(&requests, workers)
+            };
             let stepped = results
                 .as_ref()
                 .ok()
@@ -153,7 +166,7 @@ pub fn train_from(
             let threads = if overlap { workers / 2 } else { workers };
             let evaluation = match learner.evaluation(&out, threads) {
                 None => Evaluating::NotDue,
-                Some(e) if overlap => Evaluating::Running(s.spawn(move || e.run())),
+                Some(e) if overlap => Evaluating::Running(helpers.submit(move || e.run())),
                 Some(e) => Evaluating::Done(e.run()),
             };
             pending = Some(Pending {
@@ -173,23 +186,32 @@ pub fn train_from(
 }
 
 /// An update whose evaluation may still be running.
-struct Pending<'scope> {
+struct Pending {
     update: UpdateResult,
     requests: Vec<EpisodeRequest>,
-    evaluation: Evaluating<'scope>,
+    evaluation: Evaluating,
 }
 
 /// Where an update's evaluation is.
-enum Evaluating<'scope> {
+enum Evaluating {
     /// The protocol asks for none after this update.
     NotDue,
-    /// On its own thread.
-    Running(ScopedJoinHandle<'scope, Result<Evaluated, StepError>>),
+    /// On a helper thread.
+    Running(Slot<Result<Evaluated, StepError>>),
     /// Finished.
     Done(Result<Evaluated, StepError>),
 }
 
-impl Pending<'_> {
+/// Stops the helpers when dropped.
+struct StopHelpers<'a, 'env>(&'a Helpers<'env>);
+
+impl Drop for StopHelpers<'_, '_> {
+    fn drop(&mut self) {
+        self.0.stop();
+    }
+}
+
+impl Pending {
     /// Waits for the evaluation, puts it into the update's summary and hands the update (and
     /// its markers) to `sink`.
     fn finish(
@@ -204,7 +226,7 @@ impl Pending<'_> {
         } = self;
         let evaluated = match evaluation {
             Evaluating::NotDue => None,
-            Evaluating::Running(h) => Some(h.join().expect("the evaluation thread panicked")),
+            Evaluating::Running(slot) => Some(slot.wait().expect("the evaluation thread panicked")),
             Evaluating::Done(e) => Some(e),
         };
         if let Some(e) = evaluated {
