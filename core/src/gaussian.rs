@@ -171,7 +171,7 @@ impl Gaussian {
 
     /// [`Gaussian::log_pdf`] of each of `xs`, with two buffers for all of them instead of two
     /// allocations per point, and the triangular solves written out on slices
-    /// ([`solve_in_place`]): the same operations in the same order, so the same bits.
+    /// (the private `solve_in_place`): the same operations in the same order, so the same bits.
     pub fn log_pdf_many<'a>(&self, xs: impl IntoIterator<Item = &'a [f64]>) -> Vec<f64> {
         let d = self.dim();
         let log_2pi = d as f64 * (2.0 * std::f64::consts::PI).ln();

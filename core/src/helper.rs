@@ -229,10 +229,13 @@ impl<T, R, E, F: Fn(&T) -> Result<R, E>> Shared<T, R, E, F> {
 #[derive(Debug, Clone, Copy)]
 pub struct Panicked;
 
+/// A job's result once it is there, whether it is, and the wake-up of its waiter.
+type SlotState<T> = (Mutex<Option<Result<T, Panicked>>>, AtomicBool, Condvar);
+
 /// Where a submitted job's result arrives.
 #[derive(Debug)]
 pub struct Slot<T> {
-    inner: Arc<(Mutex<Option<Result<T, Panicked>>>, AtomicBool, Condvar)>,
+    inner: Arc<SlotState<T>>,
 }
 
 impl<T> Slot<T> {
