@@ -238,16 +238,19 @@ pub struct Slot<T> {
     inner: Arc<SlotState<T>>,
 }
 
+impl<T> Clone for Slot<T> {
+    /// Another handle on the same slot (the job's end fills it).
+    fn clone(&self) -> Self {
+        Self {
+            inner: Arc::clone(&self.inner),
+        }
+    }
+}
+
 impl<T> Slot<T> {
     fn new() -> Self {
         Self {
             inner: Arc::new((Mutex::new(None), AtomicBool::new(false), Condvar::new())),
-        }
-    }
-
-    fn clone(&self) -> Self {
-        Self {
-            inner: Arc::clone(&self.inner),
         }
     }
 

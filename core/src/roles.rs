@@ -25,6 +25,7 @@ use crate::extension_step::{
 };
 use crate::features::Features;
 use crate::gaussian::Gaussian;
+use crate::helper::Helpers;
 use crate::lse::weights_kl;
 use crate::policy::LinearGaussianPolicy;
 use crate::refit::{
@@ -332,13 +333,14 @@ impl EnvironmentRole {
         })
     }
 
-    /// Executes requests on `workers` threads; results in request order.
-    pub fn execute_all(
-        &self,
-        requests: &[EpisodeRequest],
-        workers: usize,
+    /// Executes requests on this thread and on any free helper ([`Helpers::map`]); results
+    /// in request order.
+    pub fn execute_all<'env>(
+        &'env self,
+        requests: Arc<Vec<EpisodeRequest>>,
+        helpers: &Helpers<'env>,
     ) -> Result<Vec<EpisodeResult>, EnvError> {
-        parallel_map(requests, workers, |r| self.execute(r))
+        helpers.map(requests, move |r| self.execute(r))
     }
 }
 

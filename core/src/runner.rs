@@ -126,7 +126,8 @@ pub fn train_from(
     let environment = EnvironmentRole::new(env, seed);
     let overlap = workers >= 2;
     // With the overlap, `workers - 1` helper threads for the whole run (`crate::helper`): they
-    // share each iteration's episodes with this thread and run the evaluations.
+    // share each iteration's episodes with this thread and run the evaluations; without it
+    // none, and the episodes run here.
     let helpers = Helpers::new(if overlap { workers - 1 } else { 0 });
     std::thread::scope(|s| -> Result<(), TrainError> {
         helpers.start(s);
@@ -137,13 +138,8 @@ pub fn train_from(
         let mut pending: Option<Pending> = None;
         for iteration in first..learner.iterations().end {
             let batch = curriculum.sample(iteration);
-            let requests = policy.requests(&batch);
-            let results = if overlap {
-                let environment = &environment;
-                helpers.map(Arc::new(requests.clone()), move |r| environment.execute(r))
-            } else {
-                environment.execute_all(&requests, workers)
-            };
+            let requests = Arc::new(policy.requests(&batch));
+            let results = environment.execute_all(Arc::clone(&requests), &helpers);
             let stepped = results
                 .as_ref()
                 .ok()
@@ -188,7 +184,7 @@ pub fn train_from(
 /// An update whose evaluation may still be running.
 struct Pending {
     update: UpdateResult,
-    requests: Vec<EpisodeRequest>,
+    requests: Arc<Vec<EpisodeRequest>>,
     evaluation: Evaluating,
 }
 

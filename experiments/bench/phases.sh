@@ -55,5 +55,7 @@ phase "    alpha = 0 limit" "sprl_core::optim::minimize"
 phase "  refit" "sprl_core::refit::refit_joint"
 phase "evaluation" "sprl_core::roles::Evaluator::evaluate_traced" \
   "sprl_core::roles::Evaluator::evaluate"
-phase "training rollouts" "sprl_core::roles::EnvironmentRole::execute_all"
+# The episodes go through Helpers::map (EnvironmentRole::execute_all is inlined into it or not).
+phase "training rollouts" "sprl_core::roles::EnvironmentRole::execute_all" \
+  "sprl_core::helper::Helpers::map"
 phase "policy sampling" "sprl_core::roles::PolicyRole::request"

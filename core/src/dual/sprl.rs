@@ -430,20 +430,8 @@ impl<'a> SprlDual<'a> {
 
     /// `G` of (4.15) alone (no gradient) at `(eta_p, eta_mu, omega)`.
     fn value(&self, eta_p: f64, eta_mu: f64, omega: &DVector<f64>) -> f64 {
-        let v = mat_vec(self.phi, omega.as_slice());
         let t = self.context_temperature(eta_mu);
-        let zp: Vec<f64> = self
-            .rewards
-            .iter()
-            .zip(v.iter())
-            .map(|(r, v)| (r - v) / eta_p)
-            .collect();
-        let zm: Vec<f64> = self
-            .context_terms
-            .iter()
-            .zip(v.iter())
-            .map(|(b, v)| (b + v) / t)
-            .collect();
+        let (zp, zm) = self.exponents(omega, eta_p, t);
         (eta_p + eta_mu) * self.epsilon
             + eta_p * log_mean_exp(&zp)
             + t * log_mean_exp(&zm)
@@ -539,20 +527,28 @@ impl<'a> SprlDual<'a> {
     /// Normalised policy weights `w^pi_i ∝ exp(delta_i / eta_p)` and context weights
     /// `w^mu_i ∝ exp(beta(c_i) / (alpha + eta_mu))` (Algorithm 2 and (4.14)).
     pub fn weights(&self, sol: &DualSolution) -> (Vec<f64>, Vec<f64>) {
-        let v = mat_vec(self.phi, sol.omega.as_slice());
         let t = self.alpha + sol.eta_mu.unwrap_or(ETA_MIN);
-        let zp: Vec<f64> = self
+        let (zp, zm) = self.exponents(&sol.omega, sol.eta_p, t);
+        (softmax(&zp), softmax(&zm))
+    }
+
+    /// The exponents of the two log-sum-exp terms of (4.15) at value weights `omega`:
+    /// `(R_i - V_i) / eta_p` and `(beta_i + V_i) / t` with `V = Phi omega`, `beta` the
+    /// context terms and `t` the context temperature.
+    fn exponents(&self, omega: &DVector<f64>, eta_p: f64, t: f64) -> (Vec<f64>, Vec<f64>) {
+        let v = mat_vec(self.phi, omega.as_slice());
+        let zp = self
             .rewards
             .iter()
             .zip(v.iter())
-            .map(|(r, vi)| (r - vi) / sol.eta_p)
+            .map(|(r, vi)| (r - vi) / eta_p)
             .collect();
-        let zm: Vec<f64> = self
+        let zm = self
             .context_terms
             .iter()
             .zip(v.iter())
             .map(|(b, vi)| (b + vi) / t)
             .collect();
-        (softmax(&zp), softmax(&zm))
+        (zp, zm)
     }
 }
