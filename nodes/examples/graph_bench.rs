@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run --release -p sprl-nodes --example graph_bench -- [--setting NAME]
-//!     [--iterations N] [--reps R] [--seed S] [--domain D] [--threads]
+//!     [--iterations N] [--reps R] [--seed S] [--domain D] [--threads] [--hops]
 //! ```
 //!
 //! Defaults: gate-precision, the setting's own iteration count, 3 repetitions, seed 1, the
@@ -28,17 +28,24 @@
 //! the process's threads by name (`/proc/self/task/*/schedstat`, sampled every 50 ms while the
 //! run goes on, so a thread's last 50 ms before it ends are missed; start-up, discovery and
 //! shut-down included), and the UDP datagrams sent on the machine meanwhile
-//! (`/proc/net/snmp`, everyone's).
+//! (`/proc/net/snmp`, everyone's). `--hops` adds, per DDS run, the median time of each hop
+//! of an iteration round the graph and of each node's own work in it
+//! ([`sprl_nodes::hop`]: the nodes' debug events, collected here with one clock).
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::time::Instant;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use tracing_subscriber::Layer;
+use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::util::SubscriberInitExt;
 
 use sprl_core::config::Setting;
 use sprl_core::rundir::RunDir;
 use sprl_core::runner::{self, RunOptions};
 use sprl_nodes::convert::Shapes;
+use sprl_nodes::hop::{self, Hop, HopTable};
 use sprl_nodes::local_graph::{LocalGraph, LocalGraphOptions, SettingSource};
 
 /// The bench's options.
@@ -50,10 +57,10 @@ struct Options {
     seed: u64,
     domain: Option<u16>,
     threads: bool,
+    hops: bool,
 }
 
-const USAGE: &str =
-    "graph_bench [--setting NAME] [--iterations N] [--reps R] [--seed S] [--domain D] [--threads]";
+const USAGE: &str = "graph_bench [--setting NAME] [--iterations N] [--reps R] [--seed S] [--domain D] [--threads] [--hops]";
 
 fn parse_args() -> Result<Options, Box<dyn Error>> {
     let mut o = Options {
@@ -63,6 +70,7 @@ fn parse_args() -> Result<Options, Box<dyn Error>> {
         seed: 1,
         domain: None,
         threads: false,
+        hops: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
@@ -77,6 +85,7 @@ fn parse_args() -> Result<Options, Box<dyn Error>> {
             "--seed" => o.seed = parse_number(&flag, &value()?)?,
             "--domain" => o.domain = Some(parse_number(&flag, &value()?)?),
             "--threads" => o.threads = true,
+            "--hops" => o.hops = true,
             other => return Err(format!("unknown argument `{other}`; usage: {USAGE}").into()),
         }
     }
@@ -267,6 +276,78 @@ fn with_thread_times<T>(
     outcome
 }
 
+/// The hop events of the node graph ([`sprl_nodes::hop`]), timed with one clock as they are
+/// logged.
+#[derive(Clone)]
+struct HopRecorder {
+    start: Instant,
+    events: Arc<Mutex<Vec<(Hop, i64, Duration)>>>,
+}
+
+impl HopRecorder {
+    /// What was collected since the last take.
+    fn take(&self) -> Vec<(Hop, i64, Duration)> {
+        std::mem::take(&mut *self.events.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for HopRecorder {
+    fn on_event(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) {
+        let t = self.start.elapsed();
+        let mut fields = HopFields::default();
+        event.record(&mut fields);
+        if let (Some(hop), Some(iteration)) = (fields.hop, fields.iteration) {
+            self.events
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((hop, iteration, t));
+        }
+    }
+}
+
+/// The two fields of a hop event.
+#[derive(Default)]
+struct HopFields {
+    hop: Option<Hop>,
+    iteration: Option<i64>,
+}
+
+impl tracing::field::Visit for HopFields {
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        if field.name() == "hop" {
+            self.hop = Hop::from_name(value);
+        }
+    }
+
+    fn record_i64(&mut self, field: &tracing::field::Field, value: i64) {
+        if field.name() == "iteration" {
+            self.iteration = Some(value);
+        }
+    }
+
+    fn record_debug(&mut self, _: &tracing::field::Field, _: &dyn std::fmt::Debug) {}
+}
+
+/// Prints the hop table of one DDS run.
+fn print_hops(label: &str, events: &[(Hop, i64, Duration)]) {
+    let Some(table) = HopTable::of(events) else {
+        eprintln!("  {label}: no iteration passed every point of the graph");
+        return;
+    };
+    eprintln!(
+        "  {label}: median us per iteration step, over {} iterations",
+        table.iterations
+    );
+    for (step, d) in &table.steps {
+        eprintln!("    {step:<42} {:7}", d.as_micros());
+    }
+    eprintln!(
+        "    {:<42} {:7}",
+        "whole iteration",
+        table.iteration.as_micros()
+    );
+}
+
 fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
@@ -299,19 +380,31 @@ fn spread(v: &[f64]) -> (f64, f64, f64) {
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
+    let options = parse_args()?;
     // Warnings (retries, discovery) are shown; rustdds' errors about entities it removes after
     // their participant during node shut-down are not.
-    tracing_subscriber::fmt()
-        .with_env_filter(
+    let log = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
                 tracing_subscriber::EnvFilter::new(
                     "warn,ros2_client::distributions=error,rustdds::dds::pubsub=off",
                 )
             }),
-        )
-        .with_writer(std::io::stderr)
+        );
+    let hops = options.hops.then(|| HopRecorder {
+        start: Instant::now(),
+        events: Arc::default(),
+    });
+    tracing_subscriber::registry()
+        .with(log)
+        .with(hops.clone().map(|h| {
+            h.with_filter(
+                tracing_subscriber::filter::Targets::new()
+                    .with_target(hop::TARGET, tracing::Level::DEBUG),
+            )
+        }))
         .init();
-    let options = parse_args()?;
     let mut setting = Setting::builtin(&options.setting)?;
     if let Some(n) = options.iterations {
         setting.set("update.iterations", &n.to_string())?;
@@ -362,6 +455,9 @@ fn main() -> Result<(), Box<dyn Error>> {
                     }
                     Mode::Dds { envs } => over_dds(&setting, &options, envs, &out)?,
                 };
+                if let (Some(h), Mode::Dds { .. }) = (&hops, mode) {
+                    print_hops(&format!("rep {rep} {mode}"), &h.take());
+                }
                 if *mode != Mode::InProcess {
                     let same = std::fs::read(out.join("metrics.csv"))?
                         == std::fs::read(reference.join("metrics.csv"))?;

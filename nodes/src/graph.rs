@@ -45,6 +45,7 @@ use crate::background::{BackgroundEvaluator, Priority};
 use crate::bag::resume::Continuation;
 use crate::convert::{self, Requested, Shapes, SummaryContext};
 use crate::discovery::{SettleParamError, SettleParams, seconds_parameter};
+use crate::hop::{self, Hop};
 use crate::marker_msgs;
 use crate::node_params::{ParamValue, RoleParams, ShellParams};
 use crate::peers::{Publishers, Silence};
@@ -494,6 +495,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
             c.heard();
             let check = c.checker(&distributions);
             if let Some(g) = log_rejection(convert::distribution_from_msg(&check, &c.shapes, &m)) {
+                hop::passed(Hop::DistributionReceived, m.iteration);
                 pending.insert(m.iteration, g);
             }
         }
@@ -511,7 +513,7 @@ pub fn run_curriculum(startup: Startup) -> Result<(), NodeError> {
                 &batch,
                 c.shapes.context_dim,
             ))?;
-            tracing::debug!(iteration = next, "published contexts");
+            hop::passed(Hop::ContextsPublished, next);
             next += 1;
             busy = true;
         }
@@ -571,6 +573,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             if let Some(b) = log_rejection(convert::contexts_from_msg(&check, &c.shapes, &m))
                 && b.iteration >= next
             {
+                hop::passed(Hop::ContextsReceived, b.iteration);
                 pending_batches.insert(b.iteration, b);
             }
         }
@@ -581,6 +584,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
             if let Some(p) = log_rejection(convert::policy_from_msg(&check, &c.shapes, &m))
                 && m.iteration > policy_iteration
             {
+                hop::passed(Hop::PolicyReceived, m.iteration);
                 pending_policies.insert(m.iteration, p);
             }
         }
@@ -606,7 +610,7 @@ pub fn run_policy(startup: Startup) -> Result<(), NodeError> {
                 next,
                 out.iter().map(|r| (r, 0)),
             ))?;
-            tracing::debug!(iteration = next, "published {} requests", out.len());
+            hop::passed(Hop::RequestsPublished, next);
             sent.insert(next, out);
             while sent.len() > transport::BATCH_BACKLOG {
                 sent.pop_first();
@@ -716,6 +720,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
             else {
                 continue;
             };
+            hop::passed(Hop::RequestsReceived, m.iteration);
             // This node's share of the batch: its first requests, and every repeated one.
             let mut mine = requested
                 .into_iter()
@@ -738,6 +743,7 @@ pub fn run_environment(startup: Startup) -> Result<(), NodeError> {
                         &out,
                         &worker,
                     ))?;
+                    hop::passed(Hop::ResultsPublished, m.iteration);
                     served += out.len() as u64;
                     out.clear();
                     since = Instant::now();
@@ -1084,6 +1090,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             let Some(got) = log_rejection(convert::results_from_msg(&check, &c.shapes, &m)) else {
                 continue;
             };
+            hop::passed(Hop::ResultsReceived, m.iteration);
             if m.iteration < current {
                 continue;
             }
@@ -1109,6 +1116,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting) {
                 learner.retune(setting.update());
             }
+            hop::passed(Hop::UpdateStarted, current);
             if let Some(mut u) = learner.update(current, &reqs, &ress)? {
                 let i = u.iteration;
                 let context = context_of(&setting);
@@ -1118,6 +1126,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
                 weights_pub.publish(m.weights)?;
                 policy_pub.publish(m.policy)?;
                 distribution_pub.publish(m.distribution)?;
+                hop::passed(Hop::UpdatePublished, i);
                 if let Some(evaluation) = learner.evaluation(&u, eval_workers) {
                     let evaluated = background.run(evaluation)?;
                     learner.take_evaluation(&mut u, evaluated);

@@ -21,7 +21,8 @@
 //!   (verify, resume), `sprl bag play`, and QoS as rosbag2 YAML;
 //! - [`discovery`], [`settle`]: when discovery has settled enough for a node's first sample,
 //!   and the wait for it; [`peers`]: which nodes a node waits for, and its `peer_timeout`;
-//! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`);
+//! - [`graph`]: the four nodes (`src/bin/{curriculum,policy,environment,update}.rs`), and
+//!   [`hop`]: the points an iteration passes on its way round them, for timing each hop;
 //! - [`local_graph`]: the whole graph inside one process over DDS (`sprl train --transport dds`).
 
 pub mod args;
@@ -32,6 +33,7 @@ pub mod discovery;
 pub mod entities_info;
 pub mod field_diff;
 pub mod graph;
+pub mod hop;
 pub mod local_graph;
 pub mod marker_msgs;
 pub mod names;
