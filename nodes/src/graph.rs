@@ -878,42 +878,61 @@ fn runtime_parameter_check(
     }))
 }
 
-/// Reads runtime changes of `epsilon` and `alpha.*` from the node's parameters (set through
-/// the parameter services) into `setting`; returns whether anything changed. A value the
-/// setting refuses (possible only for combinations of alpha parameters) is logged and ignored.
-fn apply_runtime_parameters(transport: &Transport, setting: &mut Setting) -> bool {
-    let mut changed = false;
-    let section = setting
-        .raw()
-        .get("update")
-        .and_then(|s| s.get(crate::params::ROS_PARAMETERS))
-        .and_then(Value::as_mapping)
-        .cloned()
-        .unwrap_or_default();
-    for (name, current) in crate::params::flatten(&section) {
-        if !changeable_at_run_time(&name) {
-            continue;
-        }
-        let Some(value) = transport.parameter(&name) else {
-            continue;
-        };
-        let value = crate::params::from_parameter_value(&value);
-        let same = match (&value, &current) {
-            (Value::Number(a), Value::Number(b)) => a.as_f64() == b.as_f64(),
-            (a, b) => a == b,
-        };
-        if !same {
-            let text = serde_yaml_ng::to_string(&value).unwrap_or_default();
-            match setting.set(&format!("update.{name}"), text.trim()) {
-                Ok(()) => {
-                    tracing::info!(parameter = %name, "changed at run time to {}", text.trim());
-                    changed = true;
-                }
-                Err(e) => tracing::warn!(parameter = %name, "run-time change refused: {e}"),
-            }
+/// The update node's run-time changeable parameters (`epsilon`, `alpha.*`) with the values
+/// the setting has for them, listed once at start, so that looking for changes before each
+/// update costs a parameter lookup per name (re-reading them from the setting's tree took
+/// about 37 us per iteration, on the path the next iteration waits for).
+struct RuntimeParameters {
+    current: Vec<(String, Value)>,
+}
+
+impl RuntimeParameters {
+    /// The changeable parameters of `setting`'s update section.
+    fn of(setting: &Setting) -> RuntimeParameters {
+        let section = setting
+            .raw()
+            .get("update")
+            .and_then(|s| s.get(crate::params::ROS_PARAMETERS))
+            .and_then(Value::as_mapping)
+            .cloned()
+            .unwrap_or_default();
+        RuntimeParameters {
+            current: crate::params::flatten(&section)
+                .into_iter()
+                .filter(|(name, _)| changeable_at_run_time(name))
+                .collect(),
         }
     }
-    changed
+
+    /// Reads runtime changes from the node's parameters (set through the parameter services)
+    /// into `setting`; returns whether anything changed. A value the setting refuses (possible
+    /// only for combinations of alpha parameters) is logged and ignored, and tried again at the
+    /// next update.
+    fn apply(&mut self, transport: &Transport, setting: &mut Setting) -> bool {
+        let mut changed = false;
+        for (name, current) in &mut self.current {
+            let Some(value) = transport.parameter(name) else {
+                continue;
+            };
+            let value = crate::params::from_parameter_value(&value);
+            let same = match (&value, &*current) {
+                (Value::Number(a), Value::Number(b)) => a.as_f64() == b.as_f64(),
+                (a, b) => a == b,
+            };
+            if !same {
+                let text = serde_yaml_ng::to_string(&value).unwrap_or_default();
+                match setting.set(&format!("update.{name}"), text.trim()) {
+                    Ok(()) => {
+                        tracing::info!(parameter = %name, "changed at run time to {}", text.trim());
+                        *current = value;
+                        changed = true;
+                    }
+                    Err(e) => tracing::warn!(parameter = %name, "run-time change refused: {e}"),
+                }
+            }
+        }
+        changed
+    }
 }
 
 /// The update node: collects each iteration, updates, evaluates and publishes.
@@ -924,6 +943,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
     ));
     let mut c = Common::new(&startup)?;
     let mut setting = startup.setting.clone();
+    let mut runtime = RuntimeParameters::of(&setting);
     let env = sprl_envs::build_environment(&setting)?;
     let RoleParams::Update(p) = &startup.params.role else {
         return Err(NodeError::WrongRole(startup.role));
@@ -1113,7 +1133,7 @@ pub fn run_update(mut startup: Startup) -> Result<(), NodeError> {
             let k = collect.remove(&current).unwrap_or_default();
             let reqs: Vec<_> = k.requests.into_values().collect();
             let ress: Vec<_> = k.results.into_values().collect();
-            if current >= 0 && apply_runtime_parameters(&c.transport, &mut setting) {
+            if current >= 0 && runtime.apply(&c.transport, &mut setting) {
                 learner.retune(setting.update());
             }
             hop::passed(Hop::UpdateStarted, current);
