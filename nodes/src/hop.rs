@@ -17,7 +17,8 @@ pub const TARGET: &str = "sprl_nodes::hop";
 /// A point of an iteration's way round the graph.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Hop {
-    /// The update node published the policy and context distribution of the next iteration.
+    /// The update node published the policy and context distribution of the next iteration
+    /// (logged with the iteration it updated; the messages carry the one after).
     UpdatePublished,
     /// The curriculum node received the context distribution.
     DistributionReceived,
@@ -164,6 +165,13 @@ pub const STEPS: [Step; 11] = [
     },
 ];
 
+/// A whole iteration: from the update before to its own.
+const WHOLE: Step = Step {
+    label: "whole iteration",
+    from: (Hop::UpdatePublished, Pass::First, true),
+    to: (Hop::UpdatePublished, Pass::First),
+};
+
 /// The median duration of each of [`STEPS`] and of a whole iteration (update published to
 /// update published), over the iterations that passed every point.
 #[derive(Debug, Clone, PartialEq)]
@@ -197,11 +205,12 @@ impl HopTable {
         };
         let first = at.keys().map(|k| k.1).min()?;
         let last = at.keys().map(|k| k.1).max()?;
-        let mut per_step: Vec<Vec<Duration>> = vec![Vec::new(); STEPS.len()];
-        let mut whole = Vec::new();
+        // the steps, then the whole iteration, for each iteration that passed every point
+        let mut spans: Vec<Vec<Duration>> = vec![Vec::new(); STEPS.len() + 1];
         for i in first + 1..=last {
-            let spans: Option<Vec<Duration>> = STEPS
+            let of_i: Option<Vec<Duration>> = STEPS
                 .iter()
+                .chain([&WHOLE])
                 .map(|s| {
                     let (hop, pass, before) = s.from;
                     let from = time(hop, pass, if before { i - 1 } else { i })?;
@@ -209,23 +218,18 @@ impl HopTable {
                     Some(to.saturating_sub(from))
                 })
                 .collect();
-            let iteration = time(Hop::UpdatePublished, Pass::First, i)
-                .zip(time(Hop::UpdatePublished, Pass::First, i - 1))
-                .map(|(to, from)| to.saturating_sub(from));
-            if let (Some(spans), Some(iteration)) = (spans, iteration) {
-                for (v, d) in per_step.iter_mut().zip(spans) {
-                    v.push(d);
-                }
-                whole.push(iteration);
+            for (v, d) in spans.iter_mut().zip(of_i.into_iter().flatten()) {
+                v.push(d);
             }
         }
+        let mut whole = spans.pop()?;
         if whole.is_empty() {
             return None;
         }
         Some(HopTable {
             steps: STEPS
                 .iter()
-                .zip(&mut per_step)
+                .zip(&mut spans)
                 .map(|(s, v)| (s.label, median(v)))
                 .collect(),
             iterations: whole.len(),
